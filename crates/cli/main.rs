@@ -1,1 +1,67 @@
-fn main() {}
+//! `recovol`: design back-pressure braking with energy recovery for pneumatic actuators.
+//!
+//! A thin binary: parse the flags (`flags.rs`), run one command, print errors with `{:#}`.
+//! Exit codes: 0 success, 1 a run that failed, 2 bad input (config, flags, data).
+
+mod flags;
+mod output;
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use flags::{Cli, Command};
+
+/// An error caused by what the user gave us: exit code 2.
+#[derive(Debug)]
+pub struct InputError(pub anyhow::Error);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    flags::init_tracing(cli.verbose, cli.quiet);
+    let result = match &cli.command {
+        Command::Simulate(args) => simulate::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            if is_input_error(&err) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+/// Whether the failure is the user's input (config, flags, data) rather than a failed run.
+fn is_input_error(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        e.is::<InputError>()
+            || e.is::<recovol_model::config::ConfigError>()
+            || matches!(
+                e.downcast_ref::<recovol_model::ModelError>(),
+                Some(recovol_model::ModelError::Config(_))
+            )
+    })
+}

@@ -1,1 +1,4 @@
 //! Inverse problems on the plant.
+pub mod adequacy;
+pub mod lsq;
+pub mod measurements;

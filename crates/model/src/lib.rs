@@ -1,1 +1,18 @@
-//! placeholder
+//! The plant: a double-acting pneumatic cylinder whose stroke is braked by back-pressure into an
+//! additional volume (MODEL.md). Config types and units, orifice laws, chambers, motion, the
+//! integrator and its events.
+
+pub mod config;
+pub mod error;
+pub mod ode;
+pub mod orifice;
+pub mod params;
+pub mod plant;
+pub mod stroke;
+#[doc(hidden)]
+pub mod testing;
+pub mod units;
+
+pub use error::ModelError;
+pub use params::Params;
+pub use stroke::{simulate, MethodChoice, Outcome, Sample, SimOptions, SimResult, Stroke};

@@ -1,0 +1,383 @@
+//! Dormand–Prince 5(4) with FSAL, Hairer's PI step control and Shampine's dense output.
+//!
+//! Coefficients: J. R. Dormand & P. J. Prince, "A family of embedded Runge-Kutta formulae",
+//! J. Comput. Appl. Math. 6 (1980) 19–26; the error coefficients E_i = b_i - b̂_i and the dense
+//! output coefficients D_i of L. F. Shampine, "Some practical Runge-Kutta formulas", Math. Comp.
+//! 46 (1986) 135–150, as they appear in Hairer's DOPRI5 (dopri5.f, HNW I Sec. II.5/II.6;
+//! transcribed from the C port in mrc-ide/dde `src/dopri_5.c`). The interpolant is Hairer's
+//! CONTD5 form; the test `dense_output_matches_scipy_p_matrix` checks it against the
+//! independent `P` matrix of scipy's `RK45` (scipy/integrate/_ivp/rk.py).
+//!
+//! Step control as in DOPRI5: safety 0.9, h_new/h in [0.2, 10], PI control with beta = 0.04,
+//! and no growth on the step right after a rejection.
+
+use nalgebra::SVector;
+
+use super::driver::{check, error_norm, Bad, Stepper, Trial};
+use super::{Quantity, Stats, System};
+
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+// The 5th-order weights (= row 7 of A: FSAL).
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+// Error estimate: y5 - y4 = h sum E_i k_i.
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+// Shampine's dense output (the 5th CONTD5 coefficient).
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+// Hairer's defaults.
+const SAFE: f64 = 0.9;
+/// h_new / h >= FAC_MIN.
+const FAC_MIN: f64 = 0.2;
+/// h_new / h <= FAC_MAX.
+const FAC_MAX: f64 = 10.0;
+/// PI control: exponent of the previous error.
+const BETA: f64 = 0.04;
+/// Exponent of the current error (1/5 - 0.75 beta).
+const EXPO1: f64 = 0.2 - BETA * 0.75;
+
+pub(crate) struct Dopri5<const N: usize> {
+    /// Stages k1..k7 of the last attempt (k1 = f at its start, k7 = f at its end).
+    k: [SVector<f64, N>; 7],
+    y_old: SVector<f64, N>,
+    y_new: SVector<f64, N>,
+    h: f64,
+    /// Previous accepted error norm (PI control).
+    facold: f64,
+}
+
+impl<const N: usize> Dopri5<N> {
+    pub(crate) fn new() -> Self {
+        Dopri5 {
+            k: [SVector::zeros(); 7],
+            y_old: SVector::zeros(),
+            y_new: SVector::zeros(),
+            h: 0.0,
+            facold: 1e-4,
+        }
+    }
+}
+
+impl<const N: usize> Stepper<N> for Dopri5<N> {
+    const ORDER: i32 = 5;
+
+    #[inline]
+    fn start<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        stats: &mut Stats,
+    ) -> Result<(), Bad> {
+        self.k[0] = sys.rhs(t, y);
+        stats.rhs_evals += 1;
+        check(&self.k[0], Quantity::Rhs)
+    }
+
+    #[inline]
+    fn f0(&self) -> &SVector<f64, N> {
+        &self.k[0]
+    }
+
+    #[inline]
+    fn attempt<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        h: f64,
+        rtol: f64,
+        atol: f64,
+        stats: &mut Stats,
+    ) -> Trial {
+        macro_rules! stage {
+            ($dt:expr, $y:expr) => {{
+                let k = sys.rhs($dt, &$y);
+                stats.rhs_evals += 1;
+                if let Err(b) = check(&k, Quantity::Rhs) {
+                    return Trial::NonFinite(b);
+                }
+                k
+            }};
+        }
+        let k1 = self.k[0];
+        let k2 = stage!(t + C2 * h, y + k1 * (h * A21));
+        let k3 = stage!(t + C3 * h, y + (k1 * A31 + k2 * A32) * h);
+        let k4 = stage!(t + C4 * h, y + (k1 * A41 + k2 * A42 + k3 * A43) * h);
+        let k5 = stage!(
+            t + C5 * h,
+            y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h
+        );
+        let k6 = stage!(
+            t + h,
+            y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h
+        );
+        let y_new = y + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
+        if let Err(b) = check(&y_new, Quantity::State) {
+            return Trial::NonFinite(b);
+        }
+        let k7 = stage!(t + h, y_new);
+        let e = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+        self.k = [k1, k2, k3, k4, k5, k6, k7];
+        self.y_old = *y;
+        self.y_new = y_new;
+        self.h = h;
+        Trial::Done {
+            err: error_norm(&e, y, &y_new, rtol, atol),
+        }
+    }
+
+    #[inline]
+    fn y_new(&self) -> &SVector<f64, N> {
+        &self.y_new
+    }
+
+    /// Hairer's CONTD5: y0 + θ(Δ + (1-θ)(b + θ(Δ - h k7 - b + (1-θ) h Σ D_i k_i))),
+    /// Δ = y1 - y0, b = h k1 - Δ. Exact at θ = 0 and (to rounding) at θ = 1.
+    #[inline]
+    fn dense(&self, theta: f64) -> SVector<f64, N> {
+        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let h = self.h;
+        let th1 = 1.0 - theta;
+        let ydiff = self.y_new - self.y_old;
+        let bspl = k1 * h - ydiff;
+        let r4 = ydiff - k7 * h - bspl;
+        let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
+        self.y_old + (ydiff + (bspl + (r4 + r5 * th1) * theta) * th1) * theta
+    }
+
+    #[inline]
+    fn advance<S: System<N>>(
+        &mut self,
+        _sys: &S,
+        _t_new: f64,
+        _stats: &mut Stats,
+    ) -> Result<(), Bad> {
+        // FSAL: the last stage is f at the new point (already checked finite).
+        self.k[0] = self.k[6];
+        Ok(())
+    }
+
+    #[inline]
+    fn h_accepted(&mut self, h: f64, err: f64) -> f64 {
+        let fac11 = err.powf(EXPO1);
+        let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+        self.facold = err.max(1e-4);
+        h / fac
+    }
+
+    #[inline]
+    fn h_rejected(&mut self, h: f64, err: f64) -> f64 {
+        let fac11 = err.powf(EXPO1);
+        h / (fac11 / SAFE).min(1.0 / FAC_MIN)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::driver::testing::fixed_steps;
+    use super::super::driver::Stepper;
+    use super::super::test_problems::*;
+    use super::super::{integrate, Method, NoEvents, Settings, Stats};
+    use super::*;
+
+    #[test]
+    fn coefficients_are_consistent() {
+        // Row sums of A equal c; the weights sum to 1; the error weights to 0.
+        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        close(A21, C2);
+        close(A31 + A32, C3);
+        close(A41 + A42 + A43, C4);
+        close(A51 + A52 + A53 + A54, C5);
+        close(A61 + A62 + A63 + A64 + A65, 1.0);
+        close(A71 + A73 + A74 + A75 + A76, 1.0);
+        close(E1 + E3 + E4 + E5 + E6 + E7, 0.0);
+    }
+
+    /// scipy's RK45 writes the same interpolant as y0 + h Σ_j k_j Σ_m P[j][m] θ^(m+1).
+    #[test]
+    fn dense_output_matches_scipy_p_matrix() {
+        #[rustfmt::skip]
+        const P: [[f64; 4]; 7] = [
+            [1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0,
+             -12715105075.0 / 11282082432.0],
+            [0.0, 0.0, 0.0, 0.0],
+            [0.0, 131558114200.0 / 32700410799.0, -68118460800.0 / 10900136933.0,
+             87487479700.0 / 32700410799.0],
+            [0.0, -1754552775.0 / 470086768.0, 14199869525.0 / 1410260304.0,
+             -10690763975.0 / 1880347072.0],
+            [0.0, 127303824393.0 / 49829197408.0, -318862633887.0 / 49829197408.0,
+             701980252875.0 / 199316789632.0],
+            [0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0,
+             -1453857185.0 / 822651844.0],
+            [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0,
+             69997945.0 / 29380423.0],
+        ];
+        let sys = Oscillator { omega: 1.3 };
+        let mut st = Dopri5::<2>::new();
+        let mut stats = Stats::default();
+        let y0 = sys.y0();
+        st.start(&sys, 0.0, &y0, &mut stats).unwrap();
+        let h = 0.4;
+        assert!(matches!(
+            st.attempt(&sys, 0.0, &y0, h, 1e-6, 1e-9, &mut stats),
+            Trial::Done { .. }
+        ));
+        for theta in [0.0f64, 0.1, 0.37, 0.5, 0.9, 1.0] {
+            let mut y = y0;
+            for (j, row) in P.iter().enumerate() {
+                let w: f64 = (0..4).map(|m| row[m] * theta.powi(m as i32 + 1)).sum();
+                y += st.k[j] * (h * w);
+            }
+            let d = st.dense(theta);
+            assert!((d - y).amax() < 1e-14, "theta {theta}: {d} vs {y}");
+        }
+        assert!((st.dense(1.0) - st.y_new).amax() < 1e-15);
+        assert_eq!(st.dense(0.0), y0);
+    }
+
+    #[test]
+    fn exponential_decay_meets_tolerance() {
+        let sys = ExpDecay { lambda: 1.0 };
+        for rtol in [1e-4, 1e-7, 1e-10] {
+            let s = Settings::new(rtol, rtol * 1e-3, 100_000, f64::INFINITY).unwrap();
+            let mut stats = Stats::default();
+            let seg = integrate(
+                Method::Dopri5,
+                &sys,
+                &NoEvents,
+                0.0,
+                sys.y0(),
+                5.0,
+                &s,
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap();
+            assert_eq!(seg.t, 5.0);
+            let rel = ((seg.y - sys.exact(5.0)).amax()) / sys.exact(5.0).amax();
+            assert!(rel < 30.0 * rtol, "rtol {rtol}: relative error {rel}");
+            assert_eq!(stats.jac_evals, 0);
+            assert_eq!(stats.lu_decomps, 0);
+            // FSAL: 6 evaluations per step attempt, + start + hinit.
+            assert_eq!(stats.rhs_evals, 6 * (stats.steps + stats.rejected) + 2);
+        }
+    }
+
+    #[test]
+    fn harmonic_oscillator_energy_and_phase() {
+        let sys = Oscillator { omega: 2.0 };
+        let s = Settings::new(1e-9, 1e-12, 100_000, f64::INFINITY).unwrap();
+        let mut stats = Stats::default();
+        let mut max_drift: f64 = 0.0;
+        let e0 = sys.energy(&sys.y0());
+        let t_end = 20.0;
+        let seg = integrate(
+            Method::Dopri5,
+            &sys,
+            &NoEvents,
+            0.0,
+            sys.y0(),
+            t_end,
+            &s,
+            None,
+            &mut stats,
+            |_, y| max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0),
+        )
+        .unwrap();
+        let err = (seg.y - sys.exact(t_end)).amax();
+        assert!(err < 1e-7, "error {err}");
+        assert!(max_drift < 1e-8, "energy drift {max_drift}");
+        println!(
+            "dopri5 oscillator: {} steps, err {err:.2e}, drift {max_drift:.2e}",
+            stats.steps
+        );
+    }
+
+    /// Observed orders with fixed steps: 5 at the step ends, and 5 for the dense output too:
+    /// Shampine's interpolant is of order 4, i.e. its local error is O(h^5), the same as the
+    /// propagated global error.
+    #[test]
+    fn order_of_convergence() {
+        let hs = [0.1, 0.05, 0.025, 0.0125];
+        let runs = [
+            (
+                "oscillator",
+                run_fixed(&Oscillator { omega: 1.0 }, &hs, 2.0),
+            ),
+            ("gaussian", run_fixed(&Gaussian, &hs, 2.0)),
+            (
+                "logistic",
+                run_fixed(
+                    &Logistic {
+                        r: 1.5,
+                        k: 2.0,
+                        y0: 0.1,
+                    },
+                    &hs,
+                    1.0,
+                ),
+            ),
+        ];
+        for (name, (errs, derrs)) in runs {
+            let orders = observed_orders(&errs);
+            let dorders = observed_orders(&derrs);
+            println!("dopri5 {name}: errors {errs:?} orders {orders:.2?}");
+            println!("dopri5 {name}: dense errors {derrs:?} orders {dorders:.2?}");
+            for p in orders {
+                assert!((p - 5.0).abs() < 0.5, "{name}: order {p}");
+            }
+            for p in dorders {
+                assert!((p - 5.0).abs() < 0.5, "{name}: dense order {p}");
+            }
+        }
+    }
+
+    fn run_fixed<const N: usize, P: TestProblem<N>>(
+        p: &P,
+        hs: &[f64],
+        t_end: f64,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let mut errs = vec![];
+        let mut derrs = vec![];
+        for &h in hs {
+            let n = (t_end / h).round() as usize;
+            let (y, de) = fixed_steps(&mut Dopri5::new(), p, 0.0, p.y0(), h, n, |t| p.exact(t));
+            errs.push((y - p.exact(t_end)).amax());
+            derrs.push(de);
+        }
+        (errs, derrs)
+    }
+}

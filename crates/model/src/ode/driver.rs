@@ -1,0 +1,892 @@
+//! The adaptive driver shared by both methods: step-size loop, error test, non-finite and
+//! singular-matrix recovery, events, budget.
+
+use nalgebra::SVector;
+
+use super::roots::find_crossing;
+use super::{Events, OdeError, Quantity, Segment, Settings, Stats, System, MAX_EVENTS};
+
+/// A non-finite value met while computing: what and which component.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Bad {
+    Value(Quantity, usize),
+    Jacobian(usize, usize),
+}
+
+/// Outcome of one step attempt.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Trial {
+    /// The step was computed; `err` is its error norm (accept when <= 1).
+    Done { err: f64 },
+    /// A stage produced a non-finite value: retry with a much shorter step.
+    NonFinite(Bad),
+    /// The Rosenbrock matrix could not be factorised: retry with a shorter step.
+    Singular,
+}
+
+/// One method: its stages, error estimate, dense output and step-size controller.
+///
+/// Life cycle: `start(t0, y0)`; then repeatedly `attempt(t, y, h)` until its error test passes
+/// (`on_reject` between attempts); then the dense output over the attempted step is valid until
+/// `advance(t_new)` prepares the next step from `y_new` (and may fail, in which case the step is
+/// rejected and `start(t, y)` is run again).
+pub(crate) trait Stepper<const N: usize> {
+    /// Classical order of the propagated solution (for the starting-step heuristic).
+    const ORDER: i32;
+
+    /// Evaluate at (t, y) what the next step needs: f (and J, df/dt for Rosenbrock).
+    fn start<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        stats: &mut Stats,
+    ) -> Result<(), Bad>;
+
+    /// f(t, y) from the last `start`/`advance`.
+    fn f0(&self) -> &SVector<f64, N>;
+
+    /// Try a step of size h from (t, y).
+    #[allow(clippy::too_many_arguments)]
+    fn attempt<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        h: f64,
+        rtol: f64,
+        atol: f64,
+        stats: &mut Stats,
+    ) -> Trial;
+
+    /// The solution at the end of the last attempted step.
+    fn y_new(&self) -> &SVector<f64, N>;
+
+    /// Dense output at t_old + theta h over the last attempted step, theta in [0, 1].
+    fn dense(&self, theta: f64) -> SVector<f64, N>;
+
+    /// Prepare a step from (t_new, y_new()).
+    fn advance<S: System<N>>(&mut self, sys: &S, t_new: f64, stats: &mut Stats) -> Result<(), Bad>;
+
+    /// Next step size after an accepted step of size h with error norm err (before the h_max
+    /// clamp and the after-rejection limit).
+    fn h_accepted(&mut self, h: f64, err: f64) -> f64;
+
+    /// Next step size after a rejected step of size h with error norm err > 1.
+    fn h_rejected(&mut self, h: f64, err: f64) -> f64;
+}
+
+/// Index of the first non-finite component.
+#[inline]
+pub(crate) fn first_nonfinite<const N: usize>(v: &SVector<f64, N>) -> Option<usize> {
+    v.iter().position(|x| !x.is_finite())
+}
+
+/// `Err(Bad::Value(q, i))` for the first non-finite component i of v.
+#[inline]
+pub(crate) fn check<const N: usize>(v: &SVector<f64, N>, q: Quantity) -> Result<(), Bad> {
+    match first_nonfinite(v) {
+        None => Ok(()),
+        Some(i) => Err(Bad::Value(q, i)),
+    }
+}
+
+/// Hairer's error norm: RMS of e_i / (atol + rtol max(|y_i|, |y_new_i|)).
+#[inline]
+pub(crate) fn error_norm<const N: usize>(
+    e: &SVector<f64, N>,
+    y: &SVector<f64, N>,
+    y_new: &SVector<f64, N>,
+    rtol: f64,
+    atol: f64,
+) -> f64 {
+    if N == 0 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for i in 0..N {
+        let sk = atol + rtol * y[i].abs().max(y_new[i].abs());
+        let r = e[i] / sk;
+        s += r * r;
+    }
+    (s / N as f64).sqrt()
+}
+
+/// Hairer's starting step (HINIT of DOPRI5, Hairer, Nørsett & Wanner I, Sec. II.4): a step
+/// making an explicit Euler step's local error about 0.01 in the error norm, for a method of
+/// order `order`. Costs one evaluation of f.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn initial_step<const N: usize, S: System<N>>(
+    sys: &S,
+    t: f64,
+    y: &SVector<f64, N>,
+    f0: &SVector<f64, N>,
+    order: i32,
+    h_max: f64,
+    settings: &Settings,
+    stats: &mut Stats,
+) -> f64 {
+    let (rtol, atol) = (settings.rtol, settings.atol);
+    let mut dnf = 0.0;
+    let mut dny = 0.0;
+    for i in 0..N {
+        let sk = atol + rtol * y[i].abs();
+        dnf += (f0[i] / sk).powi(2);
+        dny += (y[i] / sk).powi(2);
+    }
+    let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        (dny / dnf).sqrt() * 0.01
+    };
+    h = h.min(h_max);
+    // Explicit Euler step, to estimate the second derivative.
+    let y1 = y + f0 * h;
+    let f1 = sys.rhs(t + h, &y1);
+    stats.rhs_evals += 1;
+    let mut der2 = 0.0;
+    for i in 0..N {
+        let sk = atol + rtol * y[i].abs();
+        der2 += ((f1[i] - f0[i]) / sk).powi(2);
+    }
+    let der2 = der2.sqrt() / h;
+    if !der2.is_finite() {
+        // f blew up at the trial point: keep the cautious first guess.
+        return h;
+    }
+    let der12 = der2.max(dnf.sqrt());
+    let h1 = if der12 <= 1e-15 {
+        (h * 1e-3).max(1e-6)
+    } else {
+        (0.01 / der12).powf(1.0 / order as f64)
+    };
+    (100.0 * h).min(h1).min(h_max)
+}
+
+/// Consecutive non-finite or singular retries of one step before giving up.
+const MAX_RETRIES: usize = 30;
+/// How many attempts back a non-finite value still explains a step-size underflow.
+const RECENT: usize = 8;
+/// Step reduction after a non-finite stage.
+const SHRINK_NONFINITE: f64 = 0.25;
+/// Step reduction after a singular Rosenbrock matrix.
+const SHRINK_SINGULAR: f64 = 0.5;
+
+/// The adaptive loop (see `integrate` for the contract). Comparisons are written `!(x <= y)`
+/// on purpose: a NaN must take the failing branch.
+#[allow(clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
+pub(crate) fn run<const N: usize, M, S, E, O>(
+    stepper: &mut M,
+    sys: &S,
+    events: &E,
+    t0: f64,
+    y0: SVector<f64, N>,
+    t_end: f64,
+    settings: &Settings,
+    h0: Option<f64>,
+    stats: &mut Stats,
+    mut observer: O,
+) -> Result<Segment<N>, OdeError>
+where
+    M: Stepper<N>,
+    S: System<N>,
+    E: Events<N>,
+    O: FnMut(f64, &SVector<f64, N>),
+{
+    settings.validate()?;
+    if let Some(h) = h0 {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(OdeError::InvalidSetting {
+                name: "h0",
+                value: h,
+                requirement: "must be positive and finite",
+            });
+        }
+    }
+    if !(t0.is_finite() && t_end.is_finite() && t_end >= t0) {
+        return Err(OdeError::InvalidInterval { t0, t_end });
+    }
+    if let Some(i) = first_nonfinite(&y0) {
+        return Err(OdeError::NonFinite {
+            quantity: Quantity::State,
+            index: i,
+            t: t0,
+        });
+    }
+    let span = t_end - t0;
+    let h_max = settings.h_max.min(span);
+    if span == 0.0 {
+        let h = h0.or(settings.h_init).unwrap_or(1e-6).min(settings.h_max);
+        return Ok(Segment {
+            t: t0,
+            y: y0,
+            event: None,
+            h_next: h,
+        });
+    }
+    let bad_at = |b: Bad, t: f64| match b {
+        Bad::Value(quantity, index) => OdeError::NonFinite { quantity, index, t },
+        Bad::Jacobian(row, col) => OdeError::NonFiniteJacobian { row, col, t },
+    };
+
+    let mut t = t0;
+    let mut y = y0;
+    stepper.start(sys, t, &y, stats).map_err(|b| bad_at(b, t))?;
+
+    let n_ev = events.count().min(MAX_EVENTS);
+    debug_assert!(events.count() <= MAX_EVENTS, "at most MAX_EVENTS events");
+    let mut g_old = [0.0; MAX_EVENTS];
+    let mut g_new = [0.0; MAX_EVENTS];
+    if n_ev > 0 {
+        events.eval(t, &y, &mut g_old);
+    }
+
+    let mut h = match h0.or(settings.h_init) {
+        Some(h) => h,
+        None => initial_step(sys, t, &y, stepper.f0(), M::ORDER, h_max, settings, stats),
+    }
+    .min(h_max);
+
+    let mut n_steps = 0usize;
+    let mut reject = false;
+    let mut retries = 0usize;
+    // The last non-finite value met, and at which attempt: an underflow soon after one is
+    // reported as that non-finite value (the usual cause: a state pushed out of the model's
+    // domain, e.g. a pressure through zero, which shorter steps only approach).
+    let mut last_bad: Option<(Bad, usize)> = None;
+    loop {
+        if n_steps >= settings.max_steps {
+            return Err(OdeError::StepBudget {
+                steps: n_steps,
+                t,
+                t_end,
+            });
+        }
+        // Underflow: h below ~ 1e-14 of the time scale (and of the float spacing at t).
+        let h_min = 1e-14 * t.abs().max(span);
+        if !(h >= h_min) || retries > MAX_RETRIES {
+            return Err(match last_bad {
+                Some((b, at)) if n_steps - at <= RECENT => bad_at(b, t),
+                _ if retries > MAX_RETRIES => OdeError::SingularMatrix { t },
+                _ => OdeError::StepSizeUnderflow { t, h },
+            });
+        }
+        // Stretch the last step to t_end rather than leave a sliver (as in Hairer's codes).
+        let h_opt = h;
+        let last = t + 1.0001 * h >= t_end;
+        if last {
+            h = t_end - t;
+        }
+        n_steps += 1;
+        let err = match stepper.attempt(sys, t, &y, h, settings.rtol, settings.atol, stats) {
+            Trial::Done { err } => err,
+            Trial::NonFinite(b) => {
+                last_bad = Some((b, n_steps));
+                retries += 1;
+                stats.rejected += 1;
+                reject = true;
+                h *= SHRINK_NONFINITE;
+                continue;
+            }
+            Trial::Singular => {
+                retries += 1;
+                stats.rejected += 1;
+                reject = true;
+                h *= SHRINK_SINGULAR;
+                continue;
+            }
+        };
+        if !(err <= 1.0) {
+            stats.rejected += 1;
+            reject = true;
+            h = stepper.h_rejected(h, err);
+            continue;
+        }
+
+        // The error test passed.
+        let t_new = if last { t_end } else { t + h };
+        let mut h_new = stepper.h_accepted(h, err).min(h_max);
+        if reject {
+            h_new = h_new.min(h);
+        }
+        if last {
+            // A stretched or shortened last step says little about the step to come.
+            h_new = h_new.max(h_opt.min(h_max));
+        }
+
+        if n_ev > 0 {
+            events.eval(t_new, stepper.y_new(), &mut g_new);
+            if let Some((i, t_ev)) = locate(stepper, events, n_ev, t, h, t_new, &g_old, &g_new) {
+                stats.steps += 1;
+                let y_ev = if t_ev >= t_new {
+                    *stepper.y_new()
+                } else {
+                    stepper.dense(((t_ev - t) / h).clamp(0.0, 1.0))
+                };
+                return Ok(Segment {
+                    t: t_ev,
+                    y: y_ev,
+                    event: Some(i),
+                    h_next: h_new,
+                });
+            }
+        }
+
+        if let Err(b) = stepper.advance(sys, t_new, stats) {
+            // f or J is non-finite at the new point: reject, restore the old point.
+            last_bad = Some((b, n_steps));
+            retries += 1;
+            stats.rejected += 1;
+            reject = true;
+            h *= SHRINK_NONFINITE;
+            stepper.start(sys, t, &y, stats).map_err(|b| bad_at(b, t))?;
+            continue;
+        }
+        stats.steps += 1;
+        t = t_new;
+        y = *stepper.y_new();
+        g_old = g_new;
+        observer(t, &y);
+        if last {
+            return Ok(Segment {
+                t,
+                y,
+                event: None,
+                h_next: h_new,
+            });
+        }
+        h = h_new;
+        reject = false;
+        retries = 0;
+    }
+}
+
+/// The earliest event firing in the step (t, t + h], located on the dense output.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn locate<const N: usize, M: Stepper<N>, E: Events<N>>(
+    stepper: &M,
+    events: &E,
+    n_ev: usize,
+    t: f64,
+    h: f64,
+    t_new: f64,
+    g_old: &[f64; MAX_EVENTS],
+    g_new: &[f64; MAX_EVENTS],
+) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for i in 0..n_ev {
+        if !(g_old[i] < 0.0 && g_new[i] >= 0.0) {
+            continue;
+        }
+        // Search only up to the best time so far when g_i has already crossed there.
+        let (mut b, mut gb) = (t_new, g_new[i]);
+        if let Some((_, tb)) = best {
+            let mut g = [0.0; MAX_EVENTS];
+            events.eval(tb, &stepper.dense(((tb - t) / h).clamp(0.0, 1.0)), &mut g);
+            if g[i] < 0.0 {
+                continue; // crosses after the earliest so far
+            }
+            (b, gb) = (tb, g[i]);
+        }
+        let t_i = find_crossing(
+            |s| {
+                let mut g = [0.0; MAX_EVENTS];
+                events.eval(s, &stepper.dense(((s - t) / h).clamp(0.0, 1.0)), &mut g);
+                g[i]
+            },
+            t,
+            g_old[i],
+            b,
+            gb,
+            1e-12,
+        );
+        if best.is_none_or(|(_, tb)| t_i < tb) {
+            best = Some((i, t_i));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+pub(crate) mod testing {
+    //! Fixed-step runs for order-of-convergence tests.
+    use super::*;
+
+    /// Take `n` steps of size `h` from (t0, y0), ignoring the error test. Returns y(t0 + n h)
+    /// and the largest deviation of the dense output at the step midpoints from `exact`.
+    pub(crate) fn fixed_steps<const N: usize, M: Stepper<N>, S: System<N>>(
+        stepper: &mut M,
+        sys: &S,
+        t0: f64,
+        y0: SVector<f64, N>,
+        h: f64,
+        n: usize,
+        exact: impl Fn(f64) -> SVector<f64, N>,
+    ) -> (SVector<f64, N>, f64) {
+        let mut stats = Stats::default();
+        let mut y = y0;
+        stepper.start(sys, t0, &y, &mut stats).unwrap();
+        let mut dense_err: f64 = 0.0;
+        for k in 0..n {
+            let t = t0 + k as f64 * h;
+            match stepper.attempt(sys, t, &y, h, 1e-3, 1e-3, &mut stats) {
+                Trial::Done { .. } => {}
+                other => panic!("fixed step failed: {other:?}"),
+            }
+            for theta in [0.3, 0.5, 0.8] {
+                let e = (stepper.dense(theta) - exact(t + theta * h)).amax();
+                dense_err = dense_err.max(e);
+            }
+            let t_new = t0 + (k + 1) as f64 * h;
+            stepper.advance(sys, t_new, &mut stats).unwrap();
+            y = *stepper.y_new();
+        }
+        (y, dense_err)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Vector1, Vector2};
+
+    use super::super::test_problems::*;
+    use super::super::{
+        integrate, Events, Method, NoEvents, OdeError, Quantity, Segment, Settings, Stats,
+    };
+
+    const METHODS: [Method; 2] = [Method::Rodas4, Method::Dopri5];
+
+    fn settings(rtol: f64) -> Settings {
+        Settings::new(rtol, rtol * 1e-3, 100_000, f64::INFINITY).unwrap()
+    }
+
+    /// x'' = -a from v0: the stop (v = 0) at t = v0/a, x = v0²/(2a), and a level crossing of x.
+    #[test]
+    fn constant_deceleration_events() {
+        let p = ConstDecel { a: 3.0, v0: 2.0 };
+        let t_stop = p.v0 / p.a;
+        let x_stop = p.v0 * p.v0 / (2.0 * p.a);
+        let level = 0.4;
+        let t_level = (p.v0 - (p.v0 * p.v0 - 2.0 * p.a * level).sqrt()) / p.a;
+        for method in METHODS {
+            for h_max in [f64::INFINITY, 0.01] {
+                let s = Settings::new(1e-8, 1e-11, 100_000, h_max).unwrap();
+                // The stop alone.
+                let ev = event1(|y: &Vector2<f64>| -y[1]);
+                let mut stats = Stats::default();
+                let mut observed = 0;
+                let mut t_seen = 0.0;
+                let seg = integrate(
+                    method,
+                    &p,
+                    &ev,
+                    0.0,
+                    p.y0(),
+                    10.0,
+                    &s,
+                    None,
+                    &mut stats,
+                    |t, _| {
+                        observed += 1;
+                        t_seen = t;
+                    },
+                )
+                .unwrap();
+                assert_eq!(seg.event, Some(0));
+                assert!(
+                    (seg.t - t_stop).abs() <= 1e-10 * t_stop,
+                    "{method:?}: t {}",
+                    seg.t
+                );
+                assert!(
+                    (seg.y[0] - x_stop).abs() <= 1e-10 * x_stop,
+                    "x {}",
+                    seg.y[0]
+                );
+                assert!(seg.y[1].abs() <= 1e-10 * p.v0, "v {}", seg.y[1]);
+                assert!(seg.h_next > 0.0 && seg.h_next <= h_max);
+                // The event step itself is not observed.
+                assert_eq!(observed, stats.steps - 1);
+                assert!(t_seen < seg.t);
+
+                // Both events: the level comes first.
+                let ev = FnEvents {
+                    n: 2,
+                    f: move |_t: f64, y: &Vector2<f64>| [-y[1], y[0] - level, 0.0, 0.0],
+                };
+                let seg = integrate(
+                    method,
+                    &p,
+                    &ev,
+                    0.0,
+                    p.y0(),
+                    10.0,
+                    &s,
+                    Some(1.0), // one step spanning both crossings (with h_max = inf)
+                    &mut Stats::default(),
+                    |_, _| {},
+                )
+                .unwrap();
+                assert_eq!(seg.event, Some(1), "{method:?}");
+                assert!(
+                    (seg.t - t_level).abs() <= 1e-10 * t_level,
+                    "t {} vs {t_level}",
+                    seg.t
+                );
+                assert!((seg.y[0] - level).abs() <= 1e-10 * level);
+                assert!(seg.y[0] - level >= -1e-15);
+            }
+        }
+    }
+
+    /// A crossing on a curved solution is found on the dense output, to the accuracy of the
+    /// solution, and moves smoothly with a parameter (never snapped to a step end).
+    #[test]
+    fn event_on_dense_output_is_accurate_and_smooth() {
+        let level = 0.3;
+        let stop = |method: Method, omega: f64| {
+            let p = Oscillator { omega };
+            let ev = event1(move |y: &Vector2<f64>| level - y[0]);
+            integrate(
+                method,
+                &p,
+                &ev,
+                0.0,
+                p.y0(),
+                10.0,
+                &settings(1e-9),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            )
+            .unwrap()
+        };
+        for method in METHODS {
+            let omega = 1.7;
+            let seg = stop(method, omega);
+            let t_exact = level.acos() / omega;
+            assert_eq!(seg.event, Some(0));
+            assert!(
+                (seg.t - t_exact).abs() < 1e-7,
+                "{method:?}: {} vs {t_exact}",
+                seg.t
+            );
+            assert!((seg.y[0] - level).abs() < 1e-7);
+            // On the dense output the crossing is located to rounding: g(t*) >= 0, and
+            // |g(t*)| <= |g'| * 1e-12 s (g' = -v).
+            assert!(level - seg.y[0] >= 0.0);
+            assert!(
+                (level - seg.y[0]).abs() <= 1e-12 * seg.y[1].abs(),
+                "{}",
+                level - seg.y[0]
+            );
+            // d t_stop / d omega by central differences against -acos(level)/omega².
+            let d = 1e-5;
+            let fd = (stop(method, omega + d).t - stop(method, omega - d).t) / (2.0 * d);
+            let exact = -level.acos() / (omega * omega);
+            assert!(
+                (fd - exact).abs() < 1e-3 * exact.abs(),
+                "{method:?}: {fd} vs {exact}"
+            );
+        }
+    }
+
+    /// g starts at exactly 0 and goes negative: no event until it comes back up through 0.
+    #[test]
+    fn event_starting_at_zero_going_negative_does_not_fire() {
+        fn run<E: Events<2>>(method: Method, ev: &E, t_end: f64) -> Segment<2> {
+            let p = Oscillator { omega: 1.0 };
+            let y0 = Vector2::new(0.0, -1.0); // x = -sin t
+            integrate(
+                method,
+                &p,
+                ev,
+                0.0,
+                y0,
+                t_end,
+                &settings(1e-9),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            )
+            .unwrap()
+        }
+        let up = event1(|y: &Vector2<f64>| y[0]);
+        let down = event1(|y: &Vector2<f64>| -y[0]);
+        for method in METHODS {
+            let seg = run(method, &up, 3.0);
+            assert_eq!(seg.event, None, "{method:?}");
+            assert_eq!(seg.t, 3.0);
+            let seg = run(method, &up, 4.0);
+            assert_eq!(seg.event, Some(0));
+            assert!((seg.t - std::f64::consts::PI).abs() < 1e-7, "{}", seg.t);
+            // g = -x starts at 0 going up: not a crossing from below either; next one at 2π.
+            let seg = run(method, &down, 5.0);
+            assert_eq!(seg.event, None);
+            let seg = run(method, &down, 7.0);
+            assert_eq!(seg.event, Some(0));
+            assert!(
+                (seg.t - 2.0 * std::f64::consts::PI).abs() < 1e-7,
+                "{}",
+                seg.t
+            );
+        }
+    }
+
+    /// Two segments restarted with h_next give the same result as one.
+    #[test]
+    fn restart_with_h_next() {
+        let p = Oscillator { omega: 1.0 };
+        for method in METHODS {
+            let s = settings(1e-8);
+            let mut stats = Stats::default();
+            let one = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                p.y0(),
+                6.0,
+                &s,
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap();
+            let mut stats2 = Stats::default();
+            let a = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                p.y0(),
+                3.0,
+                &s,
+                None,
+                &mut stats2,
+                |_, _| {},
+            )
+            .unwrap();
+            let steps_a = stats2.steps;
+            let b = integrate(
+                method,
+                &p,
+                &NoEvents,
+                a.t,
+                a.y,
+                6.0,
+                &s,
+                Some(a.h_next),
+                &mut stats2,
+                |_, _| {},
+            )
+            .unwrap();
+            assert_eq!(b.t, 6.0);
+            assert!((b.y - one.y).amax() < 1e-6, "{method:?}");
+            assert!((b.y - p.exact(6.0)).amax() < 1e-6);
+            // Stats accumulate; the restart does not start from a tiny step.
+            assert!(stats2.steps > steps_a);
+            assert!(stats2.steps <= stats.steps + 5, "{stats2:?} vs {stats:?}");
+        }
+    }
+
+    #[test]
+    fn trivial_and_invalid_intervals() {
+        let p = ExpDecay { lambda: 1.0 };
+        for method in METHODS {
+            let seg = integrate(
+                method,
+                &p,
+                &NoEvents,
+                1.0,
+                p.y0(),
+                1.0,
+                &settings(1e-6),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            )
+            .unwrap();
+            assert_eq!((seg.t, seg.y, seg.event), (1.0, p.y0(), None));
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                1.0,
+                p.y0(),
+                0.0,
+                &settings(1e-6),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            );
+            assert!(matches!(e, Err(OdeError::InvalidInterval { .. })));
+            let bad = Settings {
+                rtol: -1.0,
+                ..Settings::default()
+            };
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                p.y0(),
+                1.0,
+                &bad,
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            );
+            assert!(matches!(
+                e,
+                Err(OdeError::InvalidSetting { name: "rtol", .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn step_budget_is_an_error() {
+        let p = Oscillator { omega: 1.0 };
+        let s = Settings::new(1e-8, 1e-11, 10, f64::INFINITY).unwrap();
+        for method in METHODS {
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                p.y0(),
+                1000.0,
+                &s,
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            )
+            .unwrap_err();
+            match e {
+                OdeError::StepBudget { steps, t, t_end } => {
+                    assert_eq!(steps, 10);
+                    assert!(t > 0.0 && t < 1000.0);
+                    assert_eq!(t_end, 1000.0);
+                }
+                other => panic!("{other:?}"),
+            }
+            let msg = e.to_string();
+            assert!(
+                msg.contains("solver.max_steps") && msg.contains("solver.rtol"),
+                "{msg}"
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_values_are_errors() {
+        for method in METHODS {
+            // NaN from t = 0.5 on: reported there, naming the component.
+            let p = NanAfter { t_bad: 0.5 };
+            let mut stats = Stats::default();
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                Vector1::new(1.0),
+                1.0,
+                &settings(1e-6),
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap_err();
+            match e {
+                OdeError::NonFinite {
+                    quantity: Quantity::Rhs,
+                    index: 0,
+                    t,
+                } => {
+                    assert!(t <= 0.5 && t > 0.49, "{method:?}: t = {t}")
+                }
+                other => panic!("{method:?}: {other:?}"),
+            }
+            assert!(stats.steps + stats.rejected < 1000, "{stats:?}");
+            let msg = e.to_string();
+            assert!(msg.contains("component 0") && msg.contains("t = "), "{msg}");
+            // NaN right at the start.
+            let p = NanAfter { t_bad: -1.0 };
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                Vector1::new(1.0),
+                1.0,
+                &settings(1e-6),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            );
+            assert!(
+                matches!(
+                    e,
+                    Err(OdeError::NonFinite {
+                        quantity: Quantity::Rhs,
+                        index: 0,
+                        t: 0.0
+                    })
+                ),
+                "{e:?}"
+            );
+            // A non-finite initial state.
+            let p = ExpDecay { lambda: 1.0 };
+            let e = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                Vector1::new(f64::INFINITY),
+                1.0,
+                &settings(1e-6),
+                None,
+                &mut Stats::default(),
+                |_, _| {},
+            );
+            assert!(
+                matches!(
+                    e,
+                    Err(OdeError::NonFinite {
+                        quantity: Quantity::State,
+                        index: 0,
+                        ..
+                    })
+                ),
+                "{e:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn observer_sees_every_accepted_step_end() {
+        let p = ExpDecay { lambda: 2.0 };
+        for method in METHODS {
+            let mut ts = vec![];
+            let mut stats = Stats::default();
+            let seg = integrate(
+                method,
+                &p,
+                &NoEvents,
+                0.0,
+                p.y0(),
+                3.0,
+                &settings(1e-7),
+                None,
+                &mut stats,
+                |t, y| ts.push((t, y[0])),
+            )
+            .unwrap();
+            assert_eq!(ts.len(), stats.steps);
+            assert_eq!(ts.last().unwrap().0, 3.0);
+            assert_eq!(ts.last().unwrap().1, seg.y[0]);
+            assert!(ts.windows(2).all(|w| w[0].0 < w[1].0));
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Fixed-size LU factorisation with partial pivoting, on the stack.
+//!
+//! Ours rather than nalgebra's `SMatrix::lu()`: that one is stack-allocated for fixed sizes too,
+//! but for a generic `const N: usize` it needs `Const<N>: DimMin<Const<N>, Output = Const<N>>`
+//! (a typenum bound) which would leak into the signature of `integrate` and of every caller.
+//! This one is a plain Doolittle elimination on nalgebra's column-major storage (inner loops
+//! run down contiguous columns, so they vectorise).
+
+use nalgebra::{SMatrix, SVector};
+
+/// P A = L U, with L unit lower triangular and U upper triangular, packed into one matrix.
+///
+/// (A variant padding L and U with zeros so that every inner loop has the constant length N
+/// measured slower for N = 13 on the default x86-64 target: twice the flops, and without FMA
+/// the vectorisation does not pay for them.)
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Lu<const N: usize> {
+    lu: SMatrix<f64, N, N>,
+    /// Row k was swapped with row `piv[k]` (>= k) at elimination step k (LAPACK's ipiv).
+    piv: [usize; N],
+    /// 1 / U[k, k].
+    inv_diag: [f64; N],
+}
+
+impl<const N: usize> Lu<N> {
+    /// An identity factorisation (a placeholder until the first `factor`).
+    pub(crate) fn identity() -> Self {
+        let mut piv = [0; N];
+        for (k, p) in piv.iter_mut().enumerate() {
+            *p = k;
+        }
+        Lu {
+            lu: SMatrix::identity(),
+            piv,
+            inv_diag: [1.0; N],
+        }
+    }
+
+    /// Factor `a` into `self`. Returns false when `a` is singular (a zero pivot) or has
+    /// non-finite entries; `self` is then unusable until the next successful `factor`.
+    #[cfg(test)]
+    #[inline]
+    pub(crate) fn factor(&mut self, a: &SMatrix<f64, N, N>) -> bool {
+        self.lu = *a;
+        self.factor_in_place()
+    }
+
+    /// Factor `s I - a` (the Rosenbrock matrix with s = 1/(h γ)), built in place.
+    #[inline]
+    pub(crate) fn factor_shifted(&mut self, a: &SMatrix<f64, N, N>, s: f64) -> bool {
+        for (d, v) in self.lu.iter_mut().zip(a.iter()) {
+            *d = -v;
+        }
+        for i in 0..N {
+            self.lu[(i, i)] += s;
+        }
+        self.factor_in_place()
+    }
+
+    #[inline]
+    fn factor_in_place(&mut self) -> bool {
+        let m = self.lu.as_mut_slice(); // column-major: m[i + j * N] = a[(i, j)]
+        for k in 0..N {
+            // Pivot: largest |a[i, k]| for i >= k.
+            let col_k = &m[k * N..(k + 1) * N];
+            let mut p = k;
+            let mut best = col_k[k].abs();
+            for (i, v) in col_k.iter().enumerate().skip(k + 1) {
+                if v.abs() > best {
+                    best = v.abs();
+                    p = i;
+                }
+            }
+            // `!(best > 0)` also catches NaN.
+            if !(best > 0.0 && best.is_finite()) {
+                return false;
+            }
+            self.piv[k] = p;
+            if p != k {
+                for j in 0..N {
+                    m.swap(k + j * N, p + j * N);
+                }
+            }
+            let inv = 1.0 / m[k + k * N];
+            self.inv_diag[k] = inv;
+            for v in &mut m[k * N + k + 1..(k + 1) * N] {
+                *v *= inv;
+            }
+            // Columns j > k: subtract a[k, j] times the multipliers below row k.
+            let (left, right) = m.split_at_mut((k + 1) * N);
+            let mult = &left[k * N + k + 1..];
+            for col_j in right.chunks_exact_mut(N) {
+                let akj = col_j[k];
+                if akj != 0.0 {
+                    for (c, l) in col_j[k + 1..].iter_mut().zip(mult) {
+                        *c -= akj * l;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Solve A x = b in place.
+    #[inline]
+    pub(crate) fn solve_mut(&self, b: &mut SVector<f64, N>) {
+        let m = self.lu.as_slice();
+        // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
+        let mut x: [f64; N] = b.data.0[0];
+        for k in 0..N {
+            x.swap(k, self.piv[k]);
+        }
+        // Forward substitution with unit L, column by column (contiguous columns).
+        for j in 0..N {
+            let xj = x[j];
+            let col = &m[j * N..(j + 1) * N];
+            for i in j + 1..N {
+                x[i] -= col[i] * xj;
+            }
+        }
+        // Back substitution with U.
+        for j in (0..N).rev() {
+            let xj = x[j] * self.inv_diag[j];
+            x[j] = xj;
+            let col = &m[j * N..(j + 1) * N];
+            for i in 0..j {
+                x[i] -= col[i] * xj;
+            }
+        }
+        b.data.0[0] = x;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix4, Vector4};
+
+    #[test]
+    fn solves_a_pivoting_system() {
+        // A zero on the diagonal forces a row swap.
+        let a = Matrix4::new(
+            0.0, 2.0, 1.0, -1.0, //
+            3.0, -1.0, 0.5, 2.0, //
+            1.0, 1.0, 4.0, 0.0, //
+            -2.0, 0.0, 1.0, 5.0,
+        );
+        let x = Vector4::new(1.0, -2.0, 0.5, 3.0);
+        let mut b = a * x;
+        let mut lu = Lu::identity();
+        assert!(lu.factor(&a));
+        lu.solve_mut(&mut b);
+        assert!((b - x).norm() < 1e-13, "{b} vs {x}");
+    }
+
+    #[test]
+    fn reports_singular_and_nan() {
+        let mut lu = Lu::<2>::identity();
+        assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 2.0, 4.0)));
+        assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, f64::NAN, 0.0, 1.0)));
+        assert!(lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 3.0, 4.0)));
+    }
+}
+
+#[cfg(test)]
+mod perf {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn lu_13_timing() {
+        let mut a = SMatrix::<f64, 13, 13>::zeros();
+        for i in 0..13 {
+            for j in 0..13 {
+                a[(i, j)] = ((i * 7 + j * 3) % 11) as f64 - 5.0 + if i == j { 40.0 } else { 0.0 };
+            }
+        }
+        let mut lu = Lu::identity();
+        let n = 100_000;
+        let t0 = std::time::Instant::now();
+        for k in 0..n {
+            a[(0, 0)] += 1e-9 * k as f64;
+            assert!(lu.factor(std::hint::black_box(&a)));
+        }
+        let dt = t0.elapsed().as_secs_f64() / n as f64;
+        let t0 = std::time::Instant::now();
+        for k in 0..n {
+            let mut b = SVector::<f64, 13>::repeat(1.0 + k as f64);
+            lu.solve_mut(std::hint::black_box(&mut b));
+            std::hint::black_box(b);
+        }
+        let ds = t0.elapsed().as_secs_f64() / n as f64;
+        println!("13x13 LU {:.3} us, solve {:.3} us", dt * 1e6, ds * 1e6);
+    }
+}

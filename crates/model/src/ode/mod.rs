@@ -1,0 +1,364 @@
+//! The integrator: our own, because no Rust ODE crate locates events on its dense output
+//! without allocating. (Interface pinned here; methods in submodules.)
+//!
+//! Two methods share one adaptive driver ([`integrate`]):
+//!
+//! * [`Method::Dopri5`]: Dormand–Prince 5(4), FSAL, Hairer's PI step control, Shampine's
+//!   4th-order dense output (`dopri5.rs`);
+//! * [`Method::Rodas4`]: Hairer & Wanner's L-stable, stiffly accurate Rosenbrock method
+//!   RODAS 4(3) with its own 3rd-order dense output and an analytic Jacobian (`rodas4.rs`).
+//!
+//! Everything lives on the stack: states are `SVector<f64, N>`, the Rosenbrock matrix is an
+//! `SMatrix<f64, N, N>` factorised by a small fixed-size LU (`lu.rs`), and the event root finder
+//! (`roots.rs`) evaluates the dense output in place. Nothing allocates per step (checked by
+//! `crates/model/tests/no_alloc.rs`).
+//!
+//! A call integrates one *segment*: from `t0` to `t_end` or to the first event, whichever comes
+//! first. Events are located on the dense output to (about) machine precision in t, so the stop
+//! time and state are smooth functions of the model parameters (never snapped to a step end).
+
+use nalgebra::{SMatrix, SVector};
+use thiserror::Error;
+
+mod dopri5;
+mod driver;
+mod lu;
+mod rodas4;
+mod roots;
+#[cfg(test)]
+mod test_problems;
+
+/// Most event functions one segment watches.
+pub const MAX_EVENTS: usize = 4;
+
+/// dy/dt = f(t, y) with its analytic Jacobian.
+pub trait System<const N: usize> {
+    /// f(t, y).
+    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+    /// df/dy at (t, y). Only the Rosenbrock method calls it.
+    fn jacobian(&self, t: f64, y: &SVector<f64, N>) -> SMatrix<f64, N, N>;
+    /// df/dt at (t, y) (zero for autonomous systems, the default).
+    fn dfdt(&self, _t: f64, _y: &SVector<f64, N>) -> SVector<f64, N> {
+        SVector::zeros()
+    }
+}
+
+/// Event functions g_i(t, y): event i fires where g_i crosses from < 0 to >= 0.
+pub trait Events<const N: usize> {
+    /// How many of the `MAX_EVENTS` slots are in use.
+    fn count(&self) -> usize;
+    /// Fill `g[..count()]`.
+    fn eval(&self, t: f64, y: &SVector<f64, N>, g: &mut [f64; MAX_EVENTS]);
+}
+
+/// No event functions: integrate straight to `t_end`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoEvents;
+
+impl<const N: usize> Events<N> for NoEvents {
+    #[inline]
+    fn count(&self) -> usize {
+        0
+    }
+    #[inline]
+    fn eval(&self, _t: f64, _y: &SVector<f64, N>, _g: &mut [f64; MAX_EVENTS]) {}
+}
+
+/// Which integration method to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Linearly implicit Rosenbrock 4(3), L-stable: for stiff phases (needs `System::jacobian`).
+    Rodas4,
+    /// Explicit Dormand–Prince 5(4): for non-stiff phases (never calls `System::jacobian`).
+    Dopri5,
+}
+
+/// Integrator settings. Build with [`Settings::new`] (which validates); [`integrate`] validates
+/// again, so a struct literal with bad values is reported, not silently used.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// Relative tolerance (> 10 machine epsilons, < 1).
+    pub rtol: f64,
+    /// Absolute tolerance, applied to every component (> 0). The error norm is Hairer's:
+    /// RMS over i of err_i / (atol + rtol * max(|y_i|, |y_new_i|)).
+    pub atol: f64,
+    /// Most steps (accepted + rejected) one call of [`integrate`] may take (>= 1).
+    pub max_steps: usize,
+    /// Largest step size (> 0; may be infinite).
+    pub h_max: f64,
+    /// First step size when the caller passes none (`None`: Hairer's starting-step heuristic).
+    pub h_init: Option<f64>,
+}
+
+impl Settings {
+    /// Validated settings with no fixed initial step (use [`Settings::with_h_init`] for one).
+    pub fn new(rtol: f64, atol: f64, max_steps: usize, h_max: f64) -> Result<Self, OdeError> {
+        let s = Settings {
+            rtol,
+            atol,
+            max_steps,
+            h_max,
+            h_init: None,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// The same settings with a fixed first step `h_init` (> 0, finite).
+    pub fn with_h_init(mut self, h_init: f64) -> Result<Self, OdeError> {
+        self.h_init = Some(h_init);
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Check every field; the error names the offending setting and what it must satisfy.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail
+    pub fn validate(&self) -> Result<(), OdeError> {
+        let bad = |name, value, requirement| {
+            Err(OdeError::InvalidSetting {
+                name,
+                value,
+                requirement,
+            })
+        };
+        if !(self.rtol.is_finite() && self.rtol > 10.0 * f64::EPSILON && self.rtol < 1.0) {
+            return bad(
+                "rtol",
+                self.rtol,
+                "must lie between 2.2e-15 (ten machine epsilons) and 1",
+            );
+        }
+        if !(self.atol.is_finite() && self.atol > 0.0) {
+            return bad("atol", self.atol, "must be positive and finite");
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps", 0.0, "must be at least 1");
+        }
+        if !(self.h_max > 0.0) {
+            return bad("h_max", self.h_max, "must be positive (it may be infinite)");
+        }
+        if let Some(h) = self.h_init {
+            if !(h.is_finite() && h > 0.0) {
+                return bad("h_init", h, "must be positive and finite");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for Settings {
+    /// rtol 1e-6, atol 1e-9, 100 000 steps, no step limit, automatic first step.
+    fn default() -> Self {
+        Settings {
+            rtol: 1e-6,
+            atol: 1e-9,
+            max_steps: 100_000,
+            h_max: f64::INFINITY,
+            h_init: None,
+        }
+    }
+}
+
+/// Work counters, accumulated across calls (pass the same `&mut Stats` to each segment).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps (error test failed, or a non-finite value or singular matrix forced a
+    /// smaller step).
+    pub rejected: usize,
+    /// Evaluations of `System::rhs`.
+    pub rhs_evals: usize,
+    /// Evaluations of `System::jacobian`.
+    pub jac_evals: usize,
+    /// LU factorisations of the Rosenbrock matrix.
+    pub lu_decomps: usize,
+}
+
+/// Where one call of [`integrate`] stopped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment<const N: usize> {
+    /// Stop time: `t_end`, or the located event time.
+    pub t: f64,
+    /// State at `t` (at an event: the dense-output value there).
+    pub y: SVector<f64, N>,
+    /// The event that stopped the segment (index into the `Events` slots), if any.
+    pub event: Option<usize>,
+    /// A good first step for the next segment (pass it as `h0`).
+    pub h_next: f64,
+}
+
+/// Which computed quantity turned out non-finite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quantity {
+    /// The state (initial, or a step's result).
+    State,
+    /// `System::rhs`.
+    Rhs,
+    /// `System::dfdt`.
+    DfDt,
+}
+
+impl std::fmt::Display for Quantity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Quantity::State => "state",
+            Quantity::Rhs => "right-hand side",
+            Quantity::DfDt => "time derivative df/dt",
+        })
+    }
+}
+
+/// Why an integration failed. The messages say what to change.
+#[derive(Clone, Copy, Debug, PartialEq, Error)]
+pub enum OdeError {
+    #[error("invalid solver setting {name} = {value}: it {requirement}; fix solver.{name}")]
+    InvalidSetting {
+        name: &'static str,
+        value: f64,
+        requirement: &'static str,
+    },
+    #[error(
+        "invalid integration interval from t0 = {t0} s to t_end = {t_end} s: both must be \
+         finite and t_end >= t0 (the integrator only steps forward in time)"
+    )]
+    InvalidInterval { t0: f64, t_end: f64 },
+    #[error(
+        "step budget exhausted: {steps} steps taken and t = {t} s reached, short of \
+         t_end = {t_end} s; raise solver.max_steps or loosen solver.rtol (if the model is stiff \
+         there, use the Rodas4 method)"
+    )]
+    StepBudget { steps: usize, t: f64, t_end: f64 },
+    #[error(
+        "step size underflow at t = {t} s (h = {h:e} s): the solution is not smooth there; \
+         check the model for a discontinuity or singularity near that time, or loosen \
+         solver.atol if a component hovers near zero"
+    )]
+    StepSizeUnderflow { t: f64, h: f64 },
+    #[error(
+        "non-finite {quantity} in component {index} at t = {t} s, and shorter steps did not \
+         help; check the model equations near that state (division by zero, sqrt or log of a \
+         negative number, a pressure or volume reaching zero)"
+    )]
+    NonFinite {
+        quantity: Quantity,
+        index: usize,
+        t: f64,
+    },
+    #[error(
+        "non-finite Jacobian entry ({row}, {col}) at t = {t} s; check System::jacobian near \
+         that state"
+    )]
+    NonFiniteJacobian { row: usize, col: usize, t: f64 },
+    #[error(
+        "the Rosenbrock matrix I/(h gamma) - J is singular at t = {t} s even with much shorter \
+         steps; check System::jacobian there (a row of NaN or inf?), or use the Dopri5 method"
+    )]
+    SingularMatrix { t: f64 },
+}
+
+/// Integrate `sys` from `(t0, y0)` to `t_end` or to the first event of `events`, whichever comes
+/// first.
+///
+/// * `h0`: first step size (e.g. the previous segment's [`Segment::h_next`]); `None` falls back
+///   to `settings.h_init`, then to Hairer's starting-step heuristic.
+/// * `stats`: counters, added to (not reset).
+/// * `observer(t, y)`: called after every accepted step, at its end, including the last step
+///   that lands on `t_end`; not for the step in which an event fires (the event point is
+///   returned instead, for the caller to handle), and not at `t0`.
+///
+/// Event i fires in a step from t_a to t_b when g_i(t_a) < 0 and g_i(t_b) >= 0 (so a g that
+/// starts at exactly 0 and goes negative does not fire). The crossing is located on the dense
+/// output by a bracketing (Anderson–Björck) root finder to about machine precision in t (well
+/// within 1e-12 s); if several events fire in one step the earliest is reported. The returned
+/// time is the bracket end where g_i >= 0, so a restart from it does not fire again.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate<const N: usize, S, E, O>(
+    method: Method,
+    sys: &S,
+    events: &E,
+    t0: f64,
+    y0: SVector<f64, N>,
+    t_end: f64,
+    settings: &Settings,
+    h0: Option<f64>,
+    stats: &mut Stats,
+    observer: O,
+) -> Result<Segment<N>, OdeError>
+where
+    S: System<N>,
+    E: Events<N>,
+    O: FnMut(f64, &SVector<f64, N>),
+{
+    match method {
+        Method::Dopri5 => driver::run(
+            &mut dopri5::Dopri5::new(),
+            sys,
+            events,
+            t0,
+            y0,
+            t_end,
+            settings,
+            h0,
+            stats,
+            observer,
+        ),
+        Method::Rodas4 => driver::run(
+            &mut rodas4::Rodas4::new(),
+            sys,
+            events,
+            t0,
+            y0,
+            t_end,
+            settings,
+            h0,
+            stats,
+            observer,
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_validation() {
+        assert!(Settings::new(1e-6, 1e-9, 10, f64::INFINITY).is_ok());
+        assert!(Settings::new(1e-6, 1e-9, 10, 0.1)
+            .unwrap()
+            .with_h_init(1e-3)
+            .is_ok());
+        for (s, name) in [
+            (Settings::new(0.0, 1e-9, 10, 1.0), "rtol"),
+            (Settings::new(f64::NAN, 1e-9, 10, 1.0), "rtol"),
+            (Settings::new(2.0, 1e-9, 10, 1.0), "rtol"),
+            (Settings::new(1e-6, 0.0, 10, 1.0), "atol"),
+            (Settings::new(1e-6, f64::INFINITY, 10, 1.0), "atol"),
+            (Settings::new(1e-6, 1e-9, 0, 1.0), "max_steps"),
+            (Settings::new(1e-6, 1e-9, 10, 0.0), "h_max"),
+            (Settings::new(1e-6, 1e-9, 10, f64::NAN), "h_max"),
+            (Settings::default().with_h_init(-1.0), "h_init"),
+        ] {
+            match s {
+                Err(OdeError::InvalidSetting { name: n, .. }) => assert_eq!(n, name),
+                other => panic!("expected an invalid {name}, got {other:?}"),
+            }
+        }
+        let msg = Settings::new(1e-6, -1.0, 10, 1.0).unwrap_err().to_string();
+        assert!(msg.contains("solver.atol"), "{msg}");
+    }
+
+    #[test]
+    fn method_names_in_config() {
+        #[derive(serde::Deserialize)]
+        struct W {
+            m: Method,
+        }
+        let w: W = toml::from_str("m = \"rodas4\"").unwrap();
+        assert_eq!(w.m, Method::Rodas4);
+        let w: W = toml::from_str("m = \"dopri5\"").unwrap();
+        assert_eq!(w.m, Method::Dopri5);
+    }
+}

@@ -1,0 +1,505 @@
+//! RODAS: Hairer & Wanner's 6-stage Rosenbrock method of order 4(3), L-stable and stiffly
+//! accurate (the last two stages are the solutions: y_new = Y_6 + k_6, embedded = Y_6, so the
+//! error estimate is k_6 itself).
+//!
+//! Coefficients: METH = 1 of subroutine ROCOE in Hairer's rodas.f (E. Hairer & G. Wanner,
+//! "Solving Ordinary Differential Equations II", Sec. VI.4, 2nd ed. 1996, p. 452), transcribed
+//! from the KPP copy of rodas.f and cross-checked digit by digit against the C# port in
+//! wo80/mathnet-extensions `src/Numerics/OdeSolvers/Stiff/Rosenbrock4.cs`.
+//!
+//! Formulation (as in rodas.f, with an analytic df/dt): with E = I/(h γ) - J, J = f_y(t, y),
+//! f_t = f_t(t, y),
+//!
+//!   E k_i = f(t + c_i h, y + Σ_j a_ij k_j) + Σ_j (c_ij / h) k_j + h d_i f_t,   i = 1..6,
+//!
+//! y_new = y + Σ a_6j k_j + k_6 (c_5 = c_6 = 1, d_5 = d_6 = 0). One LU of E per attempt.
+//!
+//! Dense output: RODAS' own 3rd-order continuous extension (rodas.f CONTRO),
+//! y(t + θh) = (1-θ) y + θ (y_new + (1-θ)(Σ d2_j k_j + θ Σ d3_j k_j)). Chosen over cubic Hermite
+//! from (y, f, y_new, f_new) because it is built from the stages, so it inherits the method's
+//! behaviour on stiff components (a Hermite cubic uses f at the ends, which for a stiff
+//! component is a large number times a small deviation from the slow manifold), and it needs
+//! no f evaluation at the new point before an event is known to be there. Same cost otherwise
+//! (two extra vectors, formed only when an event fires).
+//!
+//! Step control as in rodas.f: safety 0.9, h_new/h in [1/6, 5], the predictive (Gustafsson)
+//! controller, and no growth on the step right after a rejection.
+
+// The coefficients keep every digit of rodas.f.
+#![allow(clippy::excessive_precision)]
+
+use nalgebra::{SMatrix, SVector};
+
+use super::driver::{check, error_norm, Bad, Stepper, Trial};
+use super::lu::Lu;
+use super::{Quantity, Stats, System};
+
+// ROCOE, METH = 1.
+const C2: f64 = 0.386;
+const C3: f64 = 0.21;
+const C4: f64 = 0.63;
+const D1: f64 = 0.25;
+const D2: f64 = -0.1043;
+const D3: f64 = 0.1035;
+const D4: f64 = -0.3620000000000023e-01;
+const A21: f64 = 0.1544000000000000e+01;
+const A31: f64 = 0.9466785280815826e+00;
+const A32: f64 = 0.2557011698983284e+00;
+const A41: f64 = 0.3314825187068521e+01;
+const A42: f64 = 0.2896124015972201e+01;
+const A43: f64 = 0.9986419139977817e+00;
+const A51: f64 = 0.1221224509226641e+01;
+const A52: f64 = 0.6019134481288629e+01;
+const A53: f64 = 0.1253708332932087e+02;
+const A54: f64 = -0.6878860361058950e+00;
+const C21: f64 = -0.5668800000000000e+01;
+const C31: f64 = -0.2430093356833875e+01;
+const C32: f64 = -0.2063599157091915e+00;
+const C41: f64 = -0.1073529058151375e+00;
+const C42: f64 = -0.9594562251023355e+01;
+const C43: f64 = -0.2047028614809616e+02;
+const C51: f64 = 0.7496443313967647e+01;
+const C52: f64 = -0.1024680431464352e+02;
+const C53: f64 = -0.3399990352819905e+02;
+const C54: f64 = 0.1170890893206160e+02;
+const C61: f64 = 0.8083246795921522e+01;
+const C62: f64 = -0.7981132988064893e+01;
+const C63: f64 = -0.3152159432874371e+02;
+const C64: f64 = 0.1631930543123136e+02;
+const C65: f64 = -0.6058818238834054e+01;
+const GAMMA: f64 = 0.25;
+const D21: f64 = 0.1012623508344586e+02;
+const D22: f64 = -0.7487995877610167e+01;
+const D23: f64 = -0.3480091861555747e+02;
+const D24: f64 = -0.7992771707568823e+01;
+const D25: f64 = 0.1025137723295662e+01;
+const D31: f64 = -0.6762803392801253e+00;
+const D32: f64 = 0.6087714651680015e+01;
+const D33: f64 = 0.1643084320892478e+02;
+const D34: f64 = 0.2476722511418386e+02;
+const D35: f64 = -0.6594389125716872e+01;
+
+// rodas.f defaults.
+const SAFE: f64 = 0.9;
+/// h_new / h <= FAC_MAX.
+const FAC_MAX: f64 = 6.0;
+/// h_new / h >= FAC_MIN.
+const FAC_MIN: f64 = 0.2;
+
+pub(crate) struct Rodas4<const N: usize> {
+    /// f, df/dy and df/dt at the step's start.
+    f0: SVector<f64, N>,
+    jac: SMatrix<f64, N, N>,
+    ft: SVector<f64, N>,
+    /// LU of I/(h γ) - J, and the h it was formed for (NaN: none valid).
+    lu: Lu<N>,
+    lu_h: f64,
+    /// Stages of the last attempt (k6 is the error estimate; the dense output uses k1..k5).
+    k: [SVector<f64, N>; 5],
+    y_old: SVector<f64, N>,
+    y_new: SVector<f64, N>,
+    /// Gustafsson controller memory: last accepted h and error; accepted steps so far.
+    h_acc: f64,
+    err_acc: f64,
+    n_acc: usize,
+}
+
+impl<const N: usize> Rodas4<N> {
+    pub(crate) fn new() -> Self {
+        Rodas4 {
+            f0: SVector::zeros(),
+            jac: SMatrix::zeros(),
+            ft: SVector::zeros(),
+            lu: Lu::identity(),
+            lu_h: f64::NAN,
+            k: [SVector::zeros(); 5],
+            y_old: SVector::zeros(),
+            y_new: SVector::zeros(),
+            h_acc: 0.0,
+            err_acc: 1e-2,
+            n_acc: 0,
+        }
+    }
+
+    /// f, J, df/dt at (t, y).
+    #[inline]
+    fn eval_point<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        stats: &mut Stats,
+    ) -> Result<(), Bad> {
+        self.f0 = sys.rhs(t, y);
+        stats.rhs_evals += 1;
+        check(&self.f0, Quantity::Rhs)?;
+        self.jac = sys.jacobian(t, y);
+        stats.jac_evals += 1;
+        if let Some(idx) = self.jac.iter().position(|x| !x.is_finite()) {
+            return Err(Bad::Jacobian(idx % N, idx / N));
+        }
+        self.ft = sys.dfdt(t, y);
+        check(&self.ft, Quantity::DfDt)?;
+        self.lu_h = f64::NAN;
+        Ok(())
+    }
+}
+
+impl<const N: usize> Stepper<N> for Rodas4<N> {
+    const ORDER: i32 = 4;
+
+    #[inline]
+    fn start<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        stats: &mut Stats,
+    ) -> Result<(), Bad> {
+        self.eval_point(sys, t, y, stats)
+    }
+
+    #[inline]
+    fn f0(&self) -> &SVector<f64, N> {
+        &self.f0
+    }
+
+    #[inline]
+    fn attempt<S: System<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        h: f64,
+        rtol: f64,
+        atol: f64,
+        stats: &mut Stats,
+    ) -> Trial {
+        // E = I/(h γ) - J, factorised once per distinct h.
+        if self.lu_h != h {
+            stats.lu_decomps += 1;
+            if !self.lu.factor_shifted(&self.jac, 1.0 / (h * GAMMA)) {
+                self.lu_h = f64::NAN;
+                return Trial::Singular;
+            }
+            self.lu_h = h;
+        }
+        let lu = &self.lu;
+        let inv_h = 1.0 / h;
+        macro_rules! rhs {
+            ($dt:expr, $y:expr) => {{
+                let f = sys.rhs($dt, &$y);
+                stats.rhs_evals += 1;
+                if let Err(b) = check(&f, Quantity::Rhs) {
+                    return Trial::NonFinite(b);
+                }
+                f
+            }};
+        }
+        let solve = |mut b: SVector<f64, N>| {
+            lu.solve_mut(&mut b);
+            b
+        };
+        let ft = &self.ft;
+
+        let k1 = solve(self.f0 + ft * (h * D1));
+        let f = rhs!(t + C2 * h, y + k1 * A21);
+        let k2 = solve(f + ft * (h * D2) + k1 * (C21 * inv_h));
+        let f = rhs!(t + C3 * h, y + k1 * A31 + k2 * A32);
+        let k3 = solve(f + ft * (h * D3) + (k1 * C31 + k2 * C32) * inv_h);
+        let f = rhs!(t + C4 * h, y + k1 * A41 + k2 * A42 + k3 * A43);
+        let k4 = solve(f + ft * (h * D4) + (k1 * C41 + k2 * C42 + k3 * C43) * inv_h);
+        let y5 = y + k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54;
+        let f = rhs!(t + h, y5);
+        let k5 = solve(f + (k1 * C51 + k2 * C52 + k3 * C53 + k4 * C54) * inv_h);
+        // Embedded (3rd-order) solution, then the 4th-order one.
+        let y6 = y5 + k5;
+        let f = rhs!(t + h, y6);
+        let k6 = solve(f + (k1 * C61 + k2 * C62 + k3 * C63 + k4 * C64 + k5 * C65) * inv_h);
+        let y_new = y6 + k6;
+        if let Err(b) = check(&y_new, Quantity::State) {
+            // Finite stages but an overflowing sum: treat like a non-finite stage.
+            return Trial::NonFinite(b);
+        }
+        self.k = [k1, k2, k3, k4, k5];
+        self.y_old = *y;
+        self.y_new = y_new;
+        Trial::Done {
+            err: error_norm(&k6, y, &y_new, rtol, atol),
+        }
+    }
+
+    #[inline]
+    fn y_new(&self) -> &SVector<f64, N> {
+        &self.y_new
+    }
+
+    #[inline]
+    fn dense(&self, theta: f64) -> SVector<f64, N> {
+        let [k1, k2, k3, k4, k5] = &self.k;
+        let c2 = k1 * D21 + k2 * D22 + k3 * D23 + k4 * D24 + k5 * D25;
+        let c3 = k1 * D31 + k2 * D32 + k3 * D33 + k4 * D34 + k5 * D35;
+        let th1 = 1.0 - theta;
+        self.y_old * th1 + (self.y_new + (c2 + c3 * theta) * th1) * theta
+    }
+
+    #[inline]
+    fn advance<S: System<N>>(&mut self, sys: &S, t_new: f64, stats: &mut Stats) -> Result<(), Bad> {
+        let y = self.y_new;
+        self.eval_point(sys, t_new, &y, stats)
+    }
+
+    #[inline]
+    fn h_accepted(&mut self, h: f64, err: f64) -> f64 {
+        // rodas.f: FAC = max(FAC2, min(FAC1, err^(1/4) / SAFE)), h_new = h / FAC.
+        let mut fac = (err.powf(0.25) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+        if self.n_acc > 0 {
+            // Predictive controller of Gustafsson.
+            let facgus = (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
+            fac = fac.max(facgus.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN));
+        }
+        self.n_acc += 1;
+        self.h_acc = h;
+        self.err_acc = err.max(1e-2);
+        h / fac
+    }
+
+    #[inline]
+    fn h_rejected(&mut self, h: f64, err: f64) -> f64 {
+        h / (err.powf(0.25) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::driver::testing::fixed_steps;
+    use super::super::test_problems::*;
+    use super::super::{integrate, Method, NoEvents, Settings, Stats};
+    use super::*;
+
+    #[test]
+    fn exponential_decay_meets_tolerance() {
+        let sys = ExpDecay { lambda: 1.0 };
+        for rtol in [1e-4, 1e-7, 1e-10] {
+            let s = Settings::new(rtol, rtol * 1e-3, 100_000, f64::INFINITY).unwrap();
+            let mut stats = Stats::default();
+            let seg = integrate(
+                Method::Rodas4,
+                &sys,
+                &NoEvents,
+                0.0,
+                sys.y0(),
+                5.0,
+                &s,
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap();
+            assert_eq!(seg.t, 5.0);
+            let rel = ((seg.y - sys.exact(5.0)).amax()) / sys.exact(5.0).amax();
+            assert!(rel < 30.0 * rtol, "rtol {rtol}: relative error {rel}");
+            // One Jacobian per accepted step (+ the start), one LU per attempt.
+            assert_eq!(stats.jac_evals, stats.steps + 1);
+            assert_eq!(stats.lu_decomps, stats.steps + stats.rejected);
+        }
+    }
+
+    #[test]
+    fn harmonic_oscillator_energy_and_phase() {
+        let sys = Oscillator { omega: 2.0 };
+        let s = Settings::new(1e-9, 1e-12, 100_000, f64::INFINITY).unwrap();
+        let mut stats = Stats::default();
+        let mut max_drift: f64 = 0.0;
+        let e0 = sys.energy(&sys.y0());
+        let t_end = 20.0;
+        let seg = integrate(
+            Method::Rodas4,
+            &sys,
+            &NoEvents,
+            0.0,
+            sys.y0(),
+            t_end,
+            &s,
+            None,
+            &mut stats,
+            |_, y| max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0),
+        )
+        .unwrap();
+        let err = (seg.y - sys.exact(t_end)).amax();
+        assert!(err < 1e-6, "error {err}");
+        assert!(max_drift < 1e-7, "energy drift {max_drift}");
+        println!(
+            "rodas4 oscillator: {} steps, err {err:.2e}, drift {max_drift:.2e}",
+            stats.steps
+        );
+    }
+
+    /// Observed orders with fixed steps: 4 at the step ends (a nonlinear system, a
+    /// non-autonomous problem exercising the df/dt terms, and a linear oscillator), and 4 for
+    /// the dense output (its local error is O(h^4), like the propagated global error).
+    #[test]
+    fn order_of_convergence() {
+        let hs = [0.1, 0.05, 0.025, 0.0125];
+        let runs = [
+            ("cubic", run_fixed(&Cubic, &hs.map(|h| h / 2.0), 0.5)),
+            ("gaussian", run_fixed(&Gaussian, &hs, 2.0)),
+            (
+                "oscillator",
+                run_fixed(&Oscillator { omega: 1.0 }, &hs, 2.0),
+            ),
+        ];
+        for (name, (errs, derrs)) in runs {
+            let orders = observed_orders(&errs);
+            let dorders = observed_orders(&derrs);
+            println!("rodas4 {name}: errors {errs:?} orders {orders:.2?}");
+            println!("rodas4 {name}: dense errors {derrs:?} orders {dorders:.2?}");
+            for p in orders {
+                assert!((p - 4.0).abs() < 0.5, "{name}: order {p}");
+            }
+            for p in dorders {
+                assert!((p - 4.0).abs() < 0.5, "{name}: dense order {p}");
+            }
+        }
+    }
+
+    fn run_fixed<const N: usize, P: TestProblem<N>>(
+        p: &P,
+        hs: &[f64],
+        t_end: f64,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let mut errs = vec![];
+        let mut derrs = vec![];
+        for &h in hs {
+            let n = (t_end / h).round() as usize;
+            let (y, de) = fixed_steps(&mut Rodas4::new(), p, 0.0, p.y0(), h, n, |t| p.exact(t));
+            errs.push((y - p.exact(t_end)).amax());
+            derrs.push(de);
+        }
+        (errs, derrs)
+    }
+
+    /// y' = A y with eigenvalues -1 and -1e4: Rodas4 needs few steps, Dopri5 is bound by its
+    /// stability region (|h λ| <~ 3.3) to thousands.
+    #[test]
+    fn stiff_linear_system() {
+        let sys = StiffLinear {
+            lambda_slow: -1.0,
+            lambda_fast: -1e4,
+        };
+        // rtol = atol = 1e-6 (the solution starts at O(1)): Rodas4 takes 69 steps (+2 rejected);
+        // with atol = 1e-9 (pure relative control as the solution decays to 5e-5) 125.
+        let s = Settings::new(1e-6, 1e-6, 1_000_000, f64::INFINITY).unwrap();
+        let mut counts = vec![];
+        for method in [Method::Rodas4, Method::Dopri5] {
+            let mut stats = Stats::default();
+            let seg = integrate(
+                method,
+                &sys,
+                &NoEvents,
+                0.0,
+                sys.y0(),
+                10.0,
+                &s,
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap();
+            let err = (seg.y - sys.exact(10.0)).amax();
+            assert!(err < 1e-6, "{method:?}: error {err}");
+            println!("stiff linear, {method:?}: {stats:?}, error {err:.2e}");
+            counts.push(stats.steps + stats.rejected);
+        }
+        assert!(counts[0] < 100, "Rodas4 took {} steps", counts[0]);
+        assert!(counts[1] > 10_000, "Dopri5 took only {} steps", counts[1]);
+    }
+}
+
+#[cfg(test)]
+mod perf {
+    use nalgebra::{SMatrix, SVector};
+
+    use super::super::{integrate, Method, NoEvents, Settings, Stats, System};
+
+    const M: usize = 13;
+
+    /// A 13-state stiff nonlinear chain (rates log-spaced 1 .. 1e4, quadratic coupling), the
+    /// size of the pneumatic model.
+    struct Chain {
+        lambda: [f64; M],
+    }
+
+    impl System<M> for Chain {
+        fn rhs(&self, t: f64, y: &SVector<f64, M>) -> SVector<f64, M> {
+            let mut f = SVector::zeros();
+            for i in 0..M {
+                let prev = if i == 0 { (3.0 * t).sin() } else { y[i - 1] };
+                f[i] = self.lambda[i] * (prev - y[i]) - 0.5 * y[i] * y[i];
+            }
+            f
+        }
+        fn jacobian(&self, _t: f64, y: &SVector<f64, M>) -> SMatrix<f64, M, M> {
+            let mut j = SMatrix::zeros();
+            for i in 0..M {
+                j[(i, i)] = -self.lambda[i] - y[i];
+                if i > 0 {
+                    j[(i, i - 1)] = self.lambda[i];
+                }
+            }
+            j
+        }
+        fn dfdt(&self, t: f64, _y: &SVector<f64, M>) -> SVector<f64, M> {
+            let mut d = SVector::zeros();
+            d[0] = self.lambda[0] * 3.0 * (3.0 * t).cos();
+            d
+        }
+    }
+
+    /// Timing smoke test: `cargo test -p recovol-model --lib perf -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn chain_13_timing() {
+        let mut lambda = [0.0; M];
+        for (i, l) in lambda.iter_mut().enumerate() {
+            *l = 10f64.powf(4.0 * i as f64 / (M - 1) as f64);
+        }
+        let sys = Chain { lambda };
+        let s = Settings::new(1e-7, 1e-9, 1_000_000, f64::INFINITY).unwrap();
+        let only = std::env::var("ODE_PERF_METHOD").unwrap_or_default();
+        for method in [Method::Rodas4, Method::Dopri5] {
+            if !only.is_empty() && !format!("{method:?}").eq_ignore_ascii_case(&only) {
+                continue;
+            }
+            let mut stats = Stats::default();
+            let reps: usize = std::env::var("ODE_PERF_REPS")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(if method == Method::Rodas4 { 200 } else { 5 });
+            let t0 = std::time::Instant::now();
+            for _ in 0..reps {
+                stats = Stats::default();
+                let seg = integrate(
+                    method,
+                    &sys,
+                    &NoEvents,
+                    0.0,
+                    SVector::repeat(0.5),
+                    1.0,
+                    &s,
+                    None,
+                    &mut stats,
+                    |_, _| {},
+                )
+                .unwrap();
+                std::hint::black_box(seg);
+            }
+            let dt = t0.elapsed().as_secs_f64() / reps as f64;
+            println!(
+                "{method:?}: {:.1} us per run, {:.2} us per step, {stats:?}",
+                dt * 1e6,
+                dt * 1e6 / (stats.steps + stats.rejected) as f64
+            );
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Validated plant parameters, SI units throughout (pressures absolute).
+//!
+//! `config.rs` turns a TOML file (with unit strings) into these values; the plant in
+//! `plant.rs` reads only these. Field names carry their unit so a reader never guesses.
+
+use serde::Serialize;
+
+use crate::orifice::Orifice;
+
+/// Air as an ideal gas (MODEL.md "Chambers").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Gas {
+    /// k, the ratio of specific heats (1.4 for air).
+    pub adiabatic_index: f64,
+    /// R in J/(kg K) (287.05 for air).
+    pub gas_constant_j_kg_k: f64,
+}
+
+impl Default for Gas {
+    fn default() -> Self {
+        Gas {
+            adiabatic_index: 1.4,
+            gas_constant_j_kg_k: 287.05,
+        }
+    }
+}
+
+/// `[machine]`: the moving table as the cylinder sees it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Machine {
+    /// Reduced moving mass m (the paper's 34 kg), kg.
+    pub mass_kg: f64,
+    /// Dry (Coulomb) friction P0, N; also the static friction.
+    pub dry_friction_n: f64,
+    /// Viscous friction coefficient k_v, N s/m.
+    pub viscous_friction_n_s_m: f64,
+    /// Constant load force opposing the stroke, N (default 0).
+    pub load_force_n: f64,
+    /// Machine coordinate of the piston's start, m (default 0): every position in
+    /// configs and results is `coordinate_offset_m + piston displacement`.
+    pub coordinate_offset_m: f64,
+}
+
+/// `[cylinder]`: geometry and rating.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Cylinder {
+    pub bore_m: f64,
+    pub rod_m: f64,
+    pub stroke_m: f64,
+    /// V01, the piston-side dead volume, m^3.
+    pub dead_volume_work_m3: f64,
+    /// V02, the rod-side dead volume, m^3.
+    pub dead_volume_exhaust_m3: f64,
+    /// p_E0, the exhaust cavity's pressure at the start, Pa (default: ambient).
+    pub initial_pressure_exhaust_pa: f64,
+    /// Highest pressure the cylinder is rated for, Pa absolute (default 10 barg).
+    pub rated_pressure_pa: f64,
+}
+
+impl Cylinder {
+    /// Piston area F_p = pi D^2 / 4, m^2.
+    pub fn piston_area_m2(&self) -> f64 {
+        std::f64::consts::PI * self.bore_m * self.bore_m / 4.0
+    }
+    /// Annular rod-side area F_R = F_p - pi d^2 / 4, m^2.
+    pub fn rod_side_area_m2(&self) -> f64 {
+        self.piston_area_m2() - std::f64::consts::PI * self.rod_m * self.rod_m / 4.0
+    }
+}
+
+/// A reservoir at fixed state: the supply line or the atmosphere.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Reservoir {
+    pub pressure_pa: f64,
+    pub temperature_k: f64,
+}
+
+/// `[lines]`: the three pneumatic lines of MODEL.md.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Lines {
+    /// Line 1, supply S -> working cavity W.
+    pub supply: Orifice,
+    /// Line 2, exhaust cavity E -> atmosphere B.
+    pub exhaust: Orifice,
+    /// Line 3, exhaust cavity E <-> additional volume A (defaults to the exhaust line).
+    pub recovery: Orifice,
+}
+
+/// Where the additional volume's precharge comes from (MODEL.md "Air drawn").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PrechargeSource {
+    /// Left by the previous deceleration: costs no supply air.
+    Recovered,
+    /// Filled from the supply before the stroke: needs p_PB <= p_M.
+    Supply,
+}
+
+/// How line 3 connects E and A after the switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Connection {
+    /// Line 3 is an orifice like the others (default).
+    Orifice,
+    /// The paper's closed form, eq 8 (for comparison with its theory column).
+    PaperEq8,
+}
+
+/// `[recovery]`: the design settings of the back-pressure brake.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Recovery {
+    /// V_A, m^3.
+    pub volume_m3: f64,
+    /// p_PB, Pa absolute.
+    pub precharge_pa: f64,
+    /// x_SP in machine coordinates (offset included), m.
+    pub switch_at_m: f64,
+    pub precharge_source: PrechargeSource,
+    pub connection: Connection,
+    /// Fixed delay between reaching x_SP and the valves switching, s.
+    pub valve_delay_s: f64,
+}
+
+/// `[heat]`: optional wall heat exchange (off unless the table is present).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Heat {
+    /// Heat transfer coefficient h, W/(m^2 K).
+    pub coefficient_w_m2_k: f64,
+    /// Wall temperature, K (default: ambient).
+    pub wall_temperature_k: f64,
+}
+
+/// `[solver]`: integrator settings.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Solver {
+    /// Relative tolerance (default 1e-7).
+    pub rtol: f64,
+    /// Absolute tolerance on the scaled state (default 1e-9).
+    pub atol: f64,
+    /// Step budget for one stroke (default 100_000): beyond it the run is an error.
+    pub max_steps: usize,
+    /// Width of the band below sigma = 1 where orifice laws are linearised (default 1e-3).
+    pub linear_band: f64,
+    /// Longest simulated time of one stroke, s (default 10 s): a stroke still moving then is an error.
+    pub max_time_s: f64,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver {
+            rtol: 1e-7,
+            atol: 1e-9,
+            max_steps: 100_000,
+            linear_band: 1e-3,
+            max_time_s: 10.0,
+        }
+    }
+}
+
+/// A closed interval `[lo, hi]` in SI units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Bounds {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// `[design.limits]`: what the machine tolerates (all optional).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Limits {
+    /// Highest allowed pressure in the exhaust cavity and the additional volume, Pa absolute.
+    pub peak_pressure_pa: Option<f64>,
+    /// Highest allowed deceleration magnitude, m/s^2.
+    pub peak_deceleration_m_s2: Option<f64>,
+    /// Longest allowed time from start to stop, s.
+    pub stroke_time_s: Option<f64>,
+    /// The table must hold at the stop (no rebound).
+    pub must_hold: bool,
+}
+
+/// `[design]`: the inverse problem's target and search box.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Design {
+    /// Target stop coordinate (machine coordinates), m.
+    pub target_x_m: f64,
+    /// Allowed |x_stop - target|, m.
+    pub tolerance_m: f64,
+    pub precharge_pa: Bounds,
+    pub volume_m3: Bounds,
+    /// Switching coordinate bounds (machine coordinates), m.
+    pub switch_at_m: Bounds,
+    pub limits: Limits,
+}
+
+/// `[economics]`: what a stroke's air costs (for reports).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Economics {
+    pub cycles_per_hour: f64,
+    /// Compressor specific energy, kWh per normal m^3 (ISO 8778).
+    pub specific_energy_kwh_nm3: f64,
+    /// Price of electrical energy, currency units per kWh.
+    pub energy_price_per_kwh: f64,
+    /// Currency label (e.g. "EUR").
+    pub currency: String,
+    /// Operating hours per year.
+    pub hours_per_year: f64,
+}
+
+/// `[calibration]`: bounds for `recovol calibrate`, keyed by config key path.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Calibration {
+    /// (key path, bounds in SI) in the order the config lists them.
+    pub bounds: Vec<(String, Bounds)>,
+}
+
+/// Everything a stroke simulation (and the inverse problems on it) needs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Params {
+    pub machine: Machine,
+    pub cylinder: Cylinder,
+    pub supply: Reservoir,
+    pub ambient: Reservoir,
+    pub lines: Lines,
+    pub recovery: Recovery,
+    pub gas: Gas,
+    pub heat: Option<Heat>,
+    pub solver: Solver,
+    pub design: Option<Design>,
+    pub economics: Option<Economics>,
+    pub calibration: Option<Calibration>,
+}

@@ -1,0 +1,693 @@
+//! The plant's right-hand side: three adiabatic chambers, three lines and the table's motion
+//! (MODEL.md "Chambers", "Motion"), with the analytic Jacobian the Rosenbrock method needs.
+//!
+//! The state is scaled to order one (pressures by the supply pressure, masses by each chamber's
+//! mass at supply pressure, energies by `p_M V_W(s)`), so one scalar `atol` fits every component.
+//! Dry friction is a mode (`Motion`), never a `signum(v)` in the right-hand side; the valves'
+//! state is a `Phase`. Both are switched by events in `stroke.rs`.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::ode::{Events, System, MAX_EVENTS};
+use crate::orifice::{Flow, PreparedOrifice};
+use crate::params::{Connection, Params};
+
+/// Number of state components.
+pub const N: usize = 14;
+/// The (scaled) state vector.
+pub type State = SVector<f64, N>;
+/// Jacobian of the scaled right-hand side.
+pub type Jacobian = SMatrix<f64, N, N>;
+
+/// Piston displacement x, m.
+pub const X: usize = 0;
+/// Velocity v, m/s.
+pub const V: usize = 1;
+/// Working cavity pressure and mass.
+pub const PW: usize = 2;
+pub const MW: usize = 3;
+/// Exhaust cavity pressure and mass.
+pub const PE: usize = 4;
+pub const ME: usize = 5;
+/// Additional volume pressure and mass.
+pub const PA: usize = 6;
+pub const MA: usize = 7;
+/// Quadratures: mass through line 1 (S -> W), friction work, enthalpy in through line 1,
+/// enthalpy out through line 2, heat into the chambers, mass out through line 2 (E -> B).
+pub const MSUP: usize = 8;
+pub const WFR: usize = 9;
+pub const H1: usize = 10;
+pub const H2: usize = 11;
+pub const QH: usize = 12;
+pub const M2: usize = 13;
+
+/// Number of "core" components the dynamics depend on (the quadratures feed nothing back).
+const C: usize = 8;
+type Grad = SVector<f64, C>;
+
+#[inline]
+fn unit(i: usize) -> Grad {
+    let mut g = Grad::zeros();
+    g[i] = 1.0;
+    g
+}
+
+/// Which lines are open.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Lines 1 (S -> W) and 2 (E -> B) open, line 3 closed.
+    Drive,
+    /// Lines 1 and 2 closed, line 3 (E <-> A) open: the brake.
+    Brake,
+}
+
+/// The friction mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Motion {
+    /// At rest, held by static friction.
+    Stick,
+    /// Sliding towards the stroke end (v > 0).
+    Forward,
+    /// Sliding back towards the start (v < 0).
+    Backward,
+}
+
+/// The paper's eq 8 closed form after the switch: E and A compressed as two isentropic
+/// parcels sharing one pressure, `p^(1/k) = c / (V_E(x) + V_A)`, with x_SP (not x) in `c`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eq8 {
+    /// V_E(x_SP) p_E,SP^(1/k) + V_A p_PB^(1/k).
+    pub c: f64,
+    pub p_e_sp: f64,
+    pub t_e_sp: f64,
+    pub p_a_sp: f64,
+    pub t_a_sp: f64,
+}
+
+/// What an event function watches.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum EventKind {
+    /// x reaches the switching point (piston coordinate, m).
+    SwitchAt(f64),
+    /// t reaches the delayed switching time, s.
+    SwitchTime(f64),
+    /// v returns to zero while sliding forward.
+    StopForward,
+    /// v returns to zero while sliding back.
+    StopBackward,
+    /// x reaches the stroke end.
+    EndOfStroke,
+    /// x returns to the start while sliding back.
+    StartReached,
+    /// Net pressure force exceeds static friction forward.
+    BreakawayForward,
+    /// Net pressure force exceeds static friction backward.
+    BreakawayBackward,
+}
+
+/// Physical quantities at one state, for outputs and event functions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Derived {
+    pub x_m: f64,
+    pub v_m_s: f64,
+    pub a_m_s2: f64,
+    pub p_w_pa: f64,
+    pub p_e_pa: f64,
+    pub p_a_pa: f64,
+    pub t_w_k: f64,
+    pub t_e_k: f64,
+    pub t_a_k: f64,
+    pub net_pressure_force_n: f64,
+}
+
+/// Constants of one plant, prepared once per stroke.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pub fp: f64,
+    pub fr: f64,
+    pub bore: f64,
+    pub x01: f64,
+    pub x02: f64,
+    pub stroke: f64,
+    pub mass: f64,
+    pub p0: f64,
+    pub kv: f64,
+    pub f_load: f64,
+    pub p_b: f64,
+    pub t_b: f64,
+    pub p_m: f64,
+    pub t_m: f64,
+    pub k: f64,
+    pub r: f64,
+    pub cp: f64,
+    pub v_a: f64,
+    pub line1: PreparedOrifice,
+    pub line2: PreparedOrifice,
+    pub line3: PreparedOrifice,
+    /// Heat transfer coefficient and wall temperature, when wall heat exchange is on.
+    pub heat: Option<(f64, f64)>,
+    /// Wall area of the additional volume (sphere of the same volume), m^2.
+    pub area_a: f64,
+    pub connection: Connection,
+    /// Physical value of one unit of each scaled state component.
+    pub scale: State,
+}
+
+impl Plant {
+    pub fn new(p: &Params) -> Plant {
+        let cyl = &p.cylinder;
+        let fp = cyl.piston_area_m2();
+        let fr = cyl.rod_side_area_m2();
+        let k = p.gas.adiabatic_index;
+        let r = p.gas.gas_constant_j_kg_k;
+        let band = p.solver.linear_band;
+        let x01 = cyl.dead_volume_work_m3 / fp;
+        let x02 = cyl.dead_volume_exhaust_m3 / fr;
+        let p_m = p.supply.pressure_pa;
+        let t_b = p.ambient.temperature_k;
+        let v_a = p.recovery.volume_m3;
+        let vw_max = fp * (x01 + cyl.stroke_m);
+        let ve_max = fr * (cyl.stroke_m + x02);
+        let m_ref = |v: f64| p_m * v / (r * t_b);
+        let mut scale = State::zeros();
+        scale[X] = cyl.stroke_m;
+        scale[V] = 1.0;
+        scale[PW] = p_m;
+        scale[MW] = m_ref(vw_max);
+        scale[PE] = p_m;
+        scale[ME] = m_ref(ve_max);
+        scale[PA] = p_m;
+        scale[MA] = m_ref(v_a);
+        scale[MSUP] = m_ref(vw_max);
+        scale[M2] = m_ref(ve_max);
+        for i in [WFR, H1, H2, QH] {
+            scale[i] = p_m * vw_max;
+        }
+        Plant {
+            fp,
+            fr,
+            bore: cyl.bore_m,
+            x01,
+            x02,
+            stroke: cyl.stroke_m,
+            mass: p.machine.mass_kg,
+            p0: p.machine.dry_friction_n,
+            kv: p.machine.viscous_friction_n_s_m,
+            f_load: p.machine.load_force_n,
+            p_b: p.ambient.pressure_pa,
+            t_b,
+            p_m,
+            t_m: p.supply.temperature_k,
+            k,
+            r,
+            cp: k * r / (k - 1.0),
+            v_a,
+            line1: p.lines.supply.prepare(&p.gas, band),
+            line2: p.lines.exhaust.prepare(&p.gas, band),
+            line3: p.lines.recovery.prepare(&p.gas, band),
+            heat: p
+                .heat
+                .as_ref()
+                .map(|h| (h.coefficient_w_m2_k, h.wall_temperature_k)),
+            area_a: (36.0 * std::f64::consts::PI).cbrt() * v_a.powf(2.0 / 3.0),
+            connection: p.recovery.connection,
+            scale,
+        }
+    }
+
+    /// Working cavity volume V_W(x), m^3.
+    #[inline]
+    pub fn vol_w(&self, x: f64) -> f64 {
+        self.fp * (self.x01 + x)
+    }
+
+    /// Exhaust cavity volume V_E(x), m^3.
+    #[inline]
+    pub fn vol_e(&self, x: f64) -> f64 {
+        self.fr * (self.stroke + self.x02 - x)
+    }
+
+    /// The physical state from the scaled one.
+    #[inline]
+    pub fn unscale(&self, y: &State) -> State {
+        y.component_mul(&self.scale)
+    }
+
+    /// The scaled state from the physical one.
+    #[inline]
+    pub fn rescale(&self, z: &State) -> State {
+        z.component_div(&self.scale)
+    }
+
+    /// The physical state at the start of a stroke (MODEL.md "The stroke, as events", 1).
+    pub fn initial_state(&self, p: &Params) -> State {
+        let mut z = State::zeros();
+        let p_w = self.p_b;
+        let p_e = p.cylinder.initial_pressure_exhaust_pa;
+        let p_a = p.recovery.precharge_pa;
+        z[PW] = p_w;
+        z[MW] = p_w * self.vol_w(0.0) / (self.r * self.t_b);
+        z[PE] = p_e;
+        z[ME] = p_e * self.vol_e(0.0) / (self.r * self.t_b);
+        z[PA] = p_a;
+        z[MA] = p_a * self.v_a / (self.r * self.t_b);
+        z
+    }
+
+    /// Net pressure force on the piston (positive forward), N, and its gradient.
+    #[inline]
+    fn net_force(&self, p_w: f64, p_e: f64) -> f64 {
+        p_w * self.fp - p_e * self.fr - self.p_b * (self.fp - self.fr) - self.f_load
+    }
+
+    /// Total internal energy of the gas in W, E and A, J (U = p V / (k - 1)).
+    pub fn internal_energy(&self, z: &State) -> f64 {
+        (z[PW] * self.vol_w(z[X]) + z[PE] * self.vol_e(z[X]) + z[PA] * self.v_a) / (self.k - 1.0)
+    }
+}
+
+/// One mode of the stroke: the valves' phase, the friction mode and the watched events.
+#[derive(Clone, Copy, Debug)]
+pub struct Mode<'a> {
+    pub plant: &'a Plant,
+    pub phase: Phase,
+    pub motion: Motion,
+    pub eq8: Option<Eq8>,
+    pub events: [Option<EventKind>; MAX_EVENTS],
+}
+
+/// The physical right-hand side and, when asked, its Jacobian (physical units).
+struct Eval {
+    dz: State,
+    jac: Jacobian,
+}
+
+impl<'a> Mode<'a> {
+    /// Exhaust-side pressure p_E and its x-derivative under eq 8, or the state's own.
+    #[inline]
+    fn exhaust_pressure(&self, z: &State) -> (f64, f64) {
+        match (self.phase, self.eq8) {
+            (Phase::Brake, Some(e)) => {
+                let pl = self.plant;
+                let vt = pl.vol_e(z[X]) + pl.v_a;
+                let p = (e.c / vt).powf(pl.k);
+                (p, pl.k * p * pl.fr / vt)
+            }
+            _ => (z[PE], 0.0),
+        }
+    }
+
+    /// Physical quantities at the (physical) state `z`.
+    pub fn derived(&self, z: &State) -> Derived {
+        let pl = self.plant;
+        let x = z[X];
+        let (p_e, _) = self.exhaust_pressure(z);
+        let (p_a, t_e, t_a) = match (self.phase, self.eq8) {
+            (Phase::Brake, Some(e)) => {
+                let ex = (pl.k - 1.0) / pl.k;
+                (
+                    p_e,
+                    e.t_e_sp * (p_e / e.p_e_sp).powf(ex),
+                    e.t_a_sp * (p_e / e.p_a_sp).powf(ex),
+                )
+            }
+            _ => (
+                z[PA],
+                z[PE] * pl.vol_e(x) / (z[ME] * pl.r),
+                z[PA] * pl.v_a / (z[MA] * pl.r),
+            ),
+        };
+        let f = pl.net_force(z[PW], p_e);
+        let a = match self.motion {
+            Motion::Stick => 0.0,
+            Motion::Forward => (f - pl.p0 - pl.kv * z[V]) / pl.mass,
+            Motion::Backward => (f + pl.p0 - pl.kv * z[V]) / pl.mass,
+        };
+        Derived {
+            x_m: x,
+            v_m_s: z[V],
+            a_m_s2: a,
+            p_w_pa: z[PW],
+            p_e_pa: p_e,
+            p_a_pa: p_a,
+            t_w_k: z[PW] * pl.vol_w(x) / (z[MW] * pl.r),
+            t_e_k: t_e,
+            t_a_k: t_a,
+            net_pressure_force_n: f,
+        }
+    }
+
+    /// dz/dt and (if `jac`) d(dz/dt)/dz, physical units. One function for both so the
+    /// physics is written once.
+    fn eval(&self, z: &State, jac: bool) -> Eval {
+        let pl = self.plant;
+        let (k, r) = (pl.k, pl.r);
+        let x = z[X];
+        let v = z[V];
+        let mut dz = State::zeros();
+        let mut j = Jacobian::zeros();
+
+        // Volumes and temperatures with their gradients over the core states.
+        let vw = pl.vol_w(x);
+        let ve = pl.vol_e(x);
+        let (pw, mw) = (z[PW], z[MW]);
+        let (pe, me) = (z[PE], z[ME]);
+        let (pa, ma) = (z[PA], z[MA]);
+        let tw = pw * vw / (mw * r);
+        let te = pe * ve / (me * r);
+        let ta = pa * pl.v_a / (ma * r);
+        let mut g_tw = Grad::zeros();
+        let mut g_te = Grad::zeros();
+        let mut g_ta = Grad::zeros();
+        if jac {
+            g_tw[X] = tw * pl.fp / vw;
+            g_tw[PW] = tw / pw;
+            g_tw[MW] = -tw / mw;
+            g_te[X] = -te * pl.fr / ve;
+            g_te[PE] = te / pe;
+            g_te[ME] = -te / me;
+            g_ta[PA] = ta / pa;
+            g_ta[MA] = -ta / ma;
+        }
+
+        let brake = self.phase == Phase::Brake;
+        let eq8 = brake && self.eq8.is_some();
+
+        // Line flows G (positive in the line's named direction) and upstream temperatures.
+        let zero = (Flow::default(), 0.0, Grad::zeros(), Grad::zeros());
+        // (flow, upstream temperature, grad G, grad T_up)
+        let (g1, tup1, gg1, gtup1) = if brake {
+            zero
+        } else {
+            let f = pl.line1.flow(pl.p_m, pl.t_m, pw, tw);
+            let gg = if jac {
+                f.dg_dp2 * unit(PW) + f.dg_dt2 * g_tw
+            } else {
+                Grad::zeros()
+            };
+            if f.g >= 0.0 {
+                (f, pl.t_m, gg, Grad::zeros())
+            } else {
+                (f, tw, gg, g_tw)
+            }
+        };
+        let (g2, tup2, gg2, gtup2) = if brake {
+            zero
+        } else {
+            let f = pl.line2.flow(pe, te, pl.p_b, pl.t_b);
+            let gg = if jac {
+                f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te
+            } else {
+                Grad::zeros()
+            };
+            if f.g >= 0.0 {
+                (f, te, gg, g_te)
+            } else {
+                (f, pl.t_b, gg, Grad::zeros())
+            }
+        };
+        let (g3, tup3, gg3, gtup3) = if !brake || eq8 {
+            zero
+        } else {
+            let f = pl.line3.flow(pe, te, pa, ta);
+            let gg = if jac {
+                f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te + f.dg_dp2 * unit(PA) + f.dg_dt2 * g_ta
+            } else {
+                Grad::zeros()
+            };
+            if f.g >= 0.0 {
+                (f, te, gg, g_te)
+            } else {
+                (f, ta, gg, g_ta)
+            }
+        };
+        let (g1, g2, g3) = (g1.g, g2.g, g3.g);
+
+        // Enthalpy flow terms sum(G_in T_in) - G_out T for each chamber.
+        let e1 = g1 * tup1; // into W through line 1
+        let e2 = g2 * tup2; // out of E through line 2
+        let e3 = g3 * tup3; // from E to A through line 3
+        let ge1 = if jac {
+            tup1 * gg1 + g1 * gtup1
+        } else {
+            Grad::zeros()
+        };
+        let ge2 = if jac {
+            tup2 * gg2 + g2 * gtup2
+        } else {
+            Grad::zeros()
+        };
+        let ge3 = if jac {
+            tup3 * gg3 + g3 * gtup3
+        } else {
+            Grad::zeros()
+        };
+
+        // Wall heat exchange: q = h A (T_wall - T), per chamber.
+        let (mut qw, mut qe, mut qa) = (0.0, 0.0, 0.0);
+        let (mut gqw, mut gqe, mut gqa) = (Grad::zeros(), Grad::zeros(), Grad::zeros());
+        if let Some((h, t_wall)) = pl.heat {
+            let pi_d = std::f64::consts::PI * pl.bore;
+            let aw = 2.0 * pl.fp + pi_d * (pl.x01 + x);
+            let ae = 2.0 * pl.fr + pi_d * (pl.stroke + pl.x02 - x);
+            qw = h * aw * (t_wall - tw);
+            qe = h * ae * (t_wall - te);
+            if !eq8 {
+                qa = h * pl.area_a * (t_wall - ta);
+            }
+            if jac {
+                gqw = -h * aw * g_tw + h * pi_d * (t_wall - tw) * unit(X);
+                gqe = -h * ae * g_te - h * pi_d * (t_wall - te) * unit(X);
+                if !eq8 {
+                    gqa = -h * pl.area_a * g_ta;
+                }
+            }
+        }
+
+        let (dx, v_eff) = match self.motion {
+            Motion::Stick => (0.0, 0.0),
+            _ => (v, v),
+        };
+
+        // Working cavity W: dp = (k R e + (k-1) q - k p dV/dt) / V.
+        let num_w = k * r * e1 + (k - 1.0) * qw - k * pw * pl.fp * v_eff;
+        dz[PW] = num_w / vw;
+        dz[MW] = g1;
+        // Exhaust cavity E and additional volume A (frozen under eq 8: closed form instead).
+        let num_e = k * r * (-e2 - e3) + (k - 1.0) * qe + k * pe * pl.fr * v_eff;
+        let num_a = k * r * e3 + (k - 1.0) * qa;
+        if !eq8 {
+            dz[PE] = num_e / ve;
+            dz[ME] = -g2 - g3;
+            dz[PA] = num_a / pl.v_a;
+            dz[MA] = g3;
+        }
+
+        // Motion.
+        let (p_e_force, dpe_dx) = self.exhaust_pressure(z);
+        let f = pl.net_force(pw, p_e_force);
+        let fric_sign = match self.motion {
+            Motion::Stick => 0.0,
+            Motion::Forward => 1.0,
+            Motion::Backward => -1.0,
+        };
+        dz[X] = dx;
+        if self.motion != Motion::Stick {
+            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) / pl.mass;
+        }
+
+        // Quadratures.
+        let fric = fric_sign * pl.p0 + pl.kv * v_eff;
+        dz[MSUP] = g1;
+        dz[WFR] = fric * v_eff;
+        dz[H1] = pl.cp * e1;
+        dz[H2] = pl.cp * e2;
+        dz[QH] = qw + qe + qa;
+        dz[M2] = g2;
+
+        if jac {
+            let set_row = |j: &mut Jacobian, row: usize, g: &Grad| {
+                for c in 0..C {
+                    j[(row, c)] = g[c];
+                }
+            };
+            let mv = if self.motion == Motion::Stick {
+                0.0
+            } else {
+                1.0
+            };
+            // W
+            let mut gnw = k * r * ge1 + (k - 1.0) * gqw;
+            gnw[PW] -= k * pl.fp * v_eff;
+            gnw[V] -= k * pw * pl.fp * mv;
+            let mut gdpw = gnw / vw;
+            gdpw[X] -= num_w / (vw * vw) * pl.fp;
+            set_row(&mut j, PW, &gdpw);
+            set_row(&mut j, MW, &gg1);
+            if !eq8 {
+                // E: d(1/V_E)/dx = +F_R / V_E^2.
+                let mut gne = -k * r * (ge2 + ge3) + (k - 1.0) * gqe;
+                gne[PE] += k * pl.fr * v_eff;
+                gne[V] += k * pe * pl.fr * mv;
+                let mut gdpe = gne / ve;
+                gdpe[X] += num_e / (ve * ve) * pl.fr;
+                set_row(&mut j, PE, &gdpe);
+                set_row(&mut j, ME, &(-gg2 - gg3));
+                let gna = k * r * ge3 + (k - 1.0) * gqa;
+                set_row(&mut j, PA, &(gna / pl.v_a));
+                set_row(&mut j, MA, &gg3);
+            }
+            if self.motion != Motion::Stick {
+                j[(X, V)] = 1.0;
+                let mut gf = Grad::zeros();
+                gf[PW] = pl.fp;
+                if eq8 {
+                    gf[X] = -pl.fr * dpe_dx;
+                } else {
+                    gf[PE] = -pl.fr;
+                }
+                gf[V] = -pl.kv;
+                set_row(&mut j, V, &(gf / pl.mass));
+                j[(WFR, V)] = fric_sign * pl.p0 + 2.0 * pl.kv * v;
+            }
+            set_row(&mut j, MSUP, &gg1);
+            set_row(&mut j, H1, &(pl.cp * ge1));
+            set_row(&mut j, H2, &(pl.cp * ge2));
+            set_row(&mut j, QH, &(gqw + gqe + gqa));
+            set_row(&mut j, M2, &gg2);
+        }
+        Eval { dz, jac: j }
+    }
+
+    /// Value of event function `kind` at the physical state `z`, time `t`.
+    fn event_value(&self, kind: EventKind, t: f64, z: &State) -> f64 {
+        let pl = self.plant;
+        match kind {
+            EventKind::SwitchAt(xs) => (z[X] - xs) / pl.stroke,
+            EventKind::SwitchTime(ts) => t - ts,
+            EventKind::StopForward => -z[V],
+            EventKind::StopBackward => z[V],
+            EventKind::EndOfStroke => (z[X] - pl.stroke) / pl.stroke,
+            EventKind::StartReached => -z[X] / pl.stroke,
+            EventKind::BreakawayForward | EventKind::BreakawayBackward => {
+                let (pe, _) = self.exhaust_pressure(z);
+                let f = pl.net_force(z[PW], pe);
+                let s = if kind == EventKind::BreakawayForward {
+                    1.0
+                } else {
+                    -1.0
+                };
+                (s * f - pl.p0) / (pl.p_m * pl.fp)
+            }
+        }
+    }
+}
+
+impl System<N> for Mode<'_> {
+    #[inline]
+    fn rhs(&self, _t: f64, y: &State) -> State {
+        let z = self.plant.unscale(y);
+        self.eval(&z, false).dz.component_div(&self.plant.scale)
+    }
+
+    fn jacobian(&self, _t: f64, y: &State) -> Jacobian {
+        let s = &self.plant.scale;
+        let z = self.plant.unscale(y);
+        let mut j = self.eval(&z, true).jac;
+        for r in 0..N {
+            for c in 0..N {
+                j[(r, c)] *= s[c] / s[r];
+            }
+        }
+        j
+    }
+}
+
+impl Events<N> for Mode<'_> {
+    fn count(&self) -> usize {
+        self.events.iter().take_while(|e| e.is_some()).count()
+    }
+
+    fn eval(&self, t: f64, y: &State, g: &mut [f64; MAX_EVENTS]) {
+        let z = self.plant.unscale(y);
+        for (gi, e) in g.iter_mut().zip(self.events.iter()) {
+            if let Some(kind) = e {
+                *gi = self.event_value(*kind, t, &z);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    pub(crate) fn sample_state(pl: &Plant, p: &Params) -> State {
+        let mut z = pl.initial_state(p);
+        z[X] = 0.13;
+        z[V] = 0.8;
+        z[PW] = 4.1e5;
+        z[MW] *= 2.3;
+        z[PE] = 2.2e5;
+        z[ME] *= 1.4;
+        z[PA] = 2.05e5;
+        z[MA] *= 0.8;
+        z
+    }
+
+    /// The analytic Jacobian agrees with central differences in every mode.
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let mut p = crate::testing::reference_params();
+        for heat in [false, true] {
+            p.heat = heat.then_some(crate::params::Heat {
+                coefficient_w_m2_k: 30.0,
+                wall_temperature_k: 300.0,
+            });
+            let pl = Plant::new(&p);
+            let z = sample_state(&pl, &p);
+            let eq8 = Eq8 {
+                c: 1e-3,
+                p_e_sp: 2e5,
+                t_e_sp: 300.0,
+                p_a_sp: 3e5,
+                t_a_sp: 293.0,
+            };
+            for phase in [Phase::Drive, Phase::Brake] {
+                for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
+                    for e8 in [None, Some(eq8)] {
+                        let m = Mode {
+                            plant: &pl,
+                            phase,
+                            motion,
+                            eq8: e8,
+                            events: [None; MAX_EVENTS],
+                        };
+                        let y = pl.rescale(&z);
+                        let ja = m.jacobian(0.0, &y);
+                        for c in 0..N {
+                            let h = 1e-6 * y[c].abs().max(1e-3);
+                            let mut yp = y;
+                            let mut ym = y;
+                            yp[c] += h;
+                            ym[c] -= h;
+                            let col = (m.rhs(0.0, &yp) - m.rhs(0.0, &ym)) / (2.0 * h);
+                            for r in 0..N {
+                                let err = (ja[(r, c)] - col[r]).abs();
+                                let tol = 1e-5 * (col[r].abs().max(ja[(r, c)].abs())) + 1e-6;
+                                assert!(
+                                    err <= tol,
+                                    "J[{r},{c}] {phase:?} {motion:?} eq8={} heat={heat}: analytic {} vs fd {}",
+                                    e8.is_some(),
+                                    ja[(r, c)],
+                                    col[r]
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,482 @@
+//! One stroke as a sequence of modes switched by events (MODEL.md "The stroke, as events"):
+//! stick until breakaway, drive, switch at x_SP (optionally after a valve delay), brake, stop.
+//! Also the air drawn, the throttled baseline and the savings (MODEL.md "Air drawn").
+
+use serde::Serialize;
+
+use crate::error::ModelError;
+use crate::ode::{self, Method, Segment, Settings, Stats, MAX_EVENTS};
+use crate::orifice::anr_density;
+use crate::params::{Connection, Params, PrechargeSource};
+use crate::plant::*;
+
+/// How a stroke ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// v returned to zero after the switch.
+    Stopped,
+    /// The piston reached the stroke end while still moving.
+    EndOfStroke,
+    /// The table never broke away.
+    NoMotion,
+}
+
+/// Which integrator each mode uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MethodChoice {
+    /// Dormand-Prince where the problem is not stiff, Rodas4 for the orifice-connected brake.
+    #[default]
+    Auto,
+    /// Rodas4 everywhere.
+    Rodas4,
+    /// Dormand-Prince everywhere.
+    Dopri5,
+}
+
+/// Options of one simulation that are not part of the machine.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SimOptions {
+    /// Record the trajectory at every accepted step and event.
+    pub trajectory: bool,
+    pub method: MethodChoice,
+}
+
+/// The result of `recovol simulate --json`: SI units, names carry the unit; null where a
+/// field does not apply.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SimResult {
+    pub outcome: Outcome,
+    /// Whether static friction holds the table at the stop (stopped only).
+    pub holds: Option<bool>,
+    /// Stop coordinate, machine coordinates (stopped only).
+    pub x_stop_m: Option<f64>,
+    pub t_stop_s: Option<f64>,
+    /// When the valves switched (null if they never did).
+    pub t_switch_s: Option<f64>,
+    pub v_max_m_s: f64,
+    /// Velocity at the stroke end (end_of_stroke only).
+    pub impact_velocity_m_s: Option<f64>,
+    pub peak_pressure_work_pa: f64,
+    /// Highest pressure in the exhaust cavity (and the additional volume once connected).
+    pub peak_pressure_exhaust_pa: f64,
+    pub peak_deceleration_m_s2: f64,
+    pub supply_air_kg: f64,
+    pub precharge_air_kg: f64,
+    /// Supply plus precharge air in normal litres (ISO 8778).
+    pub free_air_nl: f64,
+    /// The conventional throttled stroke over the same travel (stopped only).
+    pub baseline_air_kg: Option<f64>,
+    /// 1 - (supply + precharge) / baseline (stopped only).
+    pub savings: Option<f64>,
+    pub steps: usize,
+    pub rhs_evaluations: usize,
+}
+
+/// One row of `--trajectory`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Sample {
+    pub t_s: f64,
+    /// Machine coordinate.
+    pub x_m: f64,
+    pub v_m_s: f64,
+    pub a_m_s2: f64,
+    pub p_w_pa: f64,
+    pub p_e_pa: f64,
+    pub p_a_pa: f64,
+    pub t_w_k: f64,
+    pub t_e_k: f64,
+    pub t_a_k: f64,
+    pub supply_air_kg: f64,
+}
+
+/// What the tests and benchmarks check beyond the result.
+#[derive(Clone, Debug)]
+pub struct Diagnostics {
+    pub stats: Stats,
+    /// Physical state at the start and at the end.
+    pub initial_state: State,
+    pub final_state: State,
+    /// Piston displacement at the end, m.
+    pub x_end_m: f64,
+    pub t_end_s: f64,
+    /// Modes run (segments integrated).
+    pub segments: usize,
+    /// Energy balance: change of kinetic + internal energy minus the work and heat that crossed
+    /// the boundary, J (orifice connection only; NaN under eq 8).
+    pub energy_residual_j: f64,
+    /// Enthalpy that entered through line 1, J: the scale of the energy residual.
+    pub energy_in_j: f64,
+    /// Mass balance: change of the gas mass minus what the lines carried, kg.
+    pub mass_residual_kg: f64,
+    /// Total gas mass at the end, kg.
+    pub gas_mass_kg: f64,
+}
+
+/// A simulated stroke.
+#[derive(Clone, Debug)]
+pub struct Stroke {
+    pub result: SimResult,
+    pub diagnostics: Diagnostics,
+    /// Empty unless `SimOptions::trajectory`.
+    pub trajectory: Vec<Sample>,
+}
+
+/// Most segments (mode changes) one stroke may take before it is declared stuck in a
+/// stick-slip loop.
+const MAX_SEGMENTS: usize = 200;
+
+#[derive(Default)]
+struct Peaks {
+    v_max: f64,
+    p_w: f64,
+    p_e: f64,
+    decel: f64,
+}
+
+impl Peaks {
+    fn update(&mut self, d: &Derived, phase: Phase) {
+        self.v_max = self.v_max.max(d.v_m_s);
+        self.p_w = self.p_w.max(d.p_w_pa);
+        self.p_e = self.p_e.max(d.p_e_pa);
+        if phase == Phase::Brake {
+            self.p_e = self.p_e.max(d.p_a_pa);
+        }
+        self.decel = self.decel.max(-d.a_m_s2);
+    }
+}
+
+/// Simulate one stroke of `params`.
+pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+    let plant = Plant::new(params);
+    let settings = Settings::new(
+        params.solver.rtol,
+        params.solver.atol,
+        params.solver.max_steps,
+        params.solver.max_time_s,
+    )?;
+    let z0 = plant.initial_state(params);
+    let offset = params.machine.coordinate_offset_m;
+    let x_sp = params.recovery.switch_at_m - offset;
+    let delay = params.recovery.valve_delay_s;
+
+    let mut stats = Stats::default();
+    let mut peaks = Peaks::default();
+    let mut trajectory = Vec::new();
+    let mut t = 0.0;
+    let mut y = plant.rescale(&z0);
+    let mut h: Option<f64> = None;
+    let mut phase = Phase::Drive;
+    let mut eq8: Option<Eq8> = None;
+    let mut t_switch: Option<f64> = None;
+    // The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
+    let mut pending = if x_sp > 0.0 {
+        Some(EventKind::SwitchAt(x_sp))
+    } else {
+        Some(EventKind::SwitchTime(delay))
+    };
+    let mut motion = rest_motion(&plant, z0[PW], z0[PE]);
+    let mut segments = 0;
+
+    // The largest force the supply can ever produce: if it cannot beat static friction the
+    // table never moves (and integrating towards that equilibrium would take forever).
+    let max_force = (plant.p_m - plant.p_b) * plant.fp - plant.f_load;
+    let mut outcome = None;
+    if motion == Motion::Stick && max_force <= plant.p0 {
+        outcome = Some(Outcome::NoMotion);
+    }
+    let record = |mode: &Mode, t: f64, y: &State, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
+        let z = plant.unscale(y);
+        let d = mode.derived(&z);
+        peaks.update(&d, mode.phase);
+        if opts.trajectory {
+            traj.push(sample(&d, t, z[MSUP], offset));
+        }
+    };
+    let mut impact = None;
+
+    while outcome.is_none() {
+        if matches!(pending, Some(EventKind::SwitchTime(ts)) if ts <= t) {
+            // A switch due now (x_SP at the start, no delay).
+            let z = plant.unscale(&y);
+            eq8 = switch_state(&plant, &z);
+            phase = Phase::Brake;
+            t_switch = Some(t);
+            pending = None;
+        }
+        if phase == Phase::Brake && motion == Motion::Stick {
+            outcome = Some(Outcome::Stopped);
+            break;
+        }
+        segments += 1;
+        if segments > MAX_SEGMENTS {
+            return Err(ModelError::StickSlip {
+                segments: MAX_SEGMENTS,
+                t_s: t,
+                x_m: offset + plant.unscale(&y)[X],
+            });
+        }
+        let events = mode_events(phase, motion, pending);
+        let mode = Mode {
+            plant: &plant,
+            phase,
+            motion,
+            eq8,
+            events,
+        };
+        if segments == 1 {
+            record(&mode, t, &y, &mut peaks, &mut trajectory);
+        }
+        let method = match (opts.method, phase, params.recovery.connection) {
+            (MethodChoice::Rodas4, _, _) => Method::Rodas4,
+            (MethodChoice::Dopri5, _, _) => Method::Dopri5,
+            (MethodChoice::Auto, Phase::Brake, Connection::Orifice) => Method::Rodas4,
+            (MethodChoice::Auto, _, _) => Method::Dopri5,
+        };
+        let seg: Segment<N> = {
+            let peaks = &mut peaks;
+            let traj = &mut trajectory;
+            let mode_ref = &mode;
+            ode::integrate(
+                method,
+                &mode,
+                &mode,
+                t,
+                y,
+                params.solver.max_time_s,
+                &settings,
+                h,
+                &mut stats,
+                |ts, ys| record(mode_ref, ts, ys, peaks, traj),
+            )?
+        };
+        t = seg.t;
+        y = seg.y;
+        h = Some(seg.h_next);
+        let Some(i) = seg.event else {
+            return Err(ModelError::Timeout {
+                max_time_s: params.solver.max_time_s,
+                x_m: offset + plant.unscale(&y)[X],
+                v_m_s: plant.unscale(&y)[V],
+            });
+        };
+        let kind = events[i].expect("integrate reports only events in use");
+        match kind {
+            EventKind::SwitchAt(_) if delay > 0.0 => {
+                pending = Some(EventKind::SwitchTime(t + delay));
+            }
+            EventKind::SwitchAt(_) | EventKind::SwitchTime(_) => {
+                let z = plant.unscale(&y);
+                record(&mode, t, &y, &mut peaks, &mut trajectory);
+                eq8 = switch_state(&plant, &z);
+                phase = Phase::Brake;
+                t_switch = Some(t);
+                pending = None;
+                if motion == Motion::Stick {
+                    // Valves switched while the table was at rest: it stops where it is.
+                    let m = Mode {
+                        plant: &plant,
+                        phase,
+                        motion,
+                        eq8,
+                        events,
+                    };
+                    record(&m, t, &y, &mut peaks, &mut trajectory);
+                }
+                continue;
+            }
+            EventKind::StopForward | EventKind::StopBackward => {
+                y[V] = 0.0;
+                let z = plant.unscale(&y);
+                let (pe, _) = exhaust_of(&mode, &z);
+                motion = rest_motion(&plant, z[PW], pe);
+                if phase == Phase::Brake {
+                    motion = Motion::Stick;
+                    outcome = Some(Outcome::Stopped);
+                }
+            }
+            EventKind::EndOfStroke => {
+                impact = Some(plant.unscale(&y)[V]);
+                outcome = Some(Outcome::EndOfStroke);
+            }
+            EventKind::StartReached => {
+                y[X] = 0.0;
+                y[V] = 0.0;
+                motion = Motion::Stick;
+            }
+            EventKind::BreakawayForward => motion = Motion::Forward,
+            EventKind::BreakawayBackward => motion = Motion::Backward,
+        }
+        let m = Mode {
+            plant: &plant,
+            phase,
+            motion,
+            eq8,
+            events,
+        };
+        record(&m, t, &y, &mut peaks, &mut trajectory);
+    }
+
+    let outcome = outcome.unwrap_or(Outcome::NoMotion);
+    let z = plant.unscale(&y);
+    let final_mode = Mode {
+        plant: &plant,
+        phase,
+        motion,
+        eq8,
+        events: [None; MAX_EVENTS],
+    };
+    let d = final_mode.derived(&z);
+    if outcome == Outcome::NoMotion && segments == 0 {
+        record(&final_mode, t, &y, &mut peaks, &mut trajectory);
+    }
+    let holds = (outcome == Outcome::Stopped).then(|| d.net_pressure_force_n.abs() <= plant.p0);
+
+    let r = plant.r;
+    let supply_air_kg = z[MSUP];
+    let precharge_air_kg = match params.recovery.precharge_source {
+        PrechargeSource::Supply if params.recovery.precharge_pa > plant.p_b => {
+            (params.recovery.precharge_pa - plant.p_b) * plant.v_a / (r * plant.t_b)
+        }
+        _ => 0.0,
+    };
+    let drawn = supply_air_kg + precharge_air_kg;
+    let stopped = outcome == Outcome::Stopped;
+    let baseline = stopped
+        .then(|| (plant.p_m * plant.vol_w(z[X]) - plant.p_b * plant.vol_w(0.0)) / (r * plant.t_b));
+
+    // Balances (MODEL.md "Chambers"; energy per the first law over W + E + A).
+    let ke = |z: &State| 0.5 * plant.mass * z[V] * z[V];
+    let gas_mass = z[MW] + z[ME] + z[MA];
+    let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
+    let energy_residual = if eq8.is_some() {
+        f64::NAN
+    } else {
+        let de = ke(&z) + plant.internal_energy(&z) - ke(&z0) - plant.internal_energy(&z0);
+        let boundary =
+            z[H1] - z[H2] - z[WFR] - (plant.p_b * (plant.fp - plant.fr) + plant.f_load) * z[X]
+                + z[QH];
+        de - boundary
+    };
+
+    let result = SimResult {
+        outcome,
+        holds,
+        x_stop_m: stopped.then_some(offset + z[X]),
+        t_stop_s: stopped.then_some(t),
+        t_switch_s: t_switch,
+        v_max_m_s: peaks.v_max,
+        impact_velocity_m_s: impact,
+        peak_pressure_work_pa: peaks.p_w,
+        peak_pressure_exhaust_pa: peaks.p_e,
+        peak_deceleration_m_s2: peaks.decel,
+        supply_air_kg,
+        precharge_air_kg,
+        free_air_nl: drawn / anr_density(&params.gas) * 1000.0,
+        baseline_air_kg: baseline,
+        savings: baseline.map(|b| 1.0 - drawn / b),
+        steps: stats.steps,
+        rhs_evaluations: stats.rhs_evals,
+    };
+    Ok(Stroke {
+        result,
+        diagnostics: Diagnostics {
+            stats,
+            initial_state: z0,
+            final_state: z,
+            x_end_m: z[X],
+            t_end_s: t,
+            segments,
+            energy_residual_j: energy_residual,
+            energy_in_j: z[H1],
+            mass_residual_kg: mass_residual,
+            gas_mass_kg: gas_mass,
+        },
+        trajectory,
+    })
+}
+
+fn exhaust_of(mode: &Mode, z: &State) -> (f64, f64) {
+    let d = mode.derived(z);
+    (d.p_e_pa, d.p_a_pa)
+}
+
+/// The friction mode of a table at rest under pressures `p_w`, `p_e`.
+fn rest_motion(plant: &Plant, p_w: f64, p_e: f64) -> Motion {
+    let f = p_w * plant.fp - p_e * plant.fr - plant.p_b * (plant.fp - plant.fr) - plant.f_load;
+    if f > plant.p0 {
+        Motion::Forward
+    } else if f < -plant.p0 {
+        Motion::Backward
+    } else {
+        Motion::Stick
+    }
+}
+
+/// The eq 8 closed form's constants at the switch, when that connection is chosen.
+fn switch_state(plant: &Plant, z: &State) -> Option<Eq8> {
+    if plant.connection != Connection::PaperEq8 {
+        return None;
+    }
+    let inv_k = 1.0 / plant.k;
+    let ve = plant.vol_e(z[X]);
+    Some(Eq8 {
+        c: ve * z[PE].powf(inv_k) + plant.v_a * z[PA].powf(inv_k),
+        p_e_sp: z[PE],
+        t_e_sp: z[PE] * ve / (z[ME] * plant.r),
+        p_a_sp: z[PA],
+        t_a_sp: z[PA] * plant.v_a / (z[MA] * plant.r),
+    })
+}
+
+/// The events a mode watches.
+fn mode_events(
+    phase: Phase,
+    motion: Motion,
+    pending: Option<EventKind>,
+) -> [Option<EventKind>; MAX_EVENTS] {
+    let mut ev = [None; MAX_EVENTS];
+    let mut n = 0;
+    let mut push = |e: EventKind| {
+        ev[n] = Some(e);
+        n += 1;
+    };
+    match motion {
+        Motion::Stick => {
+            push(EventKind::BreakawayForward);
+            push(EventKind::BreakawayBackward);
+        }
+        Motion::Forward => {
+            push(EventKind::StopForward);
+            push(EventKind::EndOfStroke);
+        }
+        Motion::Backward => {
+            push(EventKind::StopBackward);
+            push(EventKind::StartReached);
+        }
+    }
+    if phase == Phase::Drive {
+        match (pending, motion) {
+            (Some(EventKind::SwitchAt(x)), Motion::Forward) => push(EventKind::SwitchAt(x)),
+            (Some(EventKind::SwitchTime(ts)), _) => push(EventKind::SwitchTime(ts)),
+            _ => {}
+        }
+    }
+    ev
+}
+
+fn sample(d: &Derived, t: f64, supply: f64, offset: f64) -> Sample {
+    Sample {
+        t_s: t,
+        x_m: offset + d.x_m,
+        v_m_s: d.v_m_s,
+        a_m_s2: d.a_m_s2,
+        p_w_pa: d.p_w_pa,
+        p_e_pa: d.p_e_pa,
+        p_a_pa: d.p_a_pa,
+        t_w_k: d.t_w_k,
+        t_e_k: d.t_e_k,
+        t_a_k: d.t_a_k,
+        supply_air_kg: supply,
+    }
+}

@@ -1,0 +1,122 @@
+//! The integrator's hot path does not allocate: a counting global allocator (this test binary
+//! only) sees no allocation on the integrating thread during `integrate`, however many steps.
+
+use std::alloc::{GlobalAlloc, Layout, System as SysAlloc};
+use std::cell::Cell;
+
+use nalgebra::{Matrix2, Vector2};
+use recovol_model::ode::{integrate, Events, Method, Settings, Stats, System, MAX_EVENTS};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { SysAlloc.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { SysAlloc.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { SysAlloc.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCS.with(|c| c.get())
+}
+
+/// x'' = -x.
+struct Oscillator;
+
+impl System<2> for Oscillator {
+    fn rhs(&self, _t: f64, y: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(y[1], -y[0])
+    }
+    fn jacobian(&self, _t: f64, _y: &Vector2<f64>) -> Matrix2<f64> {
+        Matrix2::new(0.0, 1.0, -1.0, 0.0)
+    }
+}
+
+/// x crossing a level far beyond reach (so it never fires but is evaluated every step), and
+/// the time reaching `t_stop` (fires once, exercising the root finder and dense output).
+struct Ev {
+    t_stop: f64,
+}
+
+impl Events<2> for Ev {
+    fn count(&self) -> usize {
+        2
+    }
+    fn eval(&self, t: f64, y: &Vector2<f64>, g: &mut [f64; MAX_EVENTS]) {
+        g[0] = y[0] - 10.0;
+        g[1] = t - self.t_stop;
+    }
+}
+
+#[test]
+fn integrate_does_not_allocate() {
+    // The counter works.
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 16]);
+    assert!(allocations() > before);
+    drop(v);
+
+    let settings = Settings::new(1e-10, 1e-12, 1_000_000, f64::INFINITY).unwrap();
+    for method in [Method::Dopri5, Method::Rodas4] {
+        for t_end in [10.0, 1000.0] {
+            let ev = Ev {
+                t_stop: 0.9 * t_end,
+            };
+            let mut stats = Stats::default();
+            let mut observed = 0usize;
+            let before = allocations();
+            let seg = integrate(
+                method,
+                &Oscillator,
+                &ev,
+                0.0,
+                Vector2::new(1.0, 0.0),
+                t_end,
+                &settings,
+                None,
+                &mut stats,
+                |_, _| observed += 1,
+            )
+            .unwrap();
+            let during = allocations() - before;
+            assert_eq!(seg.event, Some(1));
+            assert!(stats.steps > 100, "{stats:?}");
+            assert_eq!(
+                during, 0,
+                "{method:?} to t = {t_end}: {during} allocations in {} steps",
+                stats.steps
+            );
+            // The error path does not allocate either.
+            let tight = Settings::new(1e-10, 1e-12, 50, f64::INFINITY).unwrap();
+            let before = allocations();
+            let e = integrate(
+                method,
+                &Oscillator,
+                &ev,
+                0.0,
+                Vector2::new(1.0, 0.0),
+                t_end,
+                &tight,
+                None,
+                &mut stats,
+                |_, _| {},
+            );
+            assert!(e.is_err());
+            assert_eq!(allocations() - before, 0);
+        }
+    }
+}

@@ -1,0 +1,317 @@
+//! Physical claims of MODEL.md, each as a test that can fail.
+
+use recovol_model::params::{Connection, Params, PrechargeSource};
+use recovol_model::testing::reference_params;
+use recovol_model::{simulate, Outcome, SimOptions, Stroke};
+
+fn run(p: &Params) -> Stroke {
+    simulate(
+        p,
+        &SimOptions {
+            trajectory: true,
+            ..Default::default()
+        },
+    )
+    .expect("reference stroke simulates")
+}
+
+fn x_stop(p: &Params) -> f64 {
+    let s = simulate(p, &SimOptions::default()).expect("stroke simulates");
+    assert_eq!(s.result.outcome, Outcome::Stopped, "{:?}", s.result);
+    s.result.x_stop_m.unwrap()
+}
+
+#[test]
+fn reference_stroke_stops_inside_the_stroke() {
+    let s = run(&reference_params());
+    let r = &s.result;
+    assert_eq!(r.outcome, Outcome::Stopped);
+    let x = r.x_stop_m.unwrap();
+    assert!(x > 0.3 && x < 0.5, "x_stop = {x}");
+    assert!(r.t_switch_s.unwrap() < r.t_stop_s.unwrap());
+    assert!(r.v_max_m_s > 0.1);
+    assert!(r.supply_air_kg > 0.0);
+    let savings = r.savings.unwrap();
+    assert!(savings > 0.0 && savings < 1.0, "savings {savings}");
+}
+
+/// After the switch the working cavity is sealed: p V^k is constant (eq 7).
+#[test]
+fn sealed_working_cavity_is_isentropic() {
+    let p = reference_params();
+    let s = run(&p);
+    let k = p.gas.adiabatic_index;
+    let fp = p.cylinder.piston_area_m2();
+    let t_sw = s.result.t_switch_s.unwrap();
+    let pvk: Vec<f64> = s
+        .trajectory
+        .iter()
+        .filter(|q| q.t_s >= t_sw)
+        .map(|q| q.p_w_pa * (p.cylinder.dead_volume_work_m3 + fp * q.x_m).powf(k))
+        .collect();
+    assert!(pvk.len() > 5);
+    for v in &pvk {
+        assert!(
+            ((v - pvk[0]) / pvk[0]).abs() < 1e-8,
+            "p V^k drifted: {} vs {}",
+            v,
+            pvk[0]
+        );
+    }
+}
+
+/// While the exhaust cavity vents to the atmosphere its temperature follows eq 4:
+/// T_E = T_0E (p_E / p_0E)^((k-1)/k).
+#[test]
+fn venting_exhaust_follows_eq4() {
+    let p = reference_params();
+    let s = run(&p);
+    let k = p.gas.adiabatic_index;
+    let t_sw = s.result.t_switch_s.unwrap();
+    let p0 = p.cylinder.initial_pressure_exhaust_pa;
+    let t0 = p.ambient.temperature_k;
+    let mut n = 0;
+    for q in s
+        .trajectory
+        .iter()
+        .filter(|q| q.t_s < t_sw && q.p_e_pa > p0)
+    {
+        let expect = t0 * (q.p_e_pa / p0).powf((k - 1.0) / k);
+        assert!(
+            ((q.t_e_k - expect) / expect).abs() < 1e-7,
+            "T_E {} vs eq 4 {} at t = {}",
+            q.t_e_k,
+            expect,
+            q.t_s
+        );
+        n += 1;
+    }
+    assert!(n > 5, "too few venting samples: {n}");
+}
+
+/// Kinetic + internal energy change equals the enthalpy, work and heat across the boundary.
+#[test]
+fn energy_balance_closes() {
+    for heat in [false, true] {
+        let mut p = reference_params();
+        p.heat = heat.then_some(recovol_model::params::Heat {
+            coefficient_w_m2_k: 50.0,
+            wall_temperature_k: 293.15,
+        });
+        let d = run(&p).diagnostics;
+        let rel = d.energy_residual_j.abs() / d.energy_in_j;
+        assert!(rel < 1e-6, "energy residual {rel:e} relative (heat {heat})");
+    }
+}
+
+#[test]
+fn mass_balance_closes() {
+    let d = run(&reference_params()).diagnostics;
+    let rel = d.mass_residual_kg.abs() / d.gas_mass_kg;
+    assert!(rel < 1e-10, "mass residual {rel:e} relative");
+}
+
+/// x_stop converges as the tolerance tightens: successive differences shrink.
+#[test]
+fn x_stop_converges_with_rtol() {
+    let mut xs = Vec::new();
+    for rtol in [1e-4, 1e-6, 1e-8, 1e-10] {
+        let mut p = reference_params();
+        p.solver.rtol = rtol;
+        p.solver.atol = rtol * 1e-2;
+        xs.push(x_stop(&p));
+    }
+    let d: Vec<f64> = xs.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    assert!(d[1] < d[0] && d[2] < d[1], "differences {d:?} of {xs:?}");
+    assert!(d[2] < 1e-7, "{d:?}");
+}
+
+/// The result does not depend on the integrator used (Rodas4 vs DOPRI5 vs auto).
+#[test]
+fn methods_agree() {
+    use recovol_model::MethodChoice;
+    let p = reference_params();
+    let xs: Vec<f64> = [
+        MethodChoice::Auto,
+        MethodChoice::Rodas4,
+        MethodChoice::Dopri5,
+    ]
+    .iter()
+    .map(|&m| {
+        let s = simulate(
+            &p,
+            &SimOptions {
+                method: m,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        s.result.x_stop_m.unwrap()
+    })
+    .collect();
+    assert!(
+        (xs[0] - xs[1]).abs() < 1e-6 && (xs[0] - xs[2]).abs() < 1e-6,
+        "{xs:?}"
+    );
+}
+
+/// Table 2's trends: x_stop falls as p_PB rises; at a high precharge a larger volume stops
+/// earlier, at an atmospheric one later.
+#[test]
+fn table2_trends() {
+    let at = |pb: f64, va: f64| {
+        let mut p = reference_params();
+        p.recovery.precharge_pa = pb;
+        p.recovery.volume_m3 = va;
+        x_stop(&p)
+    };
+    for va in [42e-6, 84e-6] {
+        let xs: Vec<f64> = [101_325.0, 400e3, 700e3]
+            .iter()
+            .map(|&pb| at(pb, va))
+            .collect();
+        assert!(xs[0] > xs[1] && xs[1] > xs[2], "V_A {va}: {xs:?}");
+    }
+    assert!(at(700e3, 84e-6) < at(700e3, 42e-6));
+    assert!(at(101_325.0, 84e-6) > at(101_325.0, 42e-6));
+}
+
+/// As line 3 grows the orifice connection tends to instantaneous adiabatic mixing at the
+/// switch followed by isentropic compression of E + A (MODEL.md, line 3). The limit is
+/// computed here independently: a 2-state motion with closed-form pressures, RK4 on a fine grid.
+#[test]
+fn large_line3_tends_to_adiabatic_mixing() {
+    let base = reference_params();
+    let s = run(&base);
+    let t_sw = s.result.t_switch_s.unwrap();
+    let at_sw = s
+        .trajectory
+        .iter()
+        .find(|q| (q.t_s - t_sw).abs() < 1e-12)
+        .copied()
+        .expect("switch sample");
+    let k = base.gas.adiabatic_index;
+    let cyl = &base.cylinder;
+    let fp = cyl.piston_area_m2();
+    let fr = cyl.rod_side_area_m2();
+    let vw = |x: f64| cyl.dead_volume_work_m3 + fp * x;
+    let ve = |x: f64| cyl.dead_volume_exhaust_m3 + fr * (cyl.stroke_m - x);
+    let va = base.recovery.volume_m3;
+    let x_sp = at_sw.x_m;
+    // Mixing conserves internal energy: p_mix = (p_E V_E + p_A V_A) / (V_E + V_A).
+    let p_mix = (at_sw.p_e_pa * ve(x_sp) + at_sw.p_a_pa * va) / (ve(x_sp) + va);
+    let m = &base.machine;
+    let pb = base.ambient.pressure_pa;
+    let acc = |x: f64, v: f64| {
+        let pw = at_sw.p_w_pa * (vw(x_sp) / vw(x)).powf(k);
+        let pe = p_mix * ((ve(x_sp) + va) / (ve(x) + va)).powf(k);
+        (pw * fp - pe * fr - pb * (fp - fr) - m.dry_friction_n - m.viscous_friction_n_s_m * v)
+            / m.mass_kg
+    };
+    let (mut x, mut v, dt) = (x_sp, at_sw.v_m_s, 1e-6);
+    let limit = loop {
+        let (k1x, k1v) = (v, acc(x, v));
+        let (k2x, k2v) = (
+            v + 0.5 * dt * k1v,
+            acc(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v),
+        );
+        let (k3x, k3v) = (
+            v + 0.5 * dt * k2v,
+            acc(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v),
+        );
+        let (k4x, k4v) = (v + dt * k3v, acc(x + dt * k3x, v + dt * k3v));
+        let vn = v + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        let xn = x + dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+        if vn <= 0.0 {
+            break x + (xn - x) * v / (v - vn);
+        }
+        x = xn;
+        v = vn;
+    };
+    let mut gaps = Vec::new();
+    for factor in [1.0, 10.0, 100.0, 1000.0] {
+        let mut p = base.clone();
+        if let recovol_model::orifice::Orifice::MuF { area_m2, .. } = &mut p.lines.recovery {
+            *area_m2 *= factor;
+        }
+        gaps.push((x_stop(&p) - limit).abs());
+    }
+    assert!(
+        gaps.windows(2).all(|w| w[1] < w[0]),
+        "gaps {gaps:?} to the limit {limit}"
+    );
+    assert!(gaps[3] < 1e-4, "gaps {gaps:?}");
+}
+
+/// The paper's eq 8 closed form runs and lands near the orifice model (it is a different
+/// model: isentropic parcels without mixing loss).
+#[test]
+fn paper_eq8_connection_runs() {
+    let mut p = reference_params();
+    p.recovery.connection = Connection::PaperEq8;
+    let x8 = x_stop(&p);
+    let x = x_stop(&reference_params());
+    assert!((x8 - x).abs() < 0.05, "eq8 {x8} vs orifice {x}");
+}
+
+#[test]
+fn precharge_from_supply_costs_air() {
+    let mut p = reference_params();
+    let free = run(&p).result;
+    p.recovery.precharge_source = PrechargeSource::Supply;
+    let paid = run(&p).result;
+    let expect = (p.recovery.precharge_pa - p.ambient.pressure_pa) * p.recovery.volume_m3
+        / (p.gas.gas_constant_j_kg_k * p.ambient.temperature_k);
+    assert!((paid.precharge_air_kg - expect).abs() < 1e-15);
+    assert_eq!(free.precharge_air_kg, 0.0);
+    assert!(paid.savings.unwrap() < free.savings.unwrap());
+}
+
+#[test]
+fn outcomes_end_of_stroke_and_no_motion() {
+    let mut p = reference_params();
+    p.recovery.precharge_pa = 101_325.0;
+    p.recovery.switch_at_m = 0.45;
+    let r = run(&p).result;
+    assert_eq!(r.outcome, Outcome::EndOfStroke);
+    assert!(r.impact_velocity_m_s.unwrap() > 0.0);
+    assert!(r.x_stop_m.is_none());
+
+    let mut p = reference_params();
+    p.machine.dry_friction_n = 1e4;
+    let r = run(&p).result;
+    assert_eq!(r.outcome, Outcome::NoMotion);
+}
+
+/// A valve delay moves the switch later: the table travels further.
+#[test]
+fn valve_delay_shifts_the_switch() {
+    let x0 = x_stop(&reference_params());
+    let mut p = reference_params();
+    p.recovery.valve_delay_s = 0.01;
+    let s = run(&p);
+    assert!(s.result.x_stop_m.unwrap() > x0);
+}
+
+/// x_stop is smooth in the design: a fine scan of x_SP has no steps (second differences
+/// stay small relative to first differences).
+#[test]
+fn x_stop_is_smooth_in_switch_point() {
+    let xs: Vec<f64> = (0..21)
+        .map(|i| {
+            let mut p = reference_params();
+            p.recovery.switch_at_m = 0.035 + 1e-4 * i as f64;
+            x_stop(&p)
+        })
+        .collect();
+    let d1: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
+    let d2: Vec<f64> = d1.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    let mean = d1.iter().sum::<f64>() / d1.len() as f64;
+    assert!(mean > 0.0, "x_stop must rise with x_SP: {xs:?}");
+    for (i, dd) in d2.iter().enumerate() {
+        assert!(
+            *dd < 0.02 * mean.abs(),
+            "kink at {i}: {dd:e} vs slope {mean:e}; {d1:?}"
+        );
+    }
+}
