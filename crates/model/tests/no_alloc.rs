@@ -63,7 +63,7 @@ impl Events<2> for Ev {
 }
 
 #[test]
-fn integrate_does_not_allocate() {
+fn ode_integrate_does_not_allocate() {
     // The counter works.
     let before = allocations();
     let v = std::hint::black_box(vec![1u8; 16]);

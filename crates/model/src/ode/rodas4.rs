@@ -3,26 +3,29 @@
 //! error estimate is k_6 itself).
 //!
 //! Coefficients: METH = 1 of subroutine ROCOE in Hairer's rodas.f (E. Hairer & G. Wanner,
-//! "Solving Ordinary Differential Equations II", Sec. VI.4, 2nd ed. 1996, p. 452), transcribed
-//! from the KPP copy of rodas.f and cross-checked digit by digit against the C# port in
-//! wo80/mathnet-extensions `src/Numerics/OdeSolvers/Stiff/Rosenbrock4.cs`.
+//! "Solving Ordinary Differential Equations II", 2nd ed. 1996, Sec. IV.7; rodas.f cites p. 452
+//! for this set), transcribed from the copy of rodas.f shipped with KPP (the Kinetic
+//! PreProcessor) and checked digit by digit against the C# port in wo80/mathnet-extensions
+//! (`src/Numerics/OdeSolvers/Stiff/Rosenbrock4.cs`, "based on Fortran code RODAS").
+//! The order tests below would catch a mistyped digit.
 //!
 //! Formulation (as in rodas.f, with an analytic df/dt): with E = I/(h γ) - J, J = f_y(t, y),
 //! f_t = f_t(t, y),
 //!
 //!   E k_i = f(t + c_i h, y + Σ_j a_ij k_j) + Σ_j (c_ij / h) k_j + h d_i f_t,   i = 1..6,
 //!
-//! y_new = y + Σ a_6j k_j + k_6 (c_5 = c_6 = 1, d_5 = d_6 = 0). One LU of E per attempt.
+//! y_new = y + Σ a_6j k_j + k_6 (c_5 = c_6 = 1, d_5 = d_6 = 0). One LU of E per attempt; J
+//! and f at the step's start are reused when a step is rejected.
 //!
-//! Dense output: RODAS' own 3rd-order continuous extension (rodas.f CONTRO),
-//! y(t + θh) = (1-θ) y + θ (y_new + (1-θ)(Σ d2_j k_j + θ Σ d3_j k_j)). Chosen over cubic Hermite
-//! from (y, f, y_new, f_new) because it is built from the stages, so it inherits the method's
-//! behaviour on stiff components (a Hermite cubic uses f at the ends, which for a stiff
-//! component is a large number times a small deviation from the slow manifold), and it needs
-//! no f evaluation at the new point before an event is known to be there. Same cost otherwise
-//! (two extra vectors, formed only when an event fires).
+//! Dense output: RODAS' own 3rd-order continuous extension (rodas.f CONTRO; local error
+//! O(h^4)), y(t + θh) = (1-θ) y + θ (y_new + (1-θ)(Σ d2_j k_j + θ Σ d3_j k_j)). Chosen over a
+//! cubic Hermite from (y, f, y_new, f_new) because it is built from the stages, so it inherits
+//! the method's behaviour on stiff components (a Hermite cubic uses f at the ends, which for a
+//! stiff component is a large number times a small deviation from the slow manifold), and it
+//! needs no f evaluation at the new point before an event is known to be there. Same accuracy
+//! order otherwise, and its two extra vectors are formed only when an event fires.
 //!
-//! Step control as in rodas.f: safety 0.9, h_new/h in [1/6, 5], the predictive (Gustafsson)
+//! Step control as in rodas.f: safety 0.9, h_new/h in [1/5, 6], the predictive (Gustafsson)
 //! controller, and no growth on the step right after a rejection.
 
 // The coefficients keep every digit of rodas.f.
