@@ -151,6 +151,8 @@ pub struct Plant {
     pub connection: Connection,
     /// Physical value of one unit of each scaled state component.
     pub scale: State,
+    /// scale[c] / scale[r]: turns the physical Jacobian into the scaled one.
+    jac_scale: Jacobian,
 }
 
 impl Plant {
@@ -212,6 +214,7 @@ impl Plant {
             area_a: (36.0 * std::f64::consts::PI).cbrt() * v_a.powf(2.0 / 3.0),
             connection: p.recovery.connection,
             scale,
+            jac_scale: Jacobian::from_fn(|r, c| scale[c] / scale[r]),
         }
     }
 
@@ -276,12 +279,6 @@ pub struct Mode<'a> {
     pub events: [Option<EventKind>; MAX_EVENTS],
 }
 
-/// The physical right-hand side and, when asked, its Jacobian (physical units).
-struct Eval {
-    dz: State,
-    jac: Jacobian,
-}
-
 impl<'a> Mode<'a> {
     /// Exhaust-side pressure p_E and its x-derivative under eq 8, or the state's own.
     #[inline]
@@ -337,15 +334,16 @@ impl<'a> Mode<'a> {
         }
     }
 
-    /// dz/dt and (if `jac`) d(dz/dt)/dz, physical units. One function for both so the
-    /// physics is written once.
-    fn eval(&self, z: &State, jac: bool) -> Eval {
+    /// dz/dt and (if `jac_out` is given) d(dz/dt)/dz, physical units. One function for both
+    /// so the physics is written once; the Jacobian (zero on entry) is only touched when asked for.
+    #[inline]
+    fn eval(&self, z: &State, jac_out: Option<&mut Jacobian>) -> State {
+        let jac = jac_out.is_some();
         let pl = self.plant;
         let (k, r) = (pl.k, pl.r);
         let x = z[X];
         let v = z[V];
         let mut dz = State::zeros();
-        let mut j = Jacobian::zeros();
 
         // Volumes and temperatures with their gradients over the core states.
         let vw = pl.vol_w(x);
@@ -505,7 +503,7 @@ impl<'a> Mode<'a> {
         dz[QH] = qw + qe + qa;
         dz[M2] = g2;
 
-        if jac {
+        if let Some(j) = jac_out {
             let set_row = |j: &mut Jacobian, row: usize, g: &Grad| {
                 for c in 0..C {
                     j[(row, c)] = g[c];
@@ -522,8 +520,8 @@ impl<'a> Mode<'a> {
             gnw[V] -= k * pw * pl.fp * mv;
             let mut gdpw = gnw / vw;
             gdpw[X] -= num_w / (vw * vw) * pl.fp;
-            set_row(&mut j, PW, &gdpw);
-            set_row(&mut j, MW, &gg1);
+            set_row(j, PW, &gdpw);
+            set_row(j, MW, &gg1);
             if !eq8 {
                 // E: d(1/V_E)/dx = +F_R / V_E^2.
                 let mut gne = -k * r * (ge2 + ge3) + (k - 1.0) * gqe;
@@ -531,11 +529,11 @@ impl<'a> Mode<'a> {
                 gne[V] += k * pe * pl.fr * mv;
                 let mut gdpe = gne / ve;
                 gdpe[X] += num_e / (ve * ve) * pl.fr;
-                set_row(&mut j, PE, &gdpe);
-                set_row(&mut j, ME, &(-gg2 - gg3));
+                set_row(j, PE, &gdpe);
+                set_row(j, ME, &(-gg2 - gg3));
                 let gna = k * r * ge3 + (k - 1.0) * gqa;
-                set_row(&mut j, PA, &(gna / pl.v_a));
-                set_row(&mut j, MA, &gg3);
+                set_row(j, PA, &(gna / pl.v_a));
+                set_row(j, MA, &gg3);
             }
             if self.motion != Motion::Stick {
                 j[(X, V)] = 1.0;
@@ -547,16 +545,16 @@ impl<'a> Mode<'a> {
                     gf[PE] = -pl.fr;
                 }
                 gf[V] = -pl.kv;
-                set_row(&mut j, V, &(gf / pl.mass));
+                set_row(j, V, &(gf / pl.mass));
                 j[(WFR, V)] = fric_sign * pl.p0 + 2.0 * pl.kv * v;
             }
-            set_row(&mut j, MSUP, &gg1);
-            set_row(&mut j, H1, &(pl.cp * ge1));
-            set_row(&mut j, H2, &(pl.cp * ge2));
-            set_row(&mut j, QH, &(gqw + gqe + gqa));
-            set_row(&mut j, M2, &gg2);
+            set_row(j, MSUP, &gg1);
+            set_row(j, H1, &(pl.cp * ge1));
+            set_row(j, H2, &(pl.cp * ge2));
+            set_row(j, QH, &(gqw + gqe + gqa));
+            set_row(j, M2, &gg2);
         }
-        Eval { dz, jac: j }
+        dz
     }
 
     /// Value of event function `kind` at the physical state `z`, time `t`.
@@ -584,19 +582,25 @@ impl<'a> Mode<'a> {
 }
 
 impl System<N> for Mode<'_> {
+    /// The quadratures (MSUP..) feed nothing back.
+    fn implicit_dim(&self) -> usize {
+        C
+    }
+
     #[inline]
     fn rhs(&self, _t: f64, y: &State) -> State {
         let z = self.plant.unscale(y);
-        self.eval(&z, false).dz.component_div(&self.plant.scale)
+        self.eval(&z, None).component_div(&self.plant.scale)
     }
 
     fn jacobian(&self, _t: f64, y: &State) -> Jacobian {
-        let s = &self.plant.scale;
         let z = self.plant.unscale(y);
-        let mut j = self.eval(&z, true).jac;
-        for r in 0..N {
-            for c in 0..N {
-                j[(r, c)] *= s[c] / s[r];
+        let mut j = Jacobian::zeros();
+        self.eval(&z, Some(&mut j));
+        // Only the core columns are non-zero.
+        for c in 0..C {
+            for r in 0..N {
+                j[(r, c)] *= self.plant.jac_scale[(r, c)];
             }
         }
         j

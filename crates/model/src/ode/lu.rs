@@ -20,6 +20,10 @@ pub(crate) struct Lu<const N: usize> {
     piv: [usize; N],
     /// 1 / U[k, k].
     inv_diag: [f64; N],
+    /// Size of the leading block that is factorised; rows and columns from `m` on belong to
+    /// quadratures (their columns of the matrix are zero but for the diagonal), which the
+    /// solve finishes by substitution instead.
+    m: usize,
 }
 
 impl<const N: usize> Lu<N> {
@@ -33,6 +37,7 @@ impl<const N: usize> Lu<N> {
             lu: SMatrix::identity(),
             piv,
             inv_diag: [1.0; N],
+            m: N,
         }
     }
 
@@ -42,27 +47,36 @@ impl<const N: usize> Lu<N> {
     #[inline]
     pub(crate) fn factor(&mut self, a: &SMatrix<f64, N, N>) -> bool {
         self.lu = *a;
+        self.m = N;
         self.factor_in_place()
     }
 
-    /// Factor `s I - a` (the Rosenbrock matrix with s = 1/(h γ)), built in place.
+    /// Factor `s I - a` (the Rosenbrock matrix with s = 1/(h γ)), built in place. Only the
+    /// leading `m` x `m` block is eliminated: components `m..N` are quadratures, whose
+    /// columns of `a` must be zero (nothing depends on them).
     #[inline]
-    pub(crate) fn factor_shifted(&mut self, a: &SMatrix<f64, N, N>, s: f64) -> bool {
+    pub(crate) fn factor_shifted(&mut self, a: &SMatrix<f64, N, N>, s: f64, m: usize) -> bool {
+        debug_assert!(m <= N);
         for (d, v) in self.lu.iter_mut().zip(a.iter()) {
             *d = -v;
         }
         for i in 0..N {
             self.lu[(i, i)] += s;
         }
+        self.m = m;
+        for i in m..N {
+            self.inv_diag[i] = 1.0 / self.lu[(i, i)];
+        }
         self.factor_in_place()
     }
 
     #[inline]
     fn factor_in_place(&mut self) -> bool {
+        let n = self.m;
         let m = self.lu.as_mut_slice(); // column-major: m[i + j * N] = a[(i, j)]
-        for k in 0..N {
-            // Pivot: largest |a[i, k]| for i >= k.
-            let col_k = &m[k * N..(k + 1) * N];
+        for k in 0..n {
+            // Pivot: largest |a[i, k]| for k <= i < n (quadrature rows never pivot).
+            let col_k = &m[k * N..k * N + n];
             let mut p = k;
             let mut best = col_k[k].abs();
             for (i, v) in col_k.iter().enumerate().skip(k + 1) {
@@ -77,22 +91,22 @@ impl<const N: usize> Lu<N> {
             }
             self.piv[k] = p;
             if p != k {
-                for j in 0..N {
+                for j in 0..n {
                     m.swap(k + j * N, p + j * N);
                 }
             }
             let inv = 1.0 / m[k + k * N];
             self.inv_diag[k] = inv;
-            for v in &mut m[k * N + k + 1..(k + 1) * N] {
+            for v in &mut m[k * N + k + 1..k * N + n] {
                 *v *= inv;
             }
-            // Columns j > k: subtract a[k, j] times the multipliers below row k.
+            // Columns k < j < n: subtract a[k, j] times the multipliers below row k.
             let (left, right) = m.split_at_mut((k + 1) * N);
-            let mult = &left[k * N + k + 1..];
-            for col_j in right.chunks_exact_mut(N) {
+            let mult = &left[k * N + k + 1..k * N + n];
+            for col_j in right.chunks_exact_mut(N).take(n - k - 1) {
                 let akj = col_j[k];
                 if akj != 0.0 {
-                    for (c, l) in col_j[k + 1..].iter_mut().zip(mult) {
+                    for (c, l) in col_j[k + 1..n].iter_mut().zip(mult) {
                         *c -= akj * l;
                     }
                 }
@@ -104,27 +118,41 @@ impl<const N: usize> Lu<N> {
     /// Solve A x = b in place.
     #[inline]
     pub(crate) fn solve_mut(&self, b: &mut SVector<f64, N>) {
+        let n = self.m;
         let m = self.lu.as_slice();
         // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
         let mut x: [f64; N] = b.data.0[0];
-        for k in 0..N {
+        for k in 0..n {
             x.swap(k, self.piv[k]);
         }
         // Forward substitution with unit L, column by column (contiguous columns).
-        for j in 0..N {
+        for j in 0..n {
             let xj = x[j];
-            let col = &m[j * N..(j + 1) * N];
-            for i in j + 1..N {
-                x[i] -= col[i] * xj;
+            let col = &m[j * N + j + 1..j * N + n];
+            for (xi, c) in x[j + 1..n].iter_mut().zip(col) {
+                *xi -= c * xj;
             }
         }
         // Back substitution with U.
-        for j in (0..N).rev() {
+        for j in (0..n).rev() {
             let xj = x[j] * self.inv_diag[j];
             x[j] = xj;
-            let col = &m[j * N..(j + 1) * N];
-            for i in 0..j {
-                x[i] -= col[i] * xj;
+            let col = &m[j * N..j * N + j];
+            for (xi, c) in x[..j].iter_mut().zip(col) {
+                *xi -= c * xj;
+            }
+        }
+        // Quadrature rows: s x_i + sum_j<n a'[i, j] x_j = b_i, unpermuted (rows >= n never moved).
+        if n < N {
+            let (xl, xq) = x.split_at_mut(n);
+            for (j, xj) in xl.iter().enumerate() {
+                let col = &m[j * N + n..(j + 1) * N];
+                for (xi, c) in xq.iter_mut().zip(col) {
+                    *xi -= c * xj;
+                }
+            }
+            for (xi, d) in xq.iter_mut().zip(&self.inv_diag[n..]) {
+                *xi *= d;
             }
         }
         b.data.0[0] = x;
@@ -151,6 +179,32 @@ mod tests {
         assert!(lu.factor(&a));
         lu.solve_mut(&mut b);
         assert!((b - x).norm() < 1e-13, "{b} vs {x}");
+    }
+
+    /// The partitioned factorisation (quadrature rows solved by substitution) gives the same
+    /// solution as the full one.
+    #[test]
+    fn partitioned_matches_full() {
+        let mut j = SMatrix::<f64, 6, 6>::zeros();
+        for r in 0..6 {
+            for c in 0..4 {
+                j[(r, c)] = ((r * 5 + c * 3) % 7) as f64 - 3.0;
+            }
+        }
+        let b = SVector::<f64, 6>::from_fn(|i, _| 1.0 + i as f64);
+        let s = 2.5;
+        let (mut full, mut part) = (Lu::identity(), Lu::identity());
+        assert!(full.factor_shifted(&j, s, 6));
+        assert!(part.factor_shifted(&j, s, 4));
+        let (mut xf, mut xp) = (b, b);
+        full.solve_mut(&mut xf);
+        part.solve_mut(&mut xp);
+        assert!((xf - xp).norm() < 1e-13, "{xf} vs {xp}");
+        let mut a = -j;
+        for i in 0..6 {
+            a[(i, i)] += s;
+        }
+        assert!((a * xp - b).norm() < 1e-12);
     }
 
     #[test]

@@ -41,6 +41,11 @@ pub trait System<const N: usize> {
     fn dfdt(&self, _t: f64, _y: &SVector<f64, N>) -> SVector<f64, N> {
         SVector::zeros()
     }
+    /// Components `implicit_dim()..N` are quadratures: nothing depends on them (their
+    /// Jacobian columns are zero), so Rodas4 factorises only the leading block. Default: none.
+    fn implicit_dim(&self) -> usize {
+        N
+    }
 }
 
 /// Event functions g_i(t, y): event i fires where g_i crosses from < 0 to >= 0.

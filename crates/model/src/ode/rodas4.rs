@@ -181,7 +181,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
         // E = I/(h γ) - J, factorised once per distinct h.
         if self.lu_h != h {
             stats.lu_decomps += 1;
-            if !self.lu.factor_shifted(&self.jac, 1.0 / (h * GAMMA)) {
+            if !self.lu.factor_shifted(&self.jac, 1.0 / (h * GAMMA), sys.implicit_dim()) {
                 self.lu_h = f64::NAN;
                 return Trial::Singular;
             }
