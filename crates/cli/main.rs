@@ -3,7 +3,10 @@
 //! A thin binary: parse the flags (`flags.rs`), run one command, print errors with `{:#}`.
 //! Exit codes: 0 success, 1 a run that failed, 2 bad input (config, flags, data).
 
+mod adequacy;
+mod calibrate;
 mod flags;
+mod optimize;
 mod output;
 mod simulate;
 
@@ -40,6 +43,9 @@ fn main() -> ExitCode {
     flags::init_tracing(cli.verbose, cli.quiet);
     let result = match &cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Optimize(args) => optimize::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
+        Command::Adequacy(args) => adequacy::run(args),
     };
     match result {
         Ok(code) => code,
@@ -59,6 +65,9 @@ fn is_input_error(err: &anyhow::Error) -> bool {
     err.chain().any(|e| {
         e.is::<InputError>()
             || e.is::<recovol_model::config::ConfigError>()
+            || e
+                .downcast_ref::<recovol_inverse::InverseError>()
+                .is_some_and(|e| e.is_input_error())
             || matches!(
                 e.downcast_ref::<recovol_model::ModelError>(),
                 Some(recovol_model::ModelError::Config(_))

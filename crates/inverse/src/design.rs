@@ -1,0 +1,1448 @@
+//! Inverse design (`recovol optimize`): the precharge p_PB, additional volume V_A and switching
+//! point x_SP that stop the table at the target while drawing the least compressed air, within
+//! the bounds of `[design]` and the limits of `[design.limits]`.
+//!
+//! * Inner: for fixed (p_PB, V_A), x_stop rises with x_SP, so x_stop(x_SP) = target is solved by
+//!   Brent's bracketed root finder (argmin's `BrentRoot`), stopping once |x_stop - target| is
+//!   within the root tolerance. `end_of_stroke` counts as beyond the target (continuously: the
+//!   stroke end plus the impact velocity times 0.1 s), `no_motion` as short of it. With a payload
+//!   range the switching point is the one setting shared by all payloads: it centres the spread
+//!   of x_stop on the target.
+//! * Outer: Nelder-Mead (argmin) over (p_PB, V_A). argmin's Nelder-Mead has no bounds, so the box
+//!   is mapped smoothly onto R^2 by the sine transform of MINUIT (x = lo + (hi - lo)(1 + sin u)/2);
+//!   a limit violation or a failed simulation costs a finite penalty, above every feasible cost
+//!   and growing with the violation, and the answer is the best *feasible* design evaluated,
+//!   never the solver's last vertex, so an infeasible design cannot be returned.
+//! * Global: Nelder-Mead is local, so it starts from the best points of a coarse grid over the
+//!   bounds (evaluated in parallel with rayon), several starts in parallel.
+//!
+//! References: J. A. Nelder, R. Mead, "A simplex method for function minimization", Computer
+//! Journal 7 (1965) 308-313; R. P. Brent, "Algorithms for Minimization without Derivatives"
+//! (1973), ch. 4; F. James, M. Roos, "MINUIT", Comput. Phys. Commun. 10 (1975) 343 (the
+//! transform for box bounds).
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::brent::BrentRoot;
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
+use recovol_model::{simulate, Outcome, SimOptions, SimResult};
+
+use crate::error::InverseError;
+
+/// The moving mass: one value, or a range the design must hold over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Payload {
+    Single(f64),
+    /// Masses from `lo` to `hi`, kg.
+    Range {
+        lo: f64,
+        hi: f64,
+    },
+}
+
+impl Payload {
+    /// The masses checked: a single one, or `n` evenly spaced from end to end (both ends and
+    /// the middle included for odd `n`). x_stop is smooth and monotone in the mass (a heavier
+    /// table carries more momentum into the brake), so its extremes over the range sit at the
+    /// ends; the points between guard against a non-monotone case, which `optimize` checks.
+    pub fn points(&self, n: usize) -> Vec<f64> {
+        match *self {
+            Payload::Single(m) => vec![m],
+            Payload::Range { lo, hi } => {
+                let n = n.max(3);
+                (0..n)
+                    .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+                    .collect()
+            }
+        }
+    }
+
+    /// The payload at which air and the full simulation are reported.
+    pub fn nominal(&self) -> f64 {
+        match *self {
+            Payload::Single(m) => m,
+            Payload::Range { lo, hi } => 0.5 * (lo + hi),
+        }
+    }
+}
+
+/// How hard the optimiser works. `with_*` setters validate.
+#[derive(Clone, Debug)]
+pub struct Optimizer {
+    grid: usize,
+    starts: usize,
+    max_iters: u64,
+    sd_tolerance: f64,
+    root_tolerance_m: f64,
+    payload_points: usize,
+    binding_margin: f64,
+}
+
+impl Default for Optimizer {
+    fn default() -> Self {
+        Optimizer {
+            grid: 6,
+            starts: 3,
+            max_iters: 60,
+            sd_tolerance: 1e-6,
+            root_tolerance_m: 1e-6,
+            payload_points: 5,
+            binding_margin: 5e-3,
+        }
+    }
+}
+
+fn bad(msg: String) -> InverseError {
+    InverseError::BadInput(msg)
+}
+
+impl Optimizer {
+    /// Points per axis of the coarse grid over (p_PB, V_A) (at least 2).
+    pub fn with_grid(mut self, n: usize) -> Result<Self, InverseError> {
+        if !(2..=100).contains(&n) {
+            return Err(bad(format!(
+                "the grid needs 2 to 100 points per axis, not {n}"
+            )));
+        }
+        self.grid = n;
+        Ok(self)
+    }
+    /// Nelder-Mead starts from the best grid points (at least 1).
+    pub fn with_starts(mut self, n: usize) -> Result<Self, InverseError> {
+        if n == 0 || n > 64 {
+            return Err(bad(format!("the optimiser needs 1 to 64 starts, not {n}")));
+        }
+        self.starts = n;
+        Ok(self)
+    }
+    /// Tolerance on |x_stop - target| of the inner root finder, m (default 1e-6).
+    pub fn with_root_tolerance(mut self, tol_m: f64) -> Result<Self, InverseError> {
+        if !(tol_m > 0.0 && tol_m < 1e-2) {
+            return Err(bad(format!(
+                "the root tolerance must be in (0, 0.01) m, not {tol_m} m"
+            )));
+        }
+        self.root_tolerance_m = tol_m;
+        Ok(self)
+    }
+    /// Payload points checked over a range (at least 3: both ends and the middle).
+    pub fn with_payload_points(mut self, n: usize) -> Result<Self, InverseError> {
+        if !(3..=41).contains(&n) {
+            return Err(bad(format!(
+                "a payload range needs 3 to 41 points, not {n}"
+            )));
+        }
+        self.payload_points = n;
+        Ok(self)
+    }
+    /// Nelder-Mead iterations per start (default 60).
+    pub fn with_max_iters(mut self, n: u64) -> Result<Self, InverseError> {
+        if n == 0 {
+            return Err(bad("Nelder-Mead needs at least one iteration".into()));
+        }
+        self.max_iters = n;
+        Ok(self)
+    }
+
+    /// The optimiser's stated tolerance on the air drawn, relative: no design draws less air
+    /// than the answer by more than this fraction of it (the Nelder-Mead spread tolerance,
+    /// with a factor for the simplex's size in the flat direction).
+    pub fn air_tolerance(&self) -> f64 {
+        (self.sd_tolerance * 1e3).max(2e-3)
+    }
+}
+
+/// The design inputs: the machine, its `[design]`, the payload.
+#[derive(Clone, Debug)]
+pub struct DesignProblem {
+    base: Params,
+    design: Design,
+    payload: Payload,
+}
+
+impl DesignProblem {
+    /// `base.design` must be present (or pass `design` explicitly through `with_design`).
+    pub fn new(base: Params, payload: Payload) -> Result<Self, InverseError> {
+        let design = base.design.clone().ok_or_else(|| {
+            bad(
+                "the config has no [design] section: add target_x, tolerance, and the bounds \
+                 precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi]"
+                    .into(),
+            )
+        })?;
+        let mass_ok = |m: f64| m.is_finite() && m > 0.0;
+        match payload {
+            Payload::Single(m) if !mass_ok(m) => {
+                return Err(bad(format!(
+                    "--payload must be a positive mass, not {m} kg"
+                )))
+            }
+            Payload::Range { lo, hi } if !(mass_ok(lo) && mass_ok(hi) && lo < hi) => {
+                return Err(bad(format!(
+                    "--payload range {lo} kg..{hi} kg must have 0 < lo < hi"
+                )))
+            }
+            _ => {}
+        }
+        Ok(DesignProblem {
+            base,
+            design,
+            payload,
+        })
+    }
+
+    /// Replace the target stop coordinate (machine coordinates), m.
+    pub fn with_target(mut self, target_x_m: f64) -> Result<Self, InverseError> {
+        if !target_x_m.is_finite() {
+            return Err(bad(format!("--target-x must be finite, not {target_x_m}")));
+        }
+        self.design.target_x_m = target_x_m;
+        Ok(self)
+    }
+
+    pub fn design(&self) -> &Design {
+        &self.design
+    }
+}
+
+/// The chosen settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Settings {
+    pub precharge_pa: f64,
+    pub volume_m3: f64,
+    /// Machine coordinates.
+    pub switch_at_m: f64,
+}
+
+/// x_stop at the nominal payload, or at each payload point of a range.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum StopCoordinates {
+    One(f64),
+    Each(Vec<f64>),
+}
+
+/// One limit at the answer: its worst value over the payloads and its margin.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LimitReport {
+    /// `peak_pressure`, `peak_deceleration`, `stroke_time`, `must_hold`, `tolerance`.
+    pub name: String,
+    pub value: f64,
+    pub limit: f64,
+    pub unit: &'static str,
+    /// 1 - value / limit (0 when the limit is met exactly).
+    pub margin: f64,
+}
+
+/// A limit or bound that shapes the answer, with what relaxing it would save.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Binding {
+    /// A limit name (`stroke_time`, ...) or a bound (`precharge.lo`, `volume.hi`, `switch_at.lo`).
+    pub name: String,
+    pub kind: &'static str,
+    /// Its value in SI units.
+    pub value: f64,
+    pub unit: &'static str,
+    /// How far it was relaxed for the marginal estimate, SI units.
+    pub relaxed_by: f64,
+    /// Air saved per stroke by that relaxation, kg (0 when nothing is gained; null when the
+    /// bound cannot be relaxed physically).
+    pub marginal_saving_kg: Option<f64>,
+}
+
+/// The answer of `recovol optimize --json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DesignResult {
+    pub settings: Settings,
+    pub target_x_m: f64,
+    pub tolerance_m: f64,
+    /// False when no design holds x_stop within the tolerance over the whole payload range:
+    /// the settings are then the design with the smallest spread.
+    pub within_tolerance: bool,
+    pub payloads_kg: Vec<f64>,
+    pub x_stop_m: StopCoordinates,
+    pub supply_air_kg: f64,
+    pub precharge_air_kg: f64,
+    pub free_air_nl: f64,
+    pub baseline_air_kg: f64,
+    pub savings: f64,
+    pub limits: Vec<LimitReport>,
+    pub binding: Vec<Binding>,
+    /// The optimiser's stated tolerance on the air drawn, kg.
+    pub air_tolerance_kg: f64,
+    pub simulations: usize,
+    pub wall_time_s: f64,
+    /// The full `simulate` result of the answer at the nominal payload.
+    pub simulate: SimResult,
+}
+
+/// One evaluated (p_PB, V_A) with its solved switching point.
+#[derive(Clone, Debug)]
+struct Candidate {
+    precharge_pa: f64,
+    volume_m3: f64,
+    /// None when no switching point in the bounds reaches the target.
+    switch_at_m: Option<f64>,
+    /// Per payload point, at the switching point (or the closest bound).
+    results: Vec<SimResult>,
+    air_kg: f64,
+    /// Half the spread of x_stop over the payloads, m (0 for one payload).
+    spread_m: f64,
+    violation: f64,
+    cost: f64,
+    /// x_stop reached at the earliest and the latest switch (the extremes over payloads);
+    /// NaN when the root was found from a warm start.
+    reach: (f64, f64),
+    /// d x_stop / d x_SP near the solution (for warm starts).
+    slope: f64,
+}
+
+/// The simulations at one switching point.
+#[derive(Clone, Debug)]
+struct Probe {
+    x_sp: f64,
+    /// Centre of x_stop over the payloads minus the target, m.
+    g: f64,
+    lo: f64,
+    hi: f64,
+    results: Vec<SimResult>,
+}
+
+/// Where the root search stands: a probe on the root, one that misses, or a bracket.
+enum Solved {
+    At(usize),
+    Miss(usize),
+    Bracket(usize, usize),
+}
+
+/// A nearby solution to warm-start the root search from.
+#[derive(Clone, Copy, Debug)]
+struct Hint {
+    x_sp: f64,
+    slope: f64,
+}
+
+/// What the outer search minimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Objective {
+    /// Air per stroke, subject to every limit and the payload tolerance.
+    Air,
+    /// Spread of x_stop over the payloads, subject to every other limit (the fallback when
+    /// no design holds the range within tolerance).
+    Spread,
+}
+
+impl Candidate {
+    fn feasible(&self) -> bool {
+        self.violation == 0.0 && self.switch_at_m.is_some()
+    }
+    /// Deterministic order: cost, then the coordinates.
+    fn better_than(&self, other: &Candidate) -> bool {
+        (self.cost, self.precharge_pa, self.volume_m3).partial_cmp(&(
+            other.cost,
+            other.precharge_pa,
+            other.volume_m3,
+        )) == Some(std::cmp::Ordering::Less)
+    }
+}
+
+/// Penalty floor: every infeasible design costs more than any feasible one (whose cost is air
+/// relative to the throttled baseline at the target, below 1 for any design worth having).
+const PENALTY: f64 = 10.0;
+
+/// Evaluates candidates; counts simulations.
+struct Evaluator<'a> {
+    problem: &'a DesignProblem,
+    design: &'a Design,
+    payloads: Vec<f64>,
+    nominal_index: usize,
+    root_tol: f64,
+    air_ref: f64,
+    objective: Objective,
+    sims: &'a AtomicUsize,
+}
+
+impl<'a> Evaluator<'a> {
+    fn new(
+        problem: &'a DesignProblem,
+        design: &'a Design,
+        payloads: Vec<f64>,
+        opt: &Optimizer,
+        objective: Objective,
+        sims: &'a AtomicUsize,
+    ) -> Self {
+        let nominal = problem.payload.nominal();
+        let nominal_index = payloads
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - nominal).abs().total_cmp(&(b.1 - nominal).abs()))
+            .map(|(i, _)| i)
+            .unwrap_or(0);
+        let b = &problem.base;
+        let fp = b.cylinder.piston_area_m2();
+        let x01 = b.cylinder.dead_volume_work_m3 / fp;
+        let travel = (design.target_x_m - b.machine.coordinate_offset_m).max(1e-3);
+        let air_ref = (b.supply.pressure_pa * fp * (x01 + travel)
+            - b.ambient.pressure_pa * fp * x01)
+            / (b.gas.gas_constant_j_kg_k * b.ambient.temperature_k);
+        Evaluator {
+            problem,
+            design,
+            payloads,
+            nominal_index,
+            root_tol: opt.root_tolerance_m,
+            air_ref,
+            objective,
+            sims,
+        }
+    }
+
+    fn params(&self, p_pb: f64, v_a: f64, x_sp: f64, mass: f64) -> Params {
+        let mut p = self.problem.base.clone();
+        p.recovery.precharge_pa = p_pb;
+        p.recovery.volume_m3 = v_a;
+        p.recovery.switch_at_m = x_sp;
+        p.machine.mass_kg = mass;
+        p
+    }
+
+    fn run(&self, p: &Params) -> Result<SimResult, InverseError> {
+        self.sims.fetch_add(1, Ordering::Relaxed);
+        Ok(simulate(p, &SimOptions::default())?.result)
+    }
+
+    /// The stop coordinate as a continuous "how far" for the root finder.
+    fn reach_of(&self, r: &SimResult) -> f64 {
+        let b = &self.problem.base;
+        match r.outcome {
+            Outcome::Stopped => r.x_stop_m.unwrap_or(f64::NAN),
+            Outcome::EndOfStroke => {
+                b.machine.coordinate_offset_m
+                    + b.cylinder.stroke_m
+                    + 0.1 * r.impact_velocity_m_s.unwrap_or(0.0)
+            }
+            Outcome::NoMotion => b.machine.coordinate_offset_m,
+        }
+    }
+
+    /// Simulate every payload at one switching point.
+    fn at_switch(&self, p_pb: f64, v_a: f64, x_sp: f64) -> Result<Probe, InverseError> {
+        let mut results = Vec::with_capacity(self.payloads.len());
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &m in &self.payloads {
+            let r = self.run(&self.params(p_pb, v_a, x_sp, m))?;
+            let x = self.reach_of(&r);
+            lo = lo.min(x);
+            hi = hi.max(x);
+            results.push(r);
+        }
+        Ok(Probe {
+            x_sp,
+            g: 0.5 * (lo + hi) - self.design.target_x_m,
+            lo,
+            hi,
+            results,
+        })
+    }
+
+    /// Solve the switching point for (p_PB, V_A) and score the result. `hint` is a previous
+    /// solution nearby (switching point and slope d x_stop / d x_SP) to start from.
+    fn evaluate(&self, p_pb: f64, v_a: f64, hint: Option<Hint>) -> Candidate {
+        match self.try_evaluate(p_pb, v_a, hint) {
+            Ok(c) => c,
+            // A simulation that fails outright (step budget, ...) is a penalised design.
+            Err(_) => Candidate {
+                precharge_pa: p_pb,
+                volume_m3: v_a,
+                switch_at_m: None,
+                results: Vec::new(),
+                air_kg: f64::NAN,
+                spread_m: f64::NAN,
+                violation: 1.0,
+                cost: PENALTY * 2.0,
+                reach: (f64::NAN, f64::NAN),
+                slope: f64::NAN,
+            },
+        }
+    }
+
+    fn try_evaluate(
+        &self,
+        p_pb: f64,
+        v_a: f64,
+        hint: Option<Hint>,
+    ) -> Result<Candidate, InverseError> {
+        let Bounds { lo: s_lo, hi: s_hi } = self.design.switch_at_m;
+        let tol = self.root_tol;
+        let mut memo: Vec<Probe> = Vec::new();
+        let mut reach = (f64::NAN, f64::NAN);
+        let mut miss = 0.0;
+        // Near a previous solution: a secant step or two usually brackets the root.
+        let mut solved = None;
+        if let Some(h) = hint {
+            solved = self.bracket_near(p_pb, v_a, h, &mut memo)?;
+        }
+        if solved.is_none() {
+            let p_lo = self.at_switch(p_pb, v_a, s_lo)?;
+            let p_hi = self.at_switch(p_pb, v_a, s_hi)?;
+            reach = (p_lo.lo, p_hi.hi);
+            let (g_lo, g_hi) = (p_lo.g, p_hi.g);
+            memo.push(p_lo);
+            memo.push(p_hi);
+            solved = if g_lo.abs() <= tol {
+                Some(Solved::At(0))
+            } else if g_hi.abs() <= tol {
+                Some(Solved::At(1))
+            } else if g_lo > 0.0 {
+                // Even the earliest switch carries the table past the target.
+                miss = g_lo / self.problem.base.cylinder.stroke_m;
+                Some(Solved::Miss(0))
+            } else if g_hi < 0.0 {
+                // Even the latest switch stops it short.
+                miss = -g_hi / self.problem.base.cylinder.stroke_m;
+                Some(Solved::Miss(1))
+            } else {
+                Some(Solved::Bracket(0, 1))
+            };
+        }
+        let (index, switch) = match solved {
+            Some(Solved::At(i)) => (i, Some(memo[i].x_sp)),
+            Some(Solved::Miss(i)) => (i, None),
+            Some(Solved::Bracket(i, j)) => {
+                let i = self.brent(p_pb, v_a, i, j, &mut memo)?;
+                (i, Some(memo[i].x_sp))
+            }
+            None => unreachable!("solved above"),
+        };
+        // Local slope for the next warm start.
+        let slope = {
+            let x = memo[index].x_sp;
+            memo.iter()
+                .filter(|q| q.x_sp != x)
+                .min_by(|a, b| (a.x_sp - x).abs().total_cmp(&(b.x_sp - x).abs()))
+                .map(|q| (q.g - memo[index].g) / (q.x_sp - x))
+                .filter(|k| k.is_finite() && *k > 0.0)
+                .unwrap_or(f64::NAN)
+        };
+        let probe = memo.swap_remove(index);
+        let mut cand = Candidate {
+            precharge_pa: p_pb,
+            volume_m3: v_a,
+            switch_at_m: switch,
+            spread_m: 0.5 * (probe.hi - probe.lo),
+            results: probe.results,
+            air_kg: 0.0,
+            violation: 0.0,
+            cost: 0.0,
+            reach,
+            slope,
+        };
+        let nominal = &cand.results[self.nominal_index];
+        cand.air_kg = nominal.supply_air_kg + nominal.precharge_air_kg;
+        let limits = self.violation(&cand);
+        let spread_excess = (cand.spread_m / self.design.tolerance_m - 1.0).max(0.0);
+        // Under the spread objective the tolerance is what is minimised, not a constraint.
+        cand.violation = match self.objective {
+            Objective::Air => miss + limits + spread_excess,
+            Objective::Spread => miss + limits,
+        };
+        cand.cost = match self.objective {
+            Objective::Air if cand.violation > 0.0 || switch.is_none() => {
+                PENALTY * (1.0 + cand.violation.min(1e3))
+            }
+            Objective::Air => cand.air_kg / self.air_ref,
+            // Smallest spread among designs meeting every other limit.
+            Objective::Spread if miss + limits > 0.0 || switch.is_none() => {
+                PENALTY * (1.0 + (miss + limits).min(1e3))
+            }
+            Objective::Spread => cand.spread_m / self.design.tolerance_m,
+        };
+        Ok(cand)
+    }
+
+    /// From a previous solution: probe its switching point, then secant steps until the root
+    /// is bracketed or found. None when a step leaves the bounds (the caller then brackets
+    /// over the whole range).
+    fn bracket_near(
+        &self,
+        p_pb: f64,
+        v_a: f64,
+        h: Hint,
+        memo: &mut Vec<Probe>,
+    ) -> Result<Option<Solved>, InverseError> {
+        let Bounds { lo, hi } = self.design.switch_at_m;
+        if !(h.slope.is_finite() && h.slope > 0.0) {
+            return Ok(None);
+        }
+        let mut x = h.x_sp.clamp(lo, hi);
+        let mut slope = h.slope;
+        for _ in 0..4 {
+            let q = self.at_switch(p_pb, v_a, x)?;
+            let g = q.g;
+            memo.push(q);
+            let k = memo.len() - 1;
+            if g.abs() <= self.root_tol {
+                return Ok(Some(Solved::At(k)));
+            }
+            if k > 0 {
+                let prev = &memo[k - 1];
+                if prev.g * g < 0.0 {
+                    return Ok(Some(Solved::Bracket(k - 1, k)));
+                }
+                let s = (g - prev.g) / (x - prev.x_sp);
+                if s.is_finite() && s > 0.0 {
+                    slope = s;
+                }
+            }
+            // Overshoot the secant step a little so that the next probe brackets the root.
+            let next = x - 1.3 * g / slope;
+            if !(lo..=hi).contains(&next) {
+                return Ok(None);
+            }
+            x = next;
+        }
+        Ok(None)
+    }
+
+    /// Brent on centre(x_SP) = target inside a bracket of two probes, stopping once within the
+    /// root tolerance; returns the index of the solution's probe in `memo`.
+    fn brent(
+        &self,
+        p_pb: f64,
+        v_a: f64,
+        i: usize,
+        j: usize,
+        memo: &mut Vec<Probe>,
+    ) -> Result<usize, InverseError> {
+        struct Root<'e, 'a> {
+            ev: &'e Evaluator<'a>,
+            p_pb: f64,
+            v_a: f64,
+            memo: RefCell<Vec<Probe>>,
+            failure: RefCell<Option<InverseError>>,
+        }
+        impl CostFunction for Root<'_, '_> {
+            type Param = f64;
+            type Output = f64;
+            fn cost(&self, x: &f64) -> Result<f64, argmin::core::Error> {
+                let known = self
+                    .memo
+                    .borrow()
+                    .iter()
+                    .find(|q| q.x_sp == *x)
+                    .map(|q| q.g);
+                let g = match known {
+                    Some(g) => g,
+                    None => match self.ev.at_switch(self.p_pb, self.v_a, *x) {
+                        Ok(q) => {
+                            let g = q.g;
+                            self.memo.borrow_mut().push(q);
+                            g
+                        }
+                        Err(e) => {
+                            *self.failure.borrow_mut() = Some(e);
+                            return Err(argmin::core::Error::msg("simulation failed"));
+                        }
+                    },
+                };
+                // Zero within tolerance ends Brent's iteration at once.
+                Ok(if g.abs() <= self.ev.root_tol { 0.0 } else { g })
+            }
+        }
+        let (a, b) = (memo[i].x_sp, memo[j].x_sp);
+        let root = Root {
+            ev: self,
+            p_pb,
+            v_a,
+            memo: RefCell::new(std::mem::take(memo)),
+            failure: RefCell::new(None),
+        };
+        let res = Executor::new(root, BrentRoot::new(a.min(b), a.max(b), 1e-10))
+            .configure(|s| s.max_iters(100))
+            .run();
+        let mut r = res.map_err(|e| bad(format!("root finding on switch_at failed: {e}")))?;
+        let x = r.state.get_best_param().or(r.state.get_param()).copied();
+        let root = r
+            .problem
+            .take_problem()
+            .ok_or_else(|| bad("root finding on switch_at lost its problem".into()))?;
+        if let Some(e) = root.failure.into_inner() {
+            return Err(e);
+        }
+        *memo = root.memo.into_inner();
+        // The probe closest to the root (Brent's best point is one of the probes).
+        let x = x.unwrap_or(a);
+        memo.iter()
+            .enumerate()
+            .min_by(|p, q| {
+                let key = |z: &Probe| (z.g.abs(), (z.x_sp - x).abs());
+                key(p.1)
+                    .partial_cmp(&key(q.1))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|(k, _)| k)
+            .ok_or_else(|| bad("root finding on switch_at made no evaluation".into()))
+    }
+
+    /// A candidate evaluated under another objective, scored under this one (the same
+    /// simulations; only the cost changes).
+    fn rescore(&self, c: &Candidate) -> Candidate {
+        let mut c = c.clone();
+        if c.results.is_empty() {
+            return c;
+        }
+        let limits = self.violation(&c);
+        let miss = if c.switch_at_m.is_none() { 1.0 } else { 0.0 };
+        if self.objective == Objective::Spread {
+            c.violation = limits + miss;
+        }
+        c.cost = match self.objective {
+            Objective::Spread if limits + miss > 0.0 => PENALTY * (1.0 + (limits + miss).min(1e3)),
+            Objective::Spread => c.spread_m / self.design.tolerance_m,
+            Objective::Air => c.cost,
+        };
+        c
+    }
+
+    /// Sum of relative limit violations over the payloads (0 when all limits hold).
+    fn violation(&self, c: &Candidate) -> f64 {
+        let mut v = 0.0;
+        for r in &c.results {
+            if r.outcome != Outcome::Stopped {
+                v += 1.0;
+                continue;
+            }
+            for rep in limit_values(self.design, std::slice::from_ref(r)) {
+                v += (-rep.margin).max(0.0);
+            }
+        }
+        v
+    }
+}
+
+fn max(xs: &[f64]) -> f64 {
+    xs.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Each configured limit's worst value over `results` and its margin.
+fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
+    let l = &design.limits;
+    let mut out = Vec::new();
+    let mut push = |name: &str, value: f64, limit: f64, unit: &'static str| {
+        out.push(LimitReport {
+            name: name.to_string(),
+            value,
+            limit,
+            unit,
+            margin: 1.0 - value / limit,
+        });
+    };
+    if let Some(lim) = l.peak_pressure_pa {
+        push(
+            "peak_pressure",
+            max(&results
+                .iter()
+                .map(|r| r.peak_pressure_exhaust_pa)
+                .collect::<Vec<_>>()),
+            lim,
+            "Pa",
+        );
+    }
+    if let Some(lim) = l.peak_deceleration_m_s2 {
+        push(
+            "peak_deceleration",
+            max(&results
+                .iter()
+                .map(|r| r.peak_deceleration_m_s2)
+                .collect::<Vec<_>>()),
+            lim,
+            "m/s2",
+        );
+    }
+    if let Some(lim) = l.stroke_time_s {
+        let t = results
+            .iter()
+            .map(|r| r.t_stop_s.unwrap_or(f64::INFINITY))
+            .collect::<Vec<_>>();
+        push("stroke_time", max(&t), lim, "s");
+    }
+    if l.must_hold {
+        let held = results.iter().all(|r| r.holds == Some(true));
+        // 1 when held, 2 when not: margin 0 or -1.
+        push("must_hold", if held { 1.0 } else { 2.0 }, 1.0, "");
+    }
+    out
+}
+
+/// The sine map of one bounded coordinate onto R (MINUIT).
+#[derive(Clone, Copy, Debug)]
+struct Axis {
+    lo: f64,
+    hi: f64,
+}
+
+impl Axis {
+    fn fixed(&self) -> bool {
+        self.hi <= self.lo
+    }
+    fn to_x(&self, u: f64) -> f64 {
+        if self.fixed() {
+            return self.lo;
+        }
+        (self.lo + (self.hi - self.lo) * 0.5 * (1.0 + u.sin())).clamp(self.lo, self.hi)
+    }
+    fn to_u(&self, x: f64) -> f64 {
+        if self.fixed() {
+            return 0.0;
+        }
+        (2.0 * (x - self.lo) / (self.hi - self.lo) - 1.0)
+            .clamp(-1.0, 1.0)
+            .asin()
+    }
+}
+
+/// Nelder-Mead's view: u in R^k -> cost; remembers the best feasible candidate it saw.
+struct Outer<'e, 'a> {
+    ev: &'e Evaluator<'a>,
+    axes: [Axis; 2],
+    /// Indices of the free axes (a zero-width bound fixes its axis).
+    free: Vec<usize>,
+    base: [f64; 2],
+    best: RefCell<Option<Candidate>>,
+    best_any: RefCell<Option<Candidate>>,
+    /// The last solved switching point, to warm-start the next root search.
+    hint: RefCell<Option<Hint>>,
+}
+
+impl Outer<'_, '_> {
+    fn point(&self, u: &[f64]) -> [f64; 2] {
+        let mut x = self.base;
+        for (k, &i) in self.free.iter().enumerate() {
+            x[i] = self.axes[i].to_x(u[k]);
+        }
+        x
+    }
+}
+
+impl CostFunction for Outer<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        let [p, v] = self.point(u);
+        let hint = *self.hint.borrow();
+        let c = self.ev.evaluate(p, v, hint);
+        if let Some(x_sp) = c.switch_at_m {
+            if c.slope.is_finite() {
+                *self.hint.borrow_mut() = Some(Hint {
+                    x_sp,
+                    slope: c.slope,
+                });
+            }
+        }
+        let cost = c.cost;
+        let keep = |slot: &RefCell<Option<Candidate>>, c: &Candidate| {
+            let mut s = slot.borrow_mut();
+            if s.as_ref().is_none_or(|b| c.better_than(b)) {
+                *s = Some(c.clone());
+            }
+        };
+        keep(&self.best_any, &c);
+        if c.feasible() {
+            keep(&self.best, &c);
+        }
+        Ok(cost)
+    }
+}
+
+/// Run Nelder-Mead from (p, V); the best feasible and the best overall candidates it evaluated.
+fn local_search(
+    ev: &Evaluator,
+    axes: [Axis; 2],
+    start: &Candidate,
+    max_iters: u64,
+    sd_tol: f64,
+) -> (Option<Candidate>, Option<Candidate>) {
+    let free: Vec<usize> = (0..2).filter(|&i| !axes[i].fixed()).collect();
+    let hint = start
+        .switch_at_m
+        .filter(|_| start.slope.is_finite())
+        .map(|x_sp| Hint {
+            x_sp,
+            slope: start.slope,
+        });
+    let start = [start.precharge_pa, start.volume_m3];
+    let outer = Outer {
+        ev,
+        axes,
+        free: free.clone(),
+        base: start,
+        best: RefCell::new(None),
+        best_any: RefCell::new(None),
+        hint: RefCell::new(hint),
+    };
+    if free.is_empty() {
+        let _ = outer.cost(&Vec::new());
+        return (outer.best.into_inner(), outer.best_any.into_inner());
+    }
+    let u0: Vec<f64> = free.iter().map(|&i| axes[i].to_u(start[i])).collect();
+    // Initial simplex: steps of 0.3 rad towards the interior of the box.
+    let mut simplex = vec![u0.clone()];
+    for k in 0..free.len() {
+        let mut u = u0.clone();
+        u[k] += if u0[k] > 0.0 { -0.3 } else { 0.3 };
+        simplex.push(u);
+    }
+    let solver = match NelderMead::new(simplex).with_sd_tolerance(sd_tol) {
+        Ok(s) => s,
+        Err(_) => return (None, None),
+    };
+    let res = Executor::new(outer, solver)
+        .configure(|s| s.max_iters(max_iters))
+        .run();
+    match res {
+        Ok(mut r) => match r.problem.take_problem() {
+            Some(o) => (o.best.into_inner(), o.best_any.into_inner()),
+            None => (None, None),
+        },
+        Err(_) => (None, None),
+    }
+}
+
+/// What the answer's neighbourhood tells a reviewer: which limits and bounds bind.
+fn binding_items(
+    opt: &Optimizer,
+    design: &Design,
+    best: &Candidate,
+    reports: &[LimitReport],
+) -> Vec<(String, &'static str, f64, &'static str)> {
+    let mut out = Vec::new();
+    for r in reports {
+        if r.margin < opt.binding_margin {
+            out.push((r.name.clone(), "limit", r.limit, r.unit));
+        }
+    }
+    let near = |x: f64, b: Bounds| {
+        let w = (b.hi - b.lo).max(f64::MIN_POSITIVE);
+        ((x - b.lo) / w < 1e-3, (b.hi - x) / w < 1e-3)
+    };
+    let mut bound = |name: &str, x: f64, b: Bounds, unit: &'static str| {
+        if b.hi <= b.lo {
+            return;
+        }
+        let (at_lo, at_hi) = near(x, b);
+        if at_lo {
+            out.push((format!("{name}.lo"), "bound", b.lo, unit));
+        }
+        if at_hi {
+            out.push((format!("{name}.hi"), "bound", b.hi, unit));
+        }
+    };
+    bound("precharge", best.precharge_pa, design.precharge_pa, "Pa");
+    bound("volume", best.volume_m3, design.volume_m3, "m3");
+    if let Some(x) = best.switch_at_m {
+        bound("switch_at", x, design.switch_at_m, "m");
+    }
+    out
+}
+
+/// The design with one limit or bound relaxed, and by how much (None if it cannot be).
+fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> {
+    let mut d = design.clone();
+    // Widen a bound by 5 % of its range, no further than `floor` / `ceiling` (the physical
+    // edge); None when it already sits there.
+    let widen = |b: &mut Bounds, lo: bool, floor: f64, ceiling: f64| -> Option<f64> {
+        let step = 0.05 * (b.hi - b.lo);
+        let (old, new) = if lo {
+            let new = (b.lo - step).max(floor);
+            (std::mem::replace(&mut b.lo, new), new)
+        } else {
+            let new = (b.hi + step).min(ceiling);
+            (std::mem::replace(&mut b.hi, new), new)
+        };
+        let by = (new - old).abs();
+        (by > 0.0).then_some(by)
+    };
+    let x0 = base.machine.coordinate_offset_m;
+    let x1 = x0 + base.cylinder.stroke_m;
+    let p_max = match base.recovery.precharge_source {
+        PrechargeSource::Supply => base.supply.pressure_pa,
+        PrechargeSource::Recovered => base.cylinder.rated_pressure_pa,
+    };
+    let by = match name {
+        "peak_pressure" => {
+            let l = d.limits.peak_pressure_pa.as_mut()?;
+            let s = 0.01 * *l;
+            *l += s;
+            s
+        }
+        "peak_deceleration" => {
+            let l = d.limits.peak_deceleration_m_s2.as_mut()?;
+            let s = 0.01 * *l;
+            *l += s;
+            s
+        }
+        "stroke_time" => {
+            let l = d.limits.stroke_time_s.as_mut()?;
+            let s = 0.01 * *l;
+            *l += s;
+            s
+        }
+        "precharge.lo" => {
+            let floor = 0.5 * d.precharge_pa.lo;
+            widen(&mut d.precharge_pa, true, floor, p_max)?
+        }
+        "precharge.hi" => widen(&mut d.precharge_pa, false, 0.0, p_max)?,
+        "volume.lo" => {
+            let floor = 0.5 * d.volume_m3.lo;
+            widen(&mut d.volume_m3, true, floor, f64::INFINITY)?
+        }
+        "volume.hi" => widen(&mut d.volume_m3, false, 0.0, f64::INFINITY)?,
+        "switch_at.lo" => widen(&mut d.switch_at_m, true, x0, x1)?,
+        "switch_at.hi" => widen(&mut d.switch_at_m, false, x0, x1)?,
+        _ => return None,
+    };
+    // Only physically possible relaxations: the plant must still validate at the new bounds.
+    let mut p = base.clone();
+    p.recovery.precharge_pa = d.precharge_pa.lo;
+    p.recovery.volume_m3 = d.volume_m3.lo;
+    p.recovery.switch_at_m = d.switch_at_m.lo;
+    p.validate().ok()?;
+    p.recovery.precharge_pa = d.precharge_pa.hi;
+    p.recovery.volume_m3 = d.volume_m3.hi;
+    p.recovery.switch_at_m = d.switch_at_m.hi;
+    p.validate().ok()?;
+    Some((d, by))
+}
+
+impl Optimizer {
+    /// Solve the design problem.
+    pub fn optimize(&self, problem: &DesignProblem) -> Result<DesignResult, InverseError> {
+        let started = Instant::now();
+        let sims = AtomicUsize::new(0);
+        let design = &problem.design;
+        // Search over the ends and the middle of a payload range; verify the answer on a
+        // finer set of points afterwards.
+        let search_payloads = problem.payload.points(3);
+        let ev = Evaluator::new(
+            problem,
+            design,
+            search_payloads.clone(),
+            self,
+            Objective::Air,
+            &sims,
+        );
+        let axes = axes_of(design);
+
+        // Global stage: the coarse grid, in parallel.
+        let grid = self.grid_stage(&ev, axes);
+        tracing::debug!(
+            points = grid.len(),
+            simulations = sims.load(Ordering::Relaxed),
+            elapsed_s = started.elapsed().as_secs_f64(),
+            "grid stage done"
+        );
+        let (mut best, closest) = self.local_stage(&ev, axes, &grid);
+        tracing::debug!(
+            simulations = sims.load(Ordering::Relaxed),
+            elapsed_s = started.elapsed().as_secs_f64(),
+            "Nelder-Mead stage done"
+        );
+
+        // No design holds a payload range within tolerance: the one with the smallest spread.
+        let mut within_tolerance = true;
+        if best.is_none() && search_payloads.len() > 1 {
+            let ev_spread = Evaluator::new(
+                problem,
+                design,
+                search_payloads.clone(),
+                self,
+                Objective::Spread,
+                &sims,
+            );
+            let grid_s: Vec<Candidate> = grid.iter().map(|c| ev_spread.rescore(c)).collect();
+            let (b, _) = self.local_stage(&ev_spread, axes, &grid_s);
+            if b.is_some() {
+                within_tolerance = false;
+                tracing::warn!("no design holds the whole payload range within design.tolerance");
+            }
+            best = b;
+        }
+        let Some(best) = best else {
+            return Err(InverseError::Unreachable(unreachable_message(
+                problem,
+                &grid,
+                closest.as_ref(),
+            )));
+        };
+        let Some(switch_at_m) = best.switch_at_m else {
+            return Err(bad(
+                "internal: a feasible design without a switching point".into()
+            ));
+        };
+
+        // Verify on the full payload set (the search used the ends and the middle).
+        let payloads = problem.payload.points(self.payload_points);
+        let ev_full = Evaluator::new(
+            problem,
+            design,
+            payloads.clone(),
+            self,
+            Objective::Air,
+            &sims,
+        );
+        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m)?;
+        let spread = 0.5 * (check.hi - check.lo);
+        if spread > design.tolerance_m * (1.0 + 1e-9) {
+            within_tolerance = false;
+        }
+        let results = check.results;
+        let nominal = results[ev_full.nominal_index].clone();
+
+        // Binding limits and bounds, and the marginal saving of relaxing each.
+        let mut reports = limit_values(design, &results);
+        if results.len() > 1 {
+            reports.push(LimitReport {
+                name: "tolerance".into(),
+                value: spread,
+                limit: design.tolerance_m,
+                unit: "m",
+                margin: 1.0 - spread / design.tolerance_m,
+            });
+        }
+        let items = binding_items(self, design, &best, &reports);
+        let binding: Vec<Binding> = if within_tolerance {
+            items
+                .par_iter()
+                .map(|item| self.marginal(problem, &search_payloads, &best, item, &sims))
+                .collect()
+        } else {
+            Vec::new()
+        };
+
+        let x_stop = if results.len() == 1 {
+            StopCoordinates::One(nominal.x_stop_m.unwrap_or(f64::NAN))
+        } else {
+            StopCoordinates::Each(
+                results
+                    .iter()
+                    .map(|r| r.x_stop_m.unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        };
+        let air = nominal.supply_air_kg + nominal.precharge_air_kg;
+        Ok(DesignResult {
+            settings: Settings {
+                precharge_pa: best.precharge_pa,
+                volume_m3: best.volume_m3,
+                switch_at_m,
+            },
+            target_x_m: design.target_x_m,
+            tolerance_m: design.tolerance_m,
+            within_tolerance,
+            payloads_kg: payloads,
+            x_stop_m: x_stop,
+            supply_air_kg: nominal.supply_air_kg,
+            precharge_air_kg: nominal.precharge_air_kg,
+            free_air_nl: nominal.free_air_nl,
+            baseline_air_kg: nominal.baseline_air_kg.unwrap_or(f64::NAN),
+            savings: nominal.savings.unwrap_or(f64::NAN),
+            limits: reports,
+            binding,
+            air_tolerance_kg: self.air_tolerance() * air,
+            simulations: sims.load(Ordering::Relaxed),
+            wall_time_s: started.elapsed().as_secs_f64(),
+            simulate: nominal,
+        })
+    }
+
+    /// Every point of the coarse grid over the (p_PB, V_A) box, evaluated in parallel.
+    fn grid_stage(&self, ev: &Evaluator, axes: [Axis; 2]) -> Vec<Candidate> {
+        let n = self.grid;
+        let at = |a: &Axis, i: usize| {
+            if a.fixed() {
+                a.lo
+            } else {
+                a.lo + (a.hi - a.lo) * i as f64 / (n - 1) as f64
+            }
+        };
+        let points: Vec<[f64; 2]> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .filter(|&(i, j)| (!axes[0].fixed() || i == 0) && (!axes[1].fixed() || j == 0))
+            .map(|(i, j)| [at(&axes[0], i), at(&axes[1], j)])
+            .collect();
+        points
+            .par_iter()
+            .map(|x| ev.evaluate(x[0], x[1], None))
+            .collect()
+    }
+
+    /// Nelder-Mead from the best grid points, in parallel: the best feasible candidate of all
+    /// (grid included) and the closest infeasible one.
+    fn local_stage(
+        &self,
+        ev: &Evaluator,
+        axes: [Axis; 2],
+        grid: &[Candidate],
+    ) -> (Option<Candidate>, Option<Candidate>) {
+        let mut order: Vec<usize> = (0..grid.len()).collect();
+        order.sort_by(|&a, &b| {
+            if grid[a].better_than(&grid[b]) {
+                std::cmp::Ordering::Less
+            } else if grid[b].better_than(&grid[a]) {
+                std::cmp::Ordering::Greater
+            } else {
+                a.cmp(&b)
+            }
+        });
+        let locals: Vec<(Option<Candidate>, Option<Candidate>)> = order
+            .iter()
+            .take(self.starts)
+            .collect::<Vec<_>>()
+            .par_iter()
+            .map(|&&i| local_search(ev, axes, &grid[i], self.max_iters, self.sd_tolerance))
+            .collect();
+        let pick = |acc: Option<Candidate>, c: &Candidate| match acc {
+            Some(a) if !c.better_than(&a) => Some(a),
+            _ => Some(c.clone()),
+        };
+        let feasible = grid
+            .iter()
+            .chain(locals.iter().filter_map(|(f, _)| f.as_ref()))
+            .filter(|c| c.feasible())
+            .fold(None, pick);
+        let closest = grid
+            .iter()
+            .chain(locals.iter().filter_map(|(_, a)| a.as_ref()))
+            .fold(None, pick);
+        (feasible, closest)
+    }
+
+    /// The air saved by relaxing one binding limit or bound (a short Nelder-Mead run from the
+    /// answer with the relaxed design).
+    fn marginal(
+        &self,
+        problem: &DesignProblem,
+        payloads: &[f64],
+        best: &Candidate,
+        item: &(String, &'static str, f64, &'static str),
+        sims: &AtomicUsize,
+    ) -> Binding {
+        let (name, kind, value, unit) = item;
+        let (relaxed_by, saving) = match relaxed(&problem.design, &problem.base, name) {
+            Some((d, by)) => {
+                let ev = Evaluator::new(problem, &d, payloads.to_vec(), self, Objective::Air, sims);
+                let (b, _) = local_search(
+                    &ev,
+                    axes_of(&d),
+                    best,
+                    self.max_iters / 2,
+                    self.sd_tolerance,
+                );
+                let saving = b.map(|c| (best.air_kg - c.air_kg).max(0.0)).unwrap_or(0.0);
+                (by, Some(saving))
+            }
+            None => (0.0, None),
+        };
+        Binding {
+            name: name.clone(),
+            kind,
+            value: *value,
+            unit,
+            relaxed_by,
+            marginal_saving_kg: saving,
+        }
+    }
+}
+
+/// One (p_PB, V_A) evaluated as the optimiser does: its switching point and air.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Evaluated {
+    pub precharge_pa: f64,
+    pub volume_m3: f64,
+    /// None when no switching point within the bounds reaches the target.
+    pub switch_at_m: Option<f64>,
+    /// Air per stroke at the nominal payload (supply + precharge), kg.
+    pub air_kg: f64,
+    /// Every limit, the payload tolerance and the target met.
+    pub feasible: bool,
+}
+
+impl Optimizer {
+    /// Evaluate one (p_PB, V_A) of `problem` as the optimiser would (for checks and maps).
+    pub fn evaluate(
+        &self,
+        problem: &DesignProblem,
+        precharge_pa: f64,
+        volume_m3: f64,
+    ) -> Evaluated {
+        let sims = AtomicUsize::new(0);
+        let ev = Evaluator::new(
+            problem,
+            &problem.design,
+            problem.payload.points(3),
+            self,
+            Objective::Air,
+            &sims,
+        );
+        let c = ev.evaluate(precharge_pa, volume_m3, None);
+        Evaluated {
+            precharge_pa,
+            volume_m3,
+            switch_at_m: c.switch_at_m,
+            air_kg: c.air_kg,
+            feasible: c.feasible(),
+        }
+    }
+}
+
+impl Optimizer {
+    /// The global stage alone: every point of the coarse grid, evaluated in parallel.
+    pub fn coarse_grid(&self, problem: &DesignProblem) -> Vec<Evaluated> {
+        let sims = AtomicUsize::new(0);
+        let ev = Evaluator::new(
+            problem,
+            &problem.design,
+            problem.payload.points(3),
+            self,
+            Objective::Air,
+            &sims,
+        );
+        self.grid_stage(&ev, axes_of(&problem.design))
+            .into_iter()
+            .map(|c| Evaluated {
+                precharge_pa: c.precharge_pa,
+                volume_m3: c.volume_m3,
+                switch_at_m: c.switch_at_m,
+                air_kg: c.air_kg,
+                feasible: c.feasible(),
+            })
+            .collect()
+    }
+}
+
+fn axes_of(d: &Design) -> [Axis; 2] {
+    [
+        Axis {
+            lo: d.precharge_pa.lo,
+            hi: d.precharge_pa.hi,
+        },
+        Axis {
+            lo: d.volume_m3.lo,
+            hi: d.volume_m3.hi,
+        },
+    ]
+}
+
+/// Why no design works: the reachable range of x_stop and what bounds it.
+fn unreachable_message(
+    problem: &DesignProblem,
+    grid: &[Candidate],
+    closest: Option<&Candidate>,
+) -> String {
+    let d = &problem.design;
+    let b = &problem.base;
+    let end = b.machine.coordinate_offset_m + b.cylinder.stroke_m;
+    let lo = grid
+        .iter()
+        .map(|c| c.reach.0)
+        .filter(|x| x.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = grid
+        .iter()
+        .map(|c| c.reach.1)
+        .filter(|x| x.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max)
+        .min(end);
+    let t = d.target_x_m;
+    let range = format!("{lo:.4} m to {hi:.4} m");
+    if t > hi {
+        let why = if hi >= end - 1e-9 {
+            format!("the stroke end at {end:.4} m")
+        } else {
+            "the upper bounds of design.switch_at and the weakest brake (design.precharge.lo, design.volume)".to_string()
+        };
+        format!(
+            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over {range}, \
+             limited above by {why}; choose a target inside that range or widen the bounds"
+        )
+    } else if t < lo {
+        format!(
+            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over {range}; \
+             even the earliest switch (design.switch_at lower bound {:.4} m) with the strongest brake \
+             (design.precharge upper bound, design.volume) carries the table further. Lower \
+             design.switch_at's lower bound or raise design.precharge's upper bound",
+            d.switch_at_m.lo
+        )
+    } else {
+        let detail = closest
+            .map(|c| {
+                let reps = limit_values(d, &c.results);
+                let worst: Vec<String> = reps
+                    .iter()
+                    .filter(|r| r.margin < 0.0)
+                    .map(|r| {
+                        format!(
+                            "{} {:.4} {} over the limit {:.4} {}",
+                            r.name, r.value, r.unit, r.limit, r.unit
+                        )
+                    })
+                    .collect();
+                if worst.is_empty() {
+                    "the payload range spreads x_stop beyond design.tolerance".to_string()
+                } else {
+                    format!(
+                        "the closest design (precharge {:.0} Pa, volume {:.3e} m3) has {}",
+                        c.precharge_pa,
+                        c.volume_m3,
+                        worst.join(", ")
+                    )
+                }
+            })
+            .unwrap_or_default();
+        format!(
+            "target x = {t:.4} m lies in the reachable range {range} but no design meets the limits: {detail}; \
+             relax [design.limits] or widen the bounds"
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_maps_the_box_onto_r() {
+        let a = Axis { lo: 2.0, hi: 5.0 };
+        for x in [2.0, 2.5, 3.7, 5.0] {
+            assert!((a.to_x(a.to_u(x)) - x).abs() < 1e-12);
+        }
+        for u in [-100.0, -1.0, 0.0, 3.0, 1e6] {
+            let x = a.to_x(u);
+            assert!((2.0..=5.0).contains(&x));
+        }
+    }
+
+    #[test]
+    fn payload_points_include_ends_and_middle() {
+        let p = Payload::Range { lo: 30.0, hi: 38.0 }.points(5);
+        assert_eq!(p, vec![30.0, 32.0, 34.0, 36.0, 38.0]);
+        assert_eq!(Payload::Range { lo: 30.0, hi: 38.0 }.nominal(), 34.0);
+        assert_eq!(Payload::Single(34.0).points(5), vec![34.0]);
+    }
+
+    #[test]
+    fn setters_validate() {
+        assert!(Optimizer::default().with_grid(1).is_err());
+        assert!(Optimizer::default().with_starts(0).is_err());
+        assert!(Optimizer::default().with_root_tolerance(-1.0).is_err());
+        assert!(Optimizer::default().with_payload_points(2).is_err());
+        assert!(Optimizer::default().with_grid(8).is_ok());
+    }
+}

@@ -1,0 +1,135 @@
+//! `recovol optimize` as a user runs it.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+const REFERENCE: &str = "configs/alur-1500.toml";
+
+fn recovol() -> Command {
+    Command::cargo_bin("recovol").expect("binary built")
+}
+
+fn optimize(args: &[&str], threads: Option<&str>) -> (serde_json::Value, Vec<u8>) {
+    let mut cmd = recovol();
+    cmd.args(["optimize", REFERENCE, "--json"]).args(args);
+    if let Some(n) = threads {
+        cmd.env("RAYON_NUM_THREADS", n);
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (
+        serde_json::from_slice(&out.stdout).expect("stdout is JSON"),
+        out.stdout,
+    )
+}
+
+fn simulate_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
+    let s = &v["settings"];
+    let out = recovol()
+        .args(["simulate", REFERENCE, "--json"])
+        .args([
+            "--set",
+            &format!("recovery.precharge={}", s["precharge_pa"]),
+        ])
+        .args(["--set", &format!("recovery.volume={}", s["volume_m3"])])
+        .args(["--set", &format!("recovery.switch_at={}", s["switch_at_m"])])
+        .args(["--set", &format!("machine.mass={mass}")])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn the_main_job_answers_with_every_field() {
+    let (v, _) = optimize(&["--target-x", "0.40", "--payload", "34kg"], None);
+    for key in [
+        "settings",
+        "x_stop_m",
+        "supply_air_kg",
+        "precharge_air_kg",
+        "free_air_nl",
+        "baseline_air_kg",
+        "savings",
+        "binding",
+        "simulations",
+        "wall_time_s",
+        "simulate",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing");
+    }
+    // Re-simulated independently, through the CLI, the design stops at the target.
+    let r = simulate_at(&v, "34kg");
+    assert_eq!(r["outcome"], "stopped");
+    let x = r["x_stop_m"].as_f64().unwrap();
+    assert!(
+        (x - 0.40).abs() <= v["tolerance_m"].as_f64().unwrap(),
+        "x_stop {x}"
+    );
+    assert!(r["t_stop_s"].as_f64().unwrap() <= 0.6);
+    assert!(r["peak_deceleration_m_s2"].as_f64().unwrap() <= 0.5 * 9.80665);
+    assert!(v["simulations"].as_u64().unwrap() > 10);
+}
+
+#[test]
+fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
+    recovol()
+        .args(["optimize", REFERENCE, "--target-x", "0.6 m"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("cannot be reached"))
+        .stderr(predicate::str::contains("ranges over"))
+        .stderr(predicate::str::contains("stroke end"));
+}
+
+#[test]
+fn a_payload_range_holds_at_both_ends_and_the_middle() {
+    let (v, _) = optimize(&["--payload", "32kg..36kg"], None);
+    assert_eq!(v["within_tolerance"], true);
+    let tol = v["tolerance_m"].as_f64().unwrap();
+    for mass in ["32kg", "34kg", "36kg"] {
+        let r = simulate_at(&v, mass);
+        let x = r["x_stop_m"].as_f64().unwrap();
+        assert!((x - 0.40).abs() <= tol * (1.0 + 1e-9), "{mass}: x_stop {x}");
+    }
+    let xs = v["x_stop_m"].as_array().unwrap();
+    assert!(xs.len() >= 5);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let strip = |bytes: &[u8]| {
+        let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+        v.as_object_mut().unwrap().remove("wall_time_s");
+        serde_json::to_string(&v).unwrap()
+    };
+    let (_, one) = optimize(&[], Some("1"));
+    let (_, two) = optimize(&[], Some("2"));
+    assert_eq!(strip(&one), strip(&two));
+}
+
+#[test]
+fn bad_payload_and_target_exit_2() {
+    recovol()
+        .args(["optimize", REFERENCE, "--payload", "34 parsecs"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--payload"));
+    recovol()
+        .args(["optimize", REFERENCE, "--payload", "38kg..30kg"])
+        .assert()
+        .code(2);
+    recovol()
+        .args(["optimize", REFERENCE, "--target-x", "far"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--target-x"));
+}
