@@ -2542,7 +2542,12 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
         ] {
             let e = err(&[(key, v)]);
             out_of_range_on(&e, key);
-            says(&e, &[v, "> 0"]);
+            // Positive, with a plausibility ceiling for some keys: "> 0" or "(0, ...".
+            let msg = e.to_string();
+            assert!(
+                msg.contains(v) && (msg.contains("> 0") || msg.contains("(0, ")),
+                "{msg}"
+            );
         }
     }
 
@@ -2555,12 +2560,29 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
         }
     }
 
+    /// Absurd sizes are refused, not simulated (found by the bad-input corpus: a 1e300 m
+    /// stroke ran and "stopped").
+    #[test]
+    fn absurd_sizes_are_refused() {
+        for (key, v) in [
+            ("cylinder.stroke", "1e300"),
+            ("cylinder.bore", "3 m"),
+            ("machine.mass", "1e9 kg"),
+            ("recovery.volume", "20 m3"),
+            ("cylinder.dead_volume_work", "2 m3"),
+            ("machine.dry_friction", "1e7 N"),
+        ] {
+            let e = err(&[(key, v)]);
+            out_of_range_on(&e, key);
+        }
+    }
+
     #[test]
     fn friction_non_negative() {
         for key in ["machine.dry_friction", "machine.viscous_friction"] {
             let e = err(&[(key, "-1")]);
             out_of_range_on(&e, key);
-            says(&e, &[">= 0"]);
+            says(&e, &["[0, "]);
         }
         ok(&[
             ("machine.dry_friction", "0"),
@@ -2787,7 +2809,7 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
             &design(&[("design.volume", r#"["0 cm3", "20 cm3"]"#)]),
         )
         .unwrap_err();
-        says(&e, &["design.volume", "lower", "> 0"]);
+        says(&e, &["design.volume", "lower", "(0, "]);
         let e = parse_str(
             BASE,
             &design(&[("design.switch_at", r#"["0.1 m", "0.7 m"]"#)]),
@@ -2859,7 +2881,7 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
             r#"["-10 N", "400 N"]"#,
         )]);
         assert!(matches!(e, ConfigError::Bound { .. }), "{e}");
-        says(&e, &["machine.dry_friction", "lower", "-10 N", ">= 0 N"]);
+        says(&e, &["machine.dry_friction", "lower", "-10 N", "[0, "]);
         let e = err(&[("calibration.\"machine.mass\"", r#"["30 kg", "40 m"]"#)]);
         says(&e, &["machine.mass", "40 m"]);
         // A key that does not apply to this config (mu-f line, ISO field).
