@@ -26,7 +26,7 @@
 //! [gas]         # adiabatic_index [1.4], gas_constant [287.05]       (optional)
 //! [heat]        # coefficient, wall_temperature [ambient]           (optional: absent = adiabatic)
 //! [solver]      # rtol [1e-7], atol [1e-9], max_steps [100000], linear_band [1e-3],
-//!               # max_time [10 s]                                    (optional)
+//!               # max_time [1000 s]                                  (optional)
 //! [design]      # target_x, tolerance, precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi]
 //! [design.limits] # peak_pressure, peak_deceleration, stroke_time, must_hold [false] (all optional)
 //! [economics]   # cycles_per_hour, specific_energy (kWh/Nm3), energy_price (per kWh),

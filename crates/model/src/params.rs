@@ -141,7 +141,8 @@ pub struct Solver {
     pub max_steps: usize,
     /// Width of the band below sigma = 1 where orifice laws are linearised (default 1e-3).
     pub linear_band: f64,
-    /// Longest simulated time of one stroke, s (default 10 s): a stroke still moving then is an error.
+    /// Longest simulated time of one stroke, s (default 1000 s, beyond the slowest creeping
+    /// actuator; the step budget is what bounds the work): a stroke still moving then is an error.
     pub max_time_s: f64,
 }
 
@@ -152,7 +153,7 @@ impl Default for Solver {
             atol: 1e-9,
             max_steps: 100_000,
             linear_band: 1e-3,
-            max_time_s: 10.0,
+            max_time_s: 1000.0,
         }
     }
 }

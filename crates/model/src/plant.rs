@@ -95,6 +95,9 @@ pub enum EventKind {
     StopForward,
     /// v returns to zero while sliding back.
     StopBackward,
+    /// v falls below a creep speed, m/s: an overdamped table only approaches rest
+    /// asymptotically, so this is its stop.
+    Creep(f64),
     /// x reaches the stroke end.
     EndOfStroke,
     /// x returns to the start while sliding back.
@@ -565,6 +568,7 @@ impl<'a> Mode<'a> {
             EventKind::SwitchTime(ts) => t - ts,
             EventKind::StopForward => -z[V],
             EventKind::StopBackward => z[V],
+            EventKind::Creep(v_rest) => v_rest - z[V],
             EventKind::EndOfStroke => (z[X] - pl.stroke) / pl.stroke,
             EventKind::StartReached => -z[X] / pl.stroke,
             EventKind::BreakawayForward | EventKind::BreakawayBackward => {

@@ -126,6 +126,12 @@ pub struct Stroke {
 /// stick-slip loop.
 const MAX_SEGMENTS: usize = 200;
 
+/// Below this speed a decelerating table counts as stopped, m/s. An overdamped table creeping
+/// towards the point where the net force equals the dry friction (or to equilibrium, without
+/// dry friction) only approaches rest asymptotically and would never cross v = 0; where it
+/// does cross, this fires about 1e-7 s earlier, moving x_stop by ~v^2 / 2a, some 1e-13 m.
+const CREEP_SPEED_M_S: f64 = 1e-6;
+
 #[derive(Default)]
 struct Peaks {
     v_max: f64,
@@ -285,7 +291,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
                 }
                 continue;
             }
-            EventKind::StopForward | EventKind::StopBackward => {
+            EventKind::StopForward | EventKind::StopBackward | EventKind::Creep(_) => {
                 y[V] = 0.0;
                 let z = plant.unscale(&y);
                 let (pe, _) = exhaust_of(&mode, &z);
@@ -449,6 +455,7 @@ fn mode_events(
         Motion::Forward => {
             push(EventKind::StopForward);
             push(EventKind::EndOfStroke);
+            push(EventKind::Creep(CREEP_SPEED_M_S));
         }
         Motion::Backward => {
             push(EventKind::StopBackward);

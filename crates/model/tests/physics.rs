@@ -315,3 +315,70 @@ fn x_stop_is_smooth_in_switch_point() {
         );
     }
 }
+
+/// Found by the property tests: an overdamped table (0.1 kg, 370 N s/m) creeping towards the
+/// point where the net force equals the dry friction never crosses v = 0; it must still stop.
+#[test]
+fn regression_overdamped_creep_stops() {
+    use recovol_model::orifice::Orifice;
+    let mut p = reference_params();
+    p.cylinder.bore_m = 0.01;
+    p.cylinder.rod_m = 0.0046;
+    p.cylinder.stroke_m = 0.05;
+    p.cylinder.dead_volume_work_m3 = 1e-6;
+    p.cylinder.dead_volume_exhaust_m3 = 1e-6;
+    p.cylinder.rated_pressure_pa = 17e5;
+    p.machine.mass_kg = 0.1;
+    p.supply.pressure_pa = 9.92e5;
+    p.recovery.precharge_pa = 10.65e5;
+    p.recovery.volume_m3 = 8.58e-4;
+    p.recovery.switch_at_m = 0.001;
+    p.recovery.connection = Connection::PaperEq8;
+    p.lines.supply = Orifice::MuF {
+        area_m2: 8.6e-6,
+        flow_coefficient: 0.2,
+    };
+    p.lines.exhaust = Orifice::MuF {
+        area_m2: 1e-6,
+        flow_coefficient: 0.2,
+    };
+    p.lines.recovery = p.lines.exhaust;
+    p.machine.viscous_friction_n_s_m = 371.5;
+    for friction in [0.0, 8.2] {
+        p.machine.dry_friction_n = friction;
+        let r = simulate(&p, &SimOptions::default()).expect("stops").result;
+        assert_eq!(r.outcome, Outcome::Stopped, "dry friction {friction} N");
+        assert!(r.x_stop_m.unwrap() > 0.001 && r.x_stop_m.unwrap() < 0.05);
+    }
+}
+
+/// Found by the property tests: a slow actuator (1.5 bar, 1 mm2 orifices, 229 N s/m) takes
+/// tens of seconds; that is a result, not a timeout.
+#[test]
+fn regression_slow_actuator_finishes() {
+    use recovol_model::orifice::Orifice;
+    let mut p = reference_params();
+    p.cylinder.bore_m = 0.01;
+    p.cylinder.rod_m = 0.002;
+    p.cylinder.stroke_m = 0.419;
+    p.cylinder.dead_volume_work_m3 = 1e-6;
+    p.cylinder.dead_volume_exhaust_m3 = 1e-6;
+    p.machine.mass_kg = 0.1;
+    p.machine.dry_friction_n = 0.0;
+    p.machine.viscous_friction_n_s_m = 228.7;
+    p.supply.pressure_pa = 1.5e5;
+    p.recovery.precharge_pa = 1e5;
+    p.recovery.volume_m3 = 1e-6;
+    p.recovery.switch_at_m = 0.303;
+    let line = Orifice::MuF {
+        area_m2: 1e-6,
+        flow_coefficient: 0.2,
+    };
+    p.lines.supply = line;
+    p.lines.exhaust = line;
+    p.lines.recovery = line;
+    let r = simulate(&p, &SimOptions::default())
+        .expect("finishes")
+        .result;
+    assert!(r.t_stop_s.unwrap_or(f64::INFINITY) > 10.0 || r.outcome != Outcome::Stopped);
+}

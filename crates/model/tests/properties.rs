@@ -1,0 +1,158 @@
+//! Property tests over machines drawn from wide physical ranges (bore 10-200 mm, mass
+//! 0.1-500 kg, pressures 1.5-16 bar, orifices spanning 100x, volumes 1 cm3-10 l): every stroke
+//! ends with an outcome within its step budget, conserves mass, balances energy and has no NaN.
+//!
+//! CI runs 256 cases per property; `PROPTEST_CASES=5000 cargo test --release -p recovol-model
+//! --test properties` is the long run.
+
+use proptest::prelude::*;
+use recovol_model::orifice::Orifice;
+use recovol_model::params::{Connection, Params};
+use recovol_model::testing::reference_params;
+use recovol_model::{simulate, Outcome, SimOptions, SimResult};
+
+/// log-uniform in [lo, hi].
+fn log_range(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (0.0..=1.0f64).prop_map(move |u| lo * (hi / lo).powf(u))
+}
+
+#[derive(Clone, Debug)]
+struct Machine {
+    bore_m: f64,
+    rod_frac: f64,
+    stroke_m: f64,
+    mass_kg: f64,
+    supply_bar: f64,
+    precharge_bar: f64,
+    area_m2: [f64; 3],
+    mu: [f64; 3],
+    volume_m3: f64,
+    dead_m3: [f64; 2],
+    switch_frac: f64,
+    friction_frac: f64,
+    viscous: f64,
+    eq8: bool,
+}
+
+fn machine() -> impl Strategy<Value = Machine> {
+    (
+        (
+            log_range(0.010, 0.200),
+            0.2..0.5f64,
+            log_range(0.05, 2.0),
+            log_range(0.1, 500.0),
+        ),
+        (1.5..16.0f64, 1.0..16.0f64),
+        (
+            [
+                log_range(1e-6, 1e-4),
+                log_range(1e-6, 1e-4),
+                log_range(1e-6, 1e-4),
+            ],
+            [0.2..0.8f64, 0.2..0.8f64, 0.2..0.8f64],
+        ),
+        (
+            log_range(1e-6, 1e-2),
+            [log_range(1e-6, 1e-3), log_range(1e-6, 1e-3)],
+        ),
+        (
+            0.02..0.9f64,
+            0.0..0.5f64,
+            0.0..500.0f64,
+            prop::bool::weighted(0.2),
+        ),
+    )
+        .prop_map(
+            |(
+                (bore_m, rod_frac, stroke_m, mass_kg),
+                (supply_bar, precharge_bar),
+                (area_m2, mu),
+                (volume_m3, dead_m3),
+                (switch_frac, friction_frac, viscous, eq8),
+            )| Machine {
+                bore_m,
+                rod_frac,
+                stroke_m,
+                mass_kg,
+                supply_bar,
+                precharge_bar,
+                area_m2,
+                mu,
+                volume_m3,
+                dead_m3,
+                switch_frac,
+                friction_frac,
+                viscous,
+                eq8,
+            },
+        )
+}
+
+fn params(m: &Machine) -> Params {
+    let mut p = reference_params();
+    p.cylinder.bore_m = m.bore_m;
+    p.cylinder.rod_m = m.rod_frac * m.bore_m;
+    p.cylinder.stroke_m = m.stroke_m;
+    p.cylinder.dead_volume_work_m3 = m.dead_m3[0];
+    p.cylinder.dead_volume_exhaust_m3 = m.dead_m3[1];
+    p.cylinder.rated_pressure_pa = 17e5;
+    p.machine.mass_kg = m.mass_kg;
+    p.supply.pressure_pa = m.supply_bar * 1e5;
+    p.recovery.precharge_pa = m.precharge_bar * 1e5;
+    p.recovery.volume_m3 = m.volume_m3;
+    p.recovery.switch_at_m = m.switch_frac * m.stroke_m;
+    if m.eq8 {
+        p.recovery.connection = Connection::PaperEq8;
+    }
+    let line = |i: usize| Orifice::MuF {
+        area_m2: m.area_m2[i],
+        flow_coefficient: m.mu[i],
+    };
+    p.lines.supply = line(0);
+    p.lines.exhaust = line(1);
+    p.lines.recovery = line(2);
+    let force = (p.supply.pressure_pa - p.ambient.pressure_pa) * p.cylinder.piston_area_m2();
+    p.machine.dry_friction_n = m.friction_frac * force;
+    p.machine.viscous_friction_n_s_m = m.viscous;
+    p.validate().expect("the strategy draws valid machines");
+    p
+}
+
+fn finite_fields(r: &SimResult) -> Result<(), String> {
+    let v = serde_json::to_value(r).map_err(|e| e.to_string())?;
+    for (k, x) in v.as_object().unwrap() {
+        if let Some(f) = x.as_f64() {
+            if !f.is_finite() {
+                return Err(format!("{k} = {f}"));
+            }
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_stroke_ends_conserves_and_balances(m in machine()) {
+        let p = params(&m);
+        let s = simulate(&p, &SimOptions::default());
+        let s = match s {
+            Ok(s) => s,
+            Err(e) => return Err(TestCaseError::fail(format!("{e:#}"))),
+        };
+        let r = &s.result;
+        prop_assert!(matches!(r.outcome, Outcome::Stopped | Outcome::EndOfStroke | Outcome::NoMotion));
+        prop_assert!(r.steps <= p.solver.max_steps, "steps {}", r.steps);
+        if let Err(e) = finite_fields(r) {
+            return Err(TestCaseError::fail(format!("non-finite field {e}: {r:?}")));
+        }
+        let d = &s.diagnostics;
+        let mass = d.mass_residual_kg.abs() / d.gas_mass_kg;
+        prop_assert!(mass < 1e-9, "mass residual {mass:e}");
+        if !m.eq8 && d.energy_in_j > 0.0 {
+            let energy = d.energy_residual_j.abs() / d.energy_in_j.max(1e-12);
+            prop_assert!(energy < 1e-5, "energy residual {energy:e} of {} J", d.energy_in_j);
+        }
+    }
+}
