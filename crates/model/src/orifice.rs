@@ -168,7 +168,7 @@ enum Law {
 
 impl Law {
     /// (h(sigma), h'(sigma), h(sigma) - sigma h'(sigma)) for sigma < 1, outside the band.
-    #[inline]
+    #[inline(always)]
     fn shape(&self, sigma: f64) -> (f64, f64, f64) {
         match *self {
             Law::MuF {
@@ -240,7 +240,7 @@ impl PreparedOrifice {
     /// pressure derivatives are the band's finite slope at T1). No flow when both pressures are
     /// <= 0. The derivatives are exact for the piecewise formula; they are continuous where it is
     /// C1 (everywhere except the band edge, and p1 = p2 when T1 != T2).
-    #[inline]
+    #[inline(always)]
     pub fn flow(&self, p1: f64, t1: f64, p2: f64, t2: f64) -> Flow {
         if p1 >= p2 {
             let (g, du, dd, dt) = self.forward(p1, t1, p2);
@@ -264,7 +264,7 @@ impl PreparedOrifice {
     }
 
     /// (G, dG/dp_u, dG/dp_d, dG/dT_u) for p_u >= p_d.
-    #[inline]
+    #[inline(always)]
     fn forward(&self, pu: f64, tu: f64, pd: f64) -> (f64, f64, f64, f64) {
         if pu <= 0.0 {
             return (0.0, 0.0, 0.0, 0.0);

@@ -154,6 +154,8 @@ pub struct Plant {
     pub connection: Connection,
     /// Physical value of one unit of each scaled state component.
     pub scale: State,
+    /// 1 / scale.
+    inv_scale: State,
     /// scale[c] / scale[r]: turns the physical Jacobian into the scaled one.
     jac_scale: Jacobian,
 }
@@ -217,6 +219,7 @@ impl Plant {
             area_a: (36.0 * std::f64::consts::PI).cbrt() * v_a.powf(2.0 / 3.0),
             connection: p.recovery.connection,
             scale,
+            inv_scale: scale.map(|s| 1.0 / s),
             jac_scale: Jacobian::from_fn(|r, c| scale[c] / scale[r]),
         }
     }
@@ -339,7 +342,7 @@ impl<'a> Mode<'a> {
 
     /// dz/dt and (if `jac_out` is given) d(dz/dt)/dz, physical units. One function for both
     /// so the physics is written once; the Jacobian (zero on entry) is only touched when asked for.
-    #[inline]
+    #[inline(always)]
     fn eval(&self, z: &State, jac_out: Option<&mut Jacobian>) -> State {
         let jac = jac_out.is_some();
         let pl = self.plant;
@@ -587,6 +590,7 @@ impl<'a> Mode<'a> {
 
 impl System<N> for Mode<'_> {
     /// The quadratures (MSUP..) feed nothing back.
+    #[inline]
     fn implicit_dim(&self) -> usize {
         C
     }
@@ -594,20 +598,25 @@ impl System<N> for Mode<'_> {
     #[inline]
     fn rhs(&self, _t: f64, y: &State) -> State {
         let z = self.plant.unscale(y);
-        self.eval(&z, None).component_div(&self.plant.scale)
+        self.eval(&z, None).component_mul(&self.plant.inv_scale)
     }
 
-    fn jacobian(&self, _t: f64, y: &State) -> Jacobian {
-        let z = self.plant.unscale(y);
+    fn jacobian(&self, t: f64, y: &State) -> Jacobian {
         let mut j = Jacobian::zeros();
-        self.eval(&z, Some(&mut j));
-        // Only the core columns are non-zero.
-        for c in 0..C {
-            for r in 0..N {
-                j[(r, c)] *= self.plant.jac_scale[(r, c)];
-            }
-        }
+        self.rhs_and_jacobian(t, y, &mut j);
         j
+    }
+
+    fn rhs_and_jacobian(&self, _t: f64, y: &State, j: &mut Jacobian) -> State {
+        let z = self.plant.unscale(y);
+        j.as_mut_slice().fill(0.0);
+        let dz = self.eval(&z, Some(j));
+        // Only the core columns are non-zero.
+        let s = &self.plant.jac_scale.as_slice()[..C * N];
+        for (v, s) in j.as_mut_slice()[..C * N].iter_mut().zip(s) {
+            *v *= s;
+        }
+        dz.component_mul(&self.plant.inv_scale)
     }
 }
 

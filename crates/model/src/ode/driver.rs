@@ -76,9 +76,24 @@ pub(crate) trait Stepper<const N: usize> {
     fn h_rejected(&mut self, h: f64, err: f64) -> f64;
 }
 
+/// Whether every entry is finite (its exponent bits are not all ones). An integer OR
+/// reduction without early exit, so that it vectorises (a `position` scan does not).
+#[inline]
+pub(crate) fn all_finite(v: &[f64]) -> bool {
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let mut bad = 0u64;
+    for x in v {
+        bad |= ((x.to_bits() & EXP) == EXP) as u64;
+    }
+    bad == 0
+}
+
 /// Index of the first non-finite component.
 #[inline]
 pub(crate) fn first_nonfinite<const N: usize>(v: &SVector<f64, N>) -> Option<usize> {
+    if all_finite(v.as_slice()) {
+        return None;
+    }
     v.iter().position(|x| !x.is_finite())
 }
 

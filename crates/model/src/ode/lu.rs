@@ -48,31 +48,34 @@ impl<const N: usize> Lu<N> {
     pub(crate) fn factor(&mut self, a: &SMatrix<f64, N, N>) -> bool {
         self.lu = *a;
         self.m = N;
-        self.factor_in_place()
+        self.factor_in_place(N)
     }
 
     /// Factor `s I - a` (the Rosenbrock matrix with s = 1/(h γ)), built in place. Only the
     /// leading `m` x `m` block is eliminated: components `m..N` are quadratures, whose
     /// columns of `a` must be zero (nothing depends on them).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn factor_shifted(&mut self, a: &SMatrix<f64, N, N>, s: f64, m: usize) -> bool {
         debug_assert!(m <= N);
-        for (d, v) in self.lu.iter_mut().zip(a.iter()) {
+        // Only the leading m columns are read by the elimination and the solve; of the
+        // quadrature columns only the diagonal (s - a[i, i]) matters. Slices, not nalgebra's
+        // element iterators: those do not vectorise (the copy then cost a quarter of a step).
+        let (d, v) = (self.lu.as_mut_slice(), a.as_slice());
+        for (d, v) in d[..m * N].iter_mut().zip(&v[..m * N]) {
             *d = -v;
         }
-        for i in 0..N {
+        for i in 0..m {
             self.lu[(i, i)] += s;
         }
         self.m = m;
         for i in m..N {
-            self.inv_diag[i] = 1.0 / self.lu[(i, i)];
+            self.inv_diag[i] = 1.0 / (s - a[(i, i)]);
         }
-        self.factor_in_place()
+        self.factor_in_place(m)
     }
 
-    #[inline]
-    fn factor_in_place(&mut self) -> bool {
-        let n = self.m;
+    #[inline(always)]
+    fn factor_in_place(&mut self, n: usize) -> bool {
         let m = self.lu.as_mut_slice(); // column-major: m[i + j * N] = a[(i, j)]
         for k in 0..n {
             // Pivot: largest |a[i, k]| for k <= i < n (quadrature rows never pivot).
@@ -116,9 +119,18 @@ impl<const N: usize> Lu<N> {
     }
 
     /// Solve A x = b in place.
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn solve_mut(&self, b: &mut SVector<f64, N>) {
-        let n = self.m;
+        self.solve_block(b, self.m)
+    }
+
+    /// Solve A x = b in place, where `m` is the block size the matrix was factored with.
+    /// Always inlined, so that a caller passing a constant `m` gets loops of constant length
+    /// that the compiler unrolls (3x faster for m = 8, N = 14 than runtime-length loops).
+    #[inline(always)]
+    pub(crate) fn solve_block(&self, b: &mut SVector<f64, N>, m: usize) {
+        debug_assert_eq!(m, self.m);
+        let n = m;
         let m = self.lu.as_slice();
         // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
         let mut x: [f64; N] = b.data.0[0];

@@ -37,6 +37,18 @@ pub trait System<const N: usize> {
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
     /// df/dy at (t, y). Only the Rosenbrock method calls it.
     fn jacobian(&self, t: f64, y: &SVector<f64, N>) -> SMatrix<f64, N, N>;
+    /// f(t, y), with df/dy at (t, y) written to `jac`: both in one pass through the model where
+    /// it computes the Jacobian along with f anyway (the Rosenbrock method needs both at each
+    /// step's start). Default: `jacobian` then `rhs`.
+    fn rhs_and_jacobian(
+        &self,
+        t: f64,
+        y: &SVector<f64, N>,
+        jac: &mut SMatrix<f64, N, N>,
+    ) -> SVector<f64, N> {
+        *jac = self.jacobian(t, y);
+        self.rhs(t, y)
+    }
     /// df/dt at (t, y) (zero for autonomous systems, the default).
     fn dfdt(&self, _t: f64, _y: &SVector<f64, N>) -> SVector<f64, N> {
         SVector::zeros()

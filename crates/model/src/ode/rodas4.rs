@@ -33,7 +33,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::driver::{check, error_norm, Bad, Stepper, Trial};
+use super::driver::{all_finite, check, error_norm, Bad, Stepper, Trial};
 use super::lu::Lu;
 use super::{Quantity, Stats, System};
 
@@ -133,12 +133,16 @@ impl<const N: usize> Rodas4<N> {
         y: &SVector<f64, N>,
         stats: &mut Stats,
     ) -> Result<(), Bad> {
-        self.f0 = sys.rhs(t, y);
+        self.f0 = sys.rhs_and_jacobian(t, y, &mut self.jac);
         stats.rhs_evals += 1;
-        check(&self.f0, Quantity::Rhs)?;
-        self.jac = sys.jacobian(t, y);
         stats.jac_evals += 1;
-        if let Some(idx) = self.jac.iter().position(|x| !x.is_finite()) {
+        check(&self.f0, Quantity::Rhs)?;
+        // Only the leading implicit_dim() columns are used (the others belong to quadratures
+        // and must be zero), so only they are checked; a slice, so that the check vectorises.
+        let m = sys.implicit_dim();
+        let used = &self.jac.as_slice()[..m * N];
+        if !all_finite(used) {
+            let idx = used.iter().position(|x| !x.is_finite()).unwrap_or(0);
             return Err(Bad::Jacobian(idx % N, idx / N));
         }
         self.ft = sys.dfdt(t, y);
@@ -181,13 +185,17 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
         // E = I/(h γ) - J, factorised once per distinct h.
         if self.lu_h != h {
             stats.lu_decomps += 1;
-            if !self.lu.factor_shifted(&self.jac, 1.0 / (h * GAMMA), sys.implicit_dim()) {
+            if !self
+                .lu
+                .factor_shifted(&self.jac, 1.0 / (h * GAMMA), sys.implicit_dim())
+            {
                 self.lu_h = f64::NAN;
                 return Trial::Singular;
             }
             self.lu_h = h;
         }
         let lu = &self.lu;
+        let m = sys.implicit_dim();
         let inv_h = 1.0 / h;
         macro_rules! rhs {
             ($dt:expr, $y:expr) => {{
@@ -200,7 +208,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
             }};
         }
         let solve = |mut b: SVector<f64, N>| {
-            lu.solve_mut(&mut b);
+            lu.solve_block(&mut b, m);
             b
         };
         let ft = &self.ft;
