@@ -1042,6 +1042,7 @@ impl Optimizer {
 
         // Global stage: the coarse grid, in parallel.
         let grid = self.grid_stage(&ev, axes);
+        interrupted()?;
         tracing::debug!(
             points = grid.len(),
             simulations = sims.load(Ordering::Relaxed),
@@ -1049,6 +1050,7 @@ impl Optimizer {
             "grid stage done"
         );
         let (mut best, closest) = self.local_stage(&ev, axes, &grid);
+        interrupted()?;
         tracing::debug!(
             simulations = sims.load(Ordering::Relaxed),
             elapsed_s = started.elapsed().as_secs_f64(),
@@ -1087,6 +1089,7 @@ impl Optimizer {
             ));
         };
 
+        interrupted()?;
         // Verify on the full payload set (the search used the ends and the middle).
         let payloads = problem.payload.points(self.payload_points);
         let ev_full = Evaluator::new(
@@ -1126,6 +1129,7 @@ impl Optimizer {
             Vec::new()
         };
 
+        interrupted()?;
         let x_stop = if results.len() == 1 {
             StopCoordinates::One(nominal.x_stop_m.unwrap_or(f64::NAN))
         } else {
@@ -1325,6 +1329,14 @@ impl Optimizer {
             })
             .collect()
     }
+}
+
+/// Failed simulations are penalties inside a stage; a Ctrl-C must end the whole run instead.
+fn interrupted() -> Result<(), InverseError> {
+    if recovol_model::cancel::requested() {
+        return Err(InverseError::Model(recovol_model::ModelError::Cancelled));
+    }
+    Ok(())
 }
 
 fn axes_of(d: &Design) -> [Axis; 2] {

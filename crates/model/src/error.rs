@@ -12,6 +12,8 @@ pub enum ModelError {
     Config(#[from] ConfigError),
     #[error("integrating the stroke failed: {0}")]
     Ode(#[from] OdeError),
+    #[error("interrupted")]
+    Cancelled,
     #[error(
         "the table was still moving after {max_time_s} s (at x = {x_m:.4} m, v = {v_m_s:.4} m/s): \
          raise solver.max_time or check the friction and the lines"

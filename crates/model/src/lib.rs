@@ -2,6 +2,7 @@
 //! additional volume (MODEL.md). Config types and units, orifice laws, chambers, motion, the
 //! integrator and its events.
 
+pub mod cancel;
 pub mod config;
 pub mod error;
 pub mod ode;

@@ -154,6 +154,9 @@ impl Peaks {
 
 /// Simulate one stroke of `params`.
 pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+    if crate::cancel::requested() {
+        return Err(ModelError::Cancelled);
+    }
     let plant = Plant::new(params);
     let settings = Settings::new(
         params.solver.rtol,
