@@ -792,13 +792,13 @@ impl Axis {
     fn fixed(&self) -> bool {
         self.hi <= self.lo
     }
-    fn to_x(&self, u: f64) -> f64 {
+    fn to_x(self, u: f64) -> f64 {
         if self.fixed() {
             return self.lo;
         }
         (self.lo + (self.hi - self.lo) * 0.5 * (1.0 + u.sin())).clamp(self.lo, self.hi)
     }
-    fn to_u(&self, x: f64) -> f64 {
+    fn to_u(self, x: f64) -> f64 {
         if self.fixed() {
             return 0.0;
         }
