@@ -727,10 +727,6 @@ impl<'a> Evaluator<'a> {
     }
 }
 
-fn max(xs: &[f64]) -> f64 {
-    xs.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-}
-
 /// Each configured limit's worst value over `results` and its margin.
 fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
     let l = &design.limits;
@@ -744,13 +740,11 @@ fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
             margin: 1.0 - value / limit,
         });
     };
+    let worst = |f: fn(&SimResult) -> f64| results.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
     if let Some(lim) = l.peak_pressure_pa {
         push(
             "peak_pressure",
-            max(&results
-                .iter()
-                .map(|r| r.peak_pressure_exhaust_pa)
-                .collect::<Vec<_>>()),
+            worst(|r| r.peak_pressure_exhaust_pa),
             lim,
             "Pa",
         );
@@ -758,20 +752,18 @@ fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
     if let Some(lim) = l.peak_deceleration_m_s2 {
         push(
             "peak_deceleration",
-            max(&results
-                .iter()
-                .map(|r| r.peak_deceleration_m_s2)
-                .collect::<Vec<_>>()),
+            worst(|r| r.peak_deceleration_m_s2),
             lim,
             "m/s2",
         );
     }
     if let Some(lim) = l.stroke_time_s {
-        let t = results
-            .iter()
-            .map(|r| r.t_stop_s.unwrap_or(f64::INFINITY))
-            .collect::<Vec<_>>();
-        push("stroke_time", max(&t), lim, "s");
+        push(
+            "stroke_time",
+            worst(|r| r.t_stop_s.unwrap_or(f64::INFINITY)),
+            lim,
+            "s",
+        );
     }
     if l.must_hold {
         let held = results.iter().all(|r| r.holds == Some(true));
