@@ -494,22 +494,24 @@ impl<'a> Evaluator<'a> {
             let p_hi = self.at_switch(p_pb, v_a, s_hi)?;
             reach = (p_lo.lo, p_hi.hi);
             let (g_lo, g_hi) = (p_lo.g, p_hi.g);
+            // After any probes of a warm start that did not bracket the root.
+            let (i_lo, i_hi) = (memo.len(), memo.len() + 1);
             memo.push(p_lo);
             memo.push(p_hi);
             solved = if g_lo.abs() <= tol {
-                Some(Solved::At(0))
+                Some(Solved::At(i_lo))
             } else if g_hi.abs() <= tol {
-                Some(Solved::At(1))
+                Some(Solved::At(i_hi))
             } else if g_lo > 0.0 {
                 // Even the earliest switch carries the table past the target.
                 miss = g_lo / self.problem.base.cylinder.stroke_m;
-                Some(Solved::Miss(0))
+                Some(Solved::Miss(i_lo))
             } else if g_hi < 0.0 {
                 // Even the latest switch stops it short.
                 miss = -g_hi / self.problem.base.cylinder.stroke_m;
-                Some(Solved::Miss(1))
+                Some(Solved::Miss(i_hi))
             } else {
-                Some(Solved::Bracket(0, 1))
+                Some(Solved::Bracket(i_lo, i_hi))
             };
         }
         let (index, switch) = match solved {
@@ -517,9 +519,21 @@ impl<'a> Evaluator<'a> {
             Some(Solved::Miss(i)) => (i, None),
             Some(Solved::Bracket(i, j)) => {
                 let i = self.brent(p_pb, v_a, i, j, &mut memo)?;
-                (i, Some(memo[i].x_sp))
+                let g = memo[i].g;
+                if g.abs() <= tol {
+                    (i, Some(memo[i].x_sp))
+                } else {
+                    // Brent closed in on a jump of x_stop (a stroke that stalls on one side
+                    // and carries on on the other), not a root: the target is missed here.
+                    miss = g.abs() / self.problem.base.cylinder.stroke_m;
+                    (i, None)
+                }
             }
-            None => unreachable!("solved above"),
+            None => {
+                return Err(bad(
+                    "internal: the switching point search ended without a verdict".into(),
+                ))
+            }
         };
         // Local slope for the next warm start.
         let slope = {
