@@ -1,6 +1,8 @@
-//! One stroke of the reference machine (`configs/alur-1500.toml`) at its default tolerances,
-//! with the orifice connection (Rodas4 for the brake) and, for comparison, each method alone
-//! and the paper's eq 8 closed form.
+//! One stroke of the reference machine (`configs/alur-1500.toml`) at its default tolerances
+//! (rtol 1e-7, atol 1e-9), with the orifice connection (DOPRI5 for the drive, Rodas4 for the
+//! brake) and, for comparison, each method alone, the paper's eq 8 closed form, and the
+//! default method choice at rtol 1e-6 (the loosest tolerance the crate's physics tests accept
+//! is about 2e-7: at 1e-6 the sealed cavity's p V^k drifts by 5e-8, over its 1e-8 test).
 
 use std::hint::black_box;
 use std::path::Path;
@@ -34,6 +36,17 @@ fn bench(c: &mut Criterion) {
         );
         g.bench_function(name, |b| b.iter(|| simulate(black_box(&p), &opts).unwrap()));
     }
+    let mut loose = p.clone();
+    loose.solver.rtol = 1e-6;
+    let s = simulate(&loose, &SimOptions::default()).expect("simulates");
+    let st = &s.diagnostics.stats;
+    eprintln!(
+        "orifice_auto_rtol_1e-6: x_stop {:?} m, steps {}, rejected {}, rhs {}, jacobians {}, LU {}",
+        s.result.x_stop_m, st.steps, st.rejected, st.rhs_evals, st.jac_evals, st.lu_decomps
+    );
+    g.bench_function("orifice_auto_rtol_1e-6", |b| {
+        b.iter(|| simulate(black_box(&loose), &SimOptions::default()).unwrap())
+    });
     let mut p8 = p.clone();
     p8.recovery.connection = Connection::PaperEq8;
     g.bench_function("paper_eq8", |b| {

@@ -1,11 +1,14 @@
 //! The integrator's hot path does not allocate: a counting global allocator (this test binary
-//! only) sees no allocation on the integrating thread during `integrate`, however many steps.
+//! only) sees no allocation on the integrating thread during `integrate`, however many steps,
+//! nor during a whole `simulate` of the reference stroke without a trajectory.
 
 use std::alloc::{GlobalAlloc, Layout, System as SysAlloc};
 use std::cell::Cell;
 
 use nalgebra::{Matrix2, Vector2};
 use recovol_model::ode::{integrate, Events, Method, Settings, Stats, System, MAX_EVENTS};
+use recovol_model::testing::reference_params;
+use recovol_model::{simulate, MethodChoice, Outcome, SimOptions};
 
 struct Counting;
 
@@ -118,5 +121,51 @@ fn ode_integrate_does_not_allocate() {
             assert!(e.is_err());
             assert_eq!(allocations() - before, 0);
         }
+    }
+}
+
+/// A whole stroke of the reference plant (all its segments: stick, drive, brake; events,
+/// restarts, the observer that tracks the peaks) allocates nothing when no trajectory is
+/// recorded: the count is the same, zero, whether the stroke takes ~100 steps (the default
+/// method choice at rtol 1e-6) or twenty times as many (DOPRI5 through the stiff brake). Counted
+/// around the whole `simulate` call, which is sound because nothing outside the integration
+/// allocates either: an allocation anywhere in the call would show.
+#[test]
+fn simulate_reference_stroke_does_not_allocate() {
+    let mut runs = vec![];
+    for method in [
+        MethodChoice::Auto,
+        MethodChoice::Rodas4,
+        MethodChoice::Dopri5,
+    ] {
+        let opts = SimOptions {
+            method,
+            ..Default::default()
+        };
+        for rtol in [1e-6, 1e-10] {
+            let mut p = reference_params();
+            p.solver.rtol = rtol;
+            // A first call may initialise lazy statics (logging call sites); not counted.
+            simulate(&p, &opts).unwrap();
+            let before = allocations();
+            let s = simulate(&p, &opts).unwrap();
+            let during = allocations() - before;
+            assert_eq!(s.result.outcome, Outcome::Stopped);
+            assert!(s.trajectory.is_empty());
+            runs.push((method, rtol, s.diagnostics.stats.steps, during));
+        }
+    }
+    let steps = |r: &(MethodChoice, f64, usize, usize)| r.2;
+    let fewest = runs.iter().map(steps).min().unwrap();
+    let most = runs.iter().map(steps).max().unwrap();
+    assert!(
+        most > 10 * fewest,
+        "the runs must span very different step counts: {runs:?}"
+    );
+    for (method, rtol, steps, during) in runs {
+        assert_eq!(
+            during, 0,
+            "{method:?} at rtol {rtol:e}: {during} allocations in a stroke of {steps} steps"
+        );
     }
 }
