@@ -35,6 +35,12 @@ pub enum Command {
     /// The paper's adequacy test (Cochran's and Fisher's criteria) of a model column against
     /// replicated stop coordinates.
     Adequacy(AdequacyArgs),
+    /// The design map: one stroke at every point of a precharge x volume grid (outcome,
+    /// x_stop, air, peaks, stroke time), in parallel, as CSV or JSON.
+    Map(MapArgs),
+    /// Nightly regression: optimise every config of a folder and compare with a baseline;
+    /// `regress merge` joins shard outputs.
+    Regress(RegressArgs),
 }
 
 /// `recovol simulate CONFIG`.
@@ -129,6 +135,130 @@ pub struct AdequacyArgs {
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `recovol map CONFIG --precharge LO..HI:N --volume LO..HI:N`.
+///
+/// Every point is simulated at the config's recovery.switch_at (the switching point is not
+/// re-solved unless --solve-switch is given), the config's mass and every other config value.
+/// Rows come in grid order, precharge-major: row k = i_precharge * N_volume + i_volume.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    /// The machine config (TOML).
+    pub config: PathBuf,
+    /// The precharge axis p_PB: LO..HI:N is N evenly spaced values from LO to HI, both
+    /// included ("100kPa..700kPa:50"; absolute unless a gauge unit, bare numbers are Pa); one
+    /// value is a single point.
+    #[arg(long, value_name = "LO..HI:N")]
+    pub precharge: String,
+    /// The additional volume axis V_A: LO..HI:N ("10cm3..200cm3:50"; bare numbers are m3).
+    #[arg(long, value_name = "LO..HI:N")]
+    pub volume: String,
+    /// Solve the switching point at each point for the design target (as `optimize` does,
+    /// within design.switch_at; needs [design]) instead of using recovery.switch_at. Points
+    /// where no switching point reaches the target are `unreachable`. Much slower.
+    #[arg(long)]
+    pub solve_switch: bool,
+    /// Target stop coordinate for --solve-switch (default: design.target_x).
+    #[arg(long, value_name = "X", requires = "solve_switch")]
+    pub target_x: Option<String>,
+    /// Override a config key: `--set recovery.switch_at=40mm`. May be repeated.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Write every point as CSV (atomically). Columns: i_precharge, i_volume, precharge_pa,
+    /// volume_m3, switch_at_m, outcome, holds, x_stop_m, stroke_time_s, impact_velocity_m_s,
+    /// supply_air_kg, precharge_air_kg, air_kg, free_air_nl, savings,
+    /// peak_pressure_exhaust_pa, peak_pressure_work_pa, peak_deceleration_m_s2, feasible,
+    /// error (SI units; empty where a value does not apply).
+    #[arg(long, value_name = "FILE.csv")]
+    pub csv: Option<PathBuf>,
+    /// Print the map as one JSON object (the axes, the switch mode and every point).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `recovol regress CONFIGS_DIR --baseline FILE` or `recovol regress merge SHARD...`.
+///
+/// Each *.toml of the folder is optimised at its own machine.mass and [design]; savings,
+/// x_stop, the chosen precharge, volume and switch_at and the simulation count are compared
+/// with the baseline, each with a tolerance (the baseline's, or the --tol-* flags). Any field
+/// beyond its tolerance fails, improvements included, so the baseline only changes through
+/// --update. Exit 0 within tolerance, 1 when anything moved (or a config is new, missing or
+/// failed to optimise), 2 on bad input.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct RegressArgs {
+    #[command(subcommand)]
+    pub command: Option<RegressCommand>,
+    /// The folder of configs: every *.toml in it (not in subfolders), sorted by file name.
+    #[arg(value_name = "CONFIGS_DIR", required = true)]
+    pub configs_dir: Option<PathBuf>,
+    /// The baseline file (JSON) with the tolerances and one entry per config.
+    #[arg(long, value_name = "FILE.json", required = true)]
+    pub baseline: Option<PathBuf>,
+    /// Rewrite the baseline (atomically) from this run's results, keeping its tolerances
+    /// (or the --tol-* flags given); creates it when absent.
+    #[arg(long, conflicts_with = "shard")]
+    pub update: bool,
+    /// Print the run (every case, its results, what moved) as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Process only shard I of N (1-based): the configs whose FNV-1a hash of the file name
+    /// mod N is I - 1. Writes the shard's output (--out) for `regress merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Write the run as JSON (atomically): a shard's output with --shard.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub tolerances: ToleranceArgs,
+}
+
+/// Tolerances that override the baseline's for this run (and, with --update, are stored).
+#[derive(Debug, Args)]
+pub struct ToleranceArgs {
+    /// Savings, absolute: a fraction of the baseline air (0.002) or percentage points (0.2%).
+    #[arg(long, value_name = "FRACTION")]
+    pub tol_savings: Option<String>,
+    /// Stop coordinate: a length ("0.2mm"; bare numbers are m).
+    #[arg(long, value_name = "LENGTH")]
+    pub tol_x_stop: Option<String>,
+    /// Chosen precharge, relative: 0.01 or 1%.
+    #[arg(long, value_name = "FRACTION")]
+    pub tol_precharge: Option<String>,
+    /// Chosen additional volume, relative: 0.01 or 1%.
+    #[arg(long, value_name = "FRACTION")]
+    pub tol_volume: Option<String>,
+    /// Chosen switching point: a length ("0.5mm").
+    #[arg(long, value_name = "LENGTH")]
+    pub tol_switch_at: Option<String>,
+    /// Simulation count, relative: 0.1 or 10%.
+    #[arg(long, value_name = "FRACTION")]
+    pub tol_simulations: Option<String>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum RegressCommand {
+    /// Join shard outputs (`regress --shard I/N --out FILE`) into the unsharded run's output,
+    /// byte for byte; prints the table and exits like `regress`.
+    Merge(RegressMergeArgs),
+}
+
+/// `recovol regress merge SHARD.json... --out FILE`.
+#[derive(Debug, Args)]
+pub struct RegressMergeArgs {
+    /// The shard outputs, one for each of shards 1..N, in any order.
+    #[arg(value_name = "SHARD.json", required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Write the merged run as JSON (atomically).
+    #[arg(long, value_name = "FILE.json")]
+    pub out: PathBuf,
+    /// Print the merged run as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the baseline the merged results make (what `regress --update` writes).
+    #[arg(long, value_name = "FILE.json")]
+    pub update_baseline: Option<PathBuf>,
 }
 
 /// Set up `tracing` on stderr: `-q` errors only, default warnings, `-v` info, `-vv` debug,

@@ -6,8 +6,10 @@
 mod adequacy;
 mod calibrate;
 mod flags;
+mod map;
 mod optimize;
 mod output;
+mod regress;
 mod simulate;
 
 use std::process::ExitCode;
@@ -46,6 +48,8 @@ fn main() -> ExitCode {
         Command::Optimize(args) => optimize::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::Adequacy(args) => adequacy::run(args),
+        Command::Map(args) => map::run(args),
+        Command::Regress(args) => regress::run(args),
     };
     match result {
         Ok(code) => code,

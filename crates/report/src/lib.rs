@@ -1,1 +1,3 @@
 //! Reports.
+pub mod map;
+pub mod regress;

@@ -1,0 +1,181 @@
+//! `recovol map`: the design map over a (p_PB, V_A) grid, as CSV, JSON or a short summary,
+//! with a progress bar on stderr when stderr is a terminal.
+
+use std::io::IsTerminal;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use recovol_model::config;
+use recovol_model::units::Dim;
+use recovol_report::map::{self, DesignMap, GridAxis, MapSpec, SwitchMode};
+
+use crate::flags::MapArgs;
+use crate::optimize::parse_number_or;
+use crate::output::{to_json, write_atomic};
+use crate::simulate::parse_overrides;
+use crate::InputError;
+
+pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
+    let overrides = parse_overrides(&args.set)?;
+    let params = config::load(&args.config, &overrides)?;
+    let spec = MapSpec {
+        precharge_pa: parse_axis(&args.precharge, Dim::Pressure, "--precharge")?,
+        volume_m3: parse_axis(&args.volume, Dim::Volume, "--volume")?,
+        switch: if args.solve_switch {
+            SwitchMode::Solve {
+                target_x_m: match &args.target_x {
+                    Some(t) => Some(parse_number_or(t, Dim::Length, "--target-x")?),
+                    None => None,
+                },
+            }
+        } else {
+            SwitchMode::Config
+        },
+    };
+    let total = spec.precharge_pa.n * spec.volume_m3.n;
+    let started = Instant::now();
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(total as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:40}] {pos}/{len} points, {elapsed} (eta {eta})",
+            )
+            .expect("a valid progress template")
+            .progress_chars("=> "),
+        );
+        bar.set_message("design map");
+        bar
+    });
+    let tick = |_done: usize, _total: usize| {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let result = map::compute(&params, &spec, bar.as_ref().map(|_| &tick as map::Progress));
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let m = result.map_err(|e| InputError(e.into()))?;
+    if recovol_model::cancel::requested() {
+        // Ctrl-C: the points after it did not run; write nothing.
+        anyhow::bail!("interrupted");
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.csv {
+        let bytes = m.to_csv().context("cannot encode the map as CSV")?;
+        write_atomic(path, &bytes)?;
+    }
+    if args.json {
+        print!("{}", to_json(&m)?);
+    } else {
+        print!("{}", summary(args, &m, elapsed));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `LO..HI:N` (N evenly spaced values, both ends included) or one value; each end a bare SI
+/// number or a string with a unit.
+pub fn parse_axis(text: &str, dim: Dim, flag: &str) -> anyhow::Result<GridAxis> {
+    let syntax = |why: &str| -> anyhow::Error {
+        InputError(anyhow::anyhow!(
+            "{flag} {text:?}: {why}; write LO..HI:N, e.g. {}",
+            match dim {
+                Dim::Pressure => "100kPa..700kPa:50",
+                _ => "10cm3..200cm3:50",
+            }
+        ))
+        .into()
+    };
+    let t = text.trim();
+    let (lo, hi, n) = match t.split_once("..") {
+        None => {
+            if t.contains(':') {
+                return Err(syntax("a point count needs a range LO..HI"));
+            }
+            let v = parse_number_or(t, dim, flag)?;
+            (v, v, 1)
+        }
+        Some((lo, rest)) => {
+            let (hi, n) = rest
+                .rsplit_once(':')
+                .ok_or_else(|| syntax("the number of points `:N` is missing"))?;
+            let n: usize = n
+                .trim()
+                .parse()
+                .map_err(|_| syntax(&format!("N = {:?} is not a whole number", n.trim())))?;
+            if lo.trim().is_empty() || hi.trim().is_empty() {
+                return Err(syntax("LO or HI is empty"));
+            }
+            (
+                parse_number_or(lo, dim, flag)?,
+                parse_number_or(hi, dim, flag)?,
+                n,
+            )
+        }
+    };
+    GridAxis::new(flag, dim.si_unit(), lo, hi, n).map_err(|e| InputError(e.into()).into())
+}
+
+fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
+    let mut out = String::new();
+    let (p, v) = (&m.precharge_pa, &m.volume_m3);
+    out.push_str(&format!(
+        "design map of {}: {} x {} points, precharge {:.1}..{:.1} kPa, volume {:.2}..{:.2} cm3, mass {} kg\n",
+        args.config.display(),
+        p.n,
+        v.n,
+        p.lo / 1e3,
+        p.hi / 1e3,
+        v.lo * 1e6,
+        v.hi * 1e6,
+        m.mass_kg
+    ));
+    match m.target_x_m {
+        Some(t) => out.push_str(&format!(
+            "switching point solved at each point for x_stop = {t:.4} m\n"
+        )),
+        None => out.push_str(&format!(
+            "switching point: the config's recovery.switch_at = {:.4} m at every point\n",
+            m.config_switch_at_m
+        )),
+    }
+    let counts: Vec<String> = m
+        .outcome_counts()
+        .iter()
+        .map(|(o, n)| format!("{n} {o}"))
+        .collect();
+    out.push_str(&format!("outcomes: {}\n", counts.join(", ")));
+    let stopped: Vec<_> = m.points.iter().filter(|p| p.outcome == "stopped").collect();
+    let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
+        stopped
+            .iter()
+            .filter_map(|p| f(p))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            })
+    };
+    if !stopped.is_empty() {
+        let (a, b) = range(&|p| p.x_stop_m);
+        out.push_str(&format!("x_stop (stopped points): {a:.4}..{b:.4} m\n"));
+        let (a, b) = range(&|p| p.free_air_nl);
+        out.push_str(&format!(
+            "air per stroke (stopped points): {a:.3}..{b:.3} NL\n"
+        ));
+        let (a, b) = range(&|p| p.stroke_time_s);
+        out.push_str(&format!("stroke time (stopped points): {a:.3}..{b:.3} s\n"));
+    }
+    if let Some(e) = m.points.iter().find_map(|p| p.error.as_ref()) {
+        out.push_str(&format!("first simulation error: {e}\n"));
+    }
+    match &args.csv {
+        Some(path) => out.push_str(&format!(
+            "wrote {} ({} rows)\n",
+            path.display(),
+            m.points.len()
+        )),
+        None => out.push_str("every point's numbers: --csv FILE or --json\n"),
+    }
+    out.push_str(&format!("{} points in {elapsed_s:.2} s\n", m.points.len()));
+    out
+}

@@ -1,0 +1,181 @@
+//! `recovol regress`: optimise a folder of configs and compare with a baseline; `regress merge`
+//! joins shard outputs. Exit 0 when every case is within tolerance, 1 when anything moved
+//! (or is new, missing or failed), 2 on bad input.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use recovol_model::units::Dim;
+use recovol_report::regress::{self, Baseline, Run, Shard, ToleranceOverrides};
+
+use crate::flags::{RegressArgs, RegressCommand, RegressMergeArgs, ToleranceArgs};
+use crate::optimize::parse_number_or;
+use crate::output::{to_json, write_atomic};
+use crate::InputError;
+
+fn input(e: regress::RegressError) -> anyhow::Error {
+    InputError(e.into()).into()
+}
+
+pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
+    if let Some(RegressCommand::Merge(m)) = &args.command {
+        return merge(m);
+    }
+    // clap makes both required when there is no subcommand.
+    let (Some(dir), Some(baseline_path)) = (&args.configs_dir, &args.baseline) else {
+        return Err(InputError(anyhow::anyhow!(
+            "regress needs CONFIGS_DIR and --baseline FILE (or the `merge` subcommand)"
+        ))
+        .into());
+    };
+    let shard = args
+        .shard
+        .as_deref()
+        .map(Shard::parse)
+        .transpose()
+        .map_err(input)?;
+    if shard.is_some() && args.out.is_none() && !args.json {
+        return Err(InputError(anyhow::anyhow!(
+            "--shard writes the shard's output for `regress merge`: give --out FILE (or --json)"
+        ))
+        .into());
+    }
+    let overrides = tolerance_overrides(&args.tolerances)?;
+    // With --update a missing baseline is fine: this run creates it.
+    let baseline = if args.update && !baseline_path.exists() {
+        None
+    } else {
+        Some(Baseline::read(baseline_path).map_err(input)?)
+    };
+    let tolerances = overrides
+        .apply(baseline.as_ref().map(|b| b.tolerances).unwrap_or_default())
+        .map_err(input)?;
+    let result = regress::run(dir, baseline.as_ref(), tolerances, shard).map_err(input)?;
+    if recovol_model::cancel::requested() {
+        // Ctrl-C: the optimisations after it did not run; write nothing.
+        anyhow::bail!("interrupted");
+    }
+    if let Some(path) = &args.out {
+        write_atomic(path, to_json(&result)?.as_bytes())?;
+    }
+    if args.json {
+        print!("{}", to_json(&result)?);
+    } else {
+        print!("{}", header(dir, baseline_path, baseline.is_some(), shard));
+        print!("{}", result.table());
+    }
+    if args.update {
+        let new = Baseline::from_run(&result).map_err(|e| anyhow::anyhow!("{e}"))?;
+        write_atomic(baseline_path, to_json(&new)?.as_bytes())?;
+        eprintln!(
+            "baseline updated: {} ({} configs)",
+            baseline_path.display(),
+            new.cases.len()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    Ok(exit(&result))
+}
+
+fn header(dir: &Path, baseline: &Path, exists: bool, shard: Option<Shard>) -> String {
+    format!(
+        "regress {}{} against {}{}\n",
+        dir.display(),
+        shard
+            .map(|s| format!(" (shard {}/{})", s.index, s.count))
+            .unwrap_or_default(),
+        baseline.display(),
+        if exists { "" } else { " (new)" }
+    )
+}
+
+fn exit(run: &Run) -> ExitCode {
+    if run.passed() {
+        ExitCode::SUCCESS
+    } else {
+        if run.summary.new > 0 || run.summary.missing > 0 {
+            eprintln!(
+                "the configs differ from the baseline's: if that is intended, rerun with --update"
+            );
+        } else if run.summary.moved > 0 {
+            eprintln!("results moved beyond tolerance: if that is intended, rerun with --update");
+        }
+        ExitCode::from(1)
+    }
+}
+
+fn merge(args: &RegressMergeArgs) -> anyhow::Result<ExitCode> {
+    let mut shards = Vec::new();
+    for path in &args.shards {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            InputError(anyhow::anyhow!(
+                "cannot read shard output {}: {e}",
+                path.display()
+            ))
+        })?;
+        let r = Run::parse(&text)
+            .map_err(|e| InputError(anyhow::anyhow!("shard output {}: {e}", path.display())))?;
+        shards.push((path.display().to_string(), r));
+    }
+    let merged = regress::merge(&shards).map_err(input)?;
+    write_atomic(&args.out, to_json(&merged)?.as_bytes())?;
+    if args.json {
+        print!("{}", to_json(&merged)?);
+    } else {
+        print!(
+            "regress merge of {} shards\n{}",
+            shards.len(),
+            merged.table()
+        );
+    }
+    if let Some(path) = &args.update_baseline {
+        let new = Baseline::from_run(&merged).map_err(|e| anyhow::anyhow!("{e}"))?;
+        write_atomic(path, to_json(&new)?.as_bytes())?;
+        eprintln!(
+            "baseline updated: {} ({} configs)",
+            path.display(),
+            new.cases.len()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    Ok(exit(&merged))
+}
+
+/// A relative tolerance: a fraction (`0.01`) or a percentage (`1%`).
+fn relative(text: &str, flag: &str) -> anyhow::Result<f64> {
+    let t = text.trim();
+    let (num, scale) = match t.strip_suffix('%') {
+        Some(n) => (n.trim(), 0.01),
+        None => (t, 1.0),
+    };
+    match num.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v * scale),
+        _ => Err(InputError(anyhow::anyhow!(
+            "{flag} {text:?}: a tolerance is a number >= 0, a fraction (0.01) or a percentage (1%)"
+        ))
+        .into()),
+    }
+}
+
+fn length(text: &str, flag: &str) -> anyhow::Result<f64> {
+    let v = parse_number_or(text, Dim::Length, flag)?;
+    if v < 0.0 {
+        return Err(
+            InputError(anyhow::anyhow!("{flag} {text:?}: a tolerance must be >= 0")).into(),
+        );
+    }
+    Ok(v)
+}
+
+fn tolerance_overrides(t: &ToleranceArgs) -> anyhow::Result<ToleranceOverrides> {
+    let rel = |o: &Option<String>, flag: &str| o.as_deref().map(|s| relative(s, flag)).transpose();
+    let len = |o: &Option<String>, flag: &str| o.as_deref().map(|s| length(s, flag)).transpose();
+    Ok(ToleranceOverrides {
+        savings: rel(&t.tol_savings, "--tol-savings")?,
+        x_stop_m: len(&t.tol_x_stop, "--tol-x-stop")?,
+        precharge_rel: rel(&t.tol_precharge, "--tol-precharge")?,
+        volume_rel: rel(&t.tol_volume, "--tol-volume")?,
+        switch_at_m: len(&t.tol_switch_at, "--tol-switch-at")?,
+        simulations_rel: rel(&t.tol_simulations, "--tol-simulations")?,
+    })
+}
