@@ -51,7 +51,7 @@
 //! triangular solves per step are dependency chains: ~90 ns each), the RHS ~33% (~40% of
 //! that the `powf` of the subsonic orifice law), the Jacobian ~10%. Tried and not kept, measured
 //! slower or no better: the explicit inverse of the Rosenbrock matrix by Gauss-Jordan (a solve
-//! becomes a 28 ns matrix-vector product, but forming the inverse costs 2.5x the LU, so six
+//! becomes a ~30-40 ns matrix-vector product, but forming the inverse costs 2.4x the LU, so six
 //! solves do not pay for it: 243 vs 228 µs); skipping zero quadrature rows in the solve;
 //! `exp(ln σ / k)` instead of `powf` (1%); the heuristic starting step capping the previous
 //! segment's `h_next` at the switch (fewer rejections at 1e-7, more at 1e-6); leaving the
