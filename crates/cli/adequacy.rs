@@ -123,7 +123,10 @@ pub fn table(r: &AdequacyReport, model: &str) -> String {
         ),
         (
             "reproducibility s_y^2".to_string(),
-            format!("{:.4e} m2 ({} df)", r.s2_reproducibility, r.df_reproducibility),
+            format!(
+                "{:.4e} m2 ({} df)",
+                r.s2_reproducibility, r.df_reproducibility
+            ),
         ),
         (
             "adequacy s_ad^2".to_string(),

@@ -57,11 +57,12 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
     }
     if args.json {
         print!("{}", to_json(&cal)?);
+        // The human report lists the warnings; with --json they go to stderr.
+        for w in &cal.warnings {
+            tracing::warn!("{w}");
+        }
     } else {
         print!("{}", report(&cal, args));
-    }
-    for w in &cal.warnings {
-        tracing::warn!("{w}");
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -141,7 +142,15 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
         ));
     }
     if c.fitted.0.len() > 1 {
-        out.push_str("\ncorrelation\n");
+        out.push_str(&format!(
+            "\ncorrelation (condition number of the scaled JᵀJ {:.2e}{})\n",
+            c.condition_number,
+            if c.near_singular {
+                ": near-singular"
+            } else {
+                ""
+            }
+        ));
         for (i, (k, row)) in c.correlation.0.iter().enumerate() {
             out.push_str(&format!("  {k:<w$}"));
             for (j, (_, r)) in row.0.iter().enumerate() {
@@ -152,22 +161,27 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
             out.push('\n');
         }
     }
+    let settings: Vec<String> = c
+        .rows
+        .iter()
+        .map(|r| {
+            r.settings
+                .0
+                .iter()
+                .map(|(k, v)| format!("{} = {}", k, format_value(*v, dim_of(k))))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .collect();
+    let sw = settings.iter().map(String::len).max().unwrap_or(8).max(8) + 2;
     out.push_str(&format!(
-        "\n{:>5}  {:<52}{:>10}{:>10}{:>12}\n",
+        "\n{:>5}  {:<sw$}{:>10}{:>10}{:>12}\n",
         "line", "settings", "x_mean", "x_model", "residual"
     ));
-    for r in &c.rows {
-        let settings = r
-            .settings
-            .0
-            .iter()
-            .map(|(k, v)| format!("{} = {}", k, format_value(*v, dim_of(k))))
-            .collect::<Vec<_>>()
-            .join(", ");
+    for (r, s) in c.rows.iter().zip(&settings) {
         out.push_str(&format!(
-            "{:>5}  {:<52}{:>10.4}{:>10.4}{:>12}\n",
+            "{:>5}  {s:<sw$}{:>10.4}{:>10.4}{:>12}\n",
             r.line,
-            settings,
             r.x_mean_m,
             r.x_model_m,
             mm(r.residual_m)
@@ -217,16 +231,25 @@ fn write_config(
             let si = params.get_si(k)?;
             edits.push((k.clone(), Edit::Si(si, format!("set by --set {k}={v}"))));
         } else {
-            edits.push((k.clone(), Edit::Raw(v.clone(), format!("set by --set {k}={v}"))));
+            edits.push((
+                k.clone(),
+                Edit::Raw(v.clone(), format!("set by --set {k}={v}")),
+            ));
         }
     }
     for (k, v) in &cal.fitted.0 {
+        let unit = written_unit(&text, k);
         let se = cal
             .std_error
             .get(k)
             .copied()
             .flatten()
-            .map(|s| format!(" +- {}", with_unit(s, k, 2)))
+            .map(|s| match unit {
+                Some(u) if !u.name.is_empty() => {
+                    format!(" +- {} {}", sig(s / u.factor, 2), u.name)
+                }
+                _ => format!(" +- {}", with_unit(s, k, 2)),
+            })
             .unwrap_or_default();
         let note = format!(
             "calibrated{se}: recovol calibrate --data {} --fit {fit_list} (RMS {:.2} mm)",
@@ -258,6 +281,29 @@ fn write_config(
     write_atomic(out, bytes.as_bytes())
 }
 
+/// The unit a config text writes `key` in, if it writes it as a string with a unit.
+fn written_unit(text: &str, key: &str) -> Option<units::Unit> {
+    let (table, leaf) = key.rsplit_once('.')?;
+    let mut current = String::new();
+    for line in text.lines() {
+        let t = line.trim();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h.split(']').next()?.trim().to_string();
+        } else if current == table {
+            let Some(rest) = t.strip_prefix(leaf) else {
+                continue;
+            };
+            let Some(rest) = rest.trim_start().strip_prefix('=') else {
+                continue;
+            };
+            let inner = rest.trim_start().strip_prefix('"')?;
+            let inner = &inner[..inner.find('"')?];
+            return units::parse_parts(inner, dim_of(key)).ok().map(|(_, u)| u);
+        }
+    }
+    None
+}
+
 /// A value to write: SI (converted to the unit already in the text), or raw TOML text.
 enum Edit {
     Si(f64, String),
@@ -270,11 +316,14 @@ fn matches_params(text: &str, p: &Params) -> bool {
         return false;
     };
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) + 1e-15;
-    config::param_keys().iter().all(|k| match (p.get_si(k), q.get_si(k)) {
-        (Ok(a), Ok(b)) => close(a, b),
-        (Err(_), Err(_)) => true,
-        _ => false,
-    }) && p.recovery.connection == q.recovery.connection
+    config::param_keys()
+        .iter()
+        .all(|k| match (p.get_si(k), q.get_si(k)) {
+            (Ok(a), Ok(b)) => close(a, b),
+            (Err(_), Err(_)) => true,
+            _ => false,
+        })
+        && p.recovery.connection == q.recovery.connection
         && p.recovery.precharge_source == q.recovery.precharge_source
         && p.heat.is_some() == q.heat.is_some()
         && p.design.is_some() == q.design.is_some()

@@ -103,9 +103,9 @@ pub struct CalibrateArgs {
     /// Override a config key before calibrating: `--set cylinder.stroke=265mm`. May be repeated.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Starting points of the least-squares solver (the config's values, then a Halton
-    /// sequence over the bounds).
-    #[arg(long, default_value_t = 6, value_name = "N")]
+    /// Starting points of the least-squares solver: the config's values, then the best of 32
+    /// Halton points over the bounds.
+    #[arg(long, default_value_t = 4, value_name = "N")]
     pub starts: usize,
     /// Significance level of the adequacy test.
     #[arg(long, default_value_t = 0.05)]

@@ -135,8 +135,12 @@ impl CalibrationError {
 /// How hard the calibration works.
 #[derive(Clone, Debug)]
 pub struct CalibrationOptions {
-    /// Starting points (at least 1): the config's values, then a Halton sequence over the box.
+    /// Starting points of the solver (at least 1): the config's values, then the best points
+    /// of the screening sample.
     pub starts: usize,
+    /// Points of the Halton sequence over the box evaluated to choose the other starts (at
+    /// least `starts - 1` are used).
+    pub screen: usize,
     /// Trust-region subproblems per start.
     pub max_iterations: usize,
     /// Relative finite-difference step of the Jacobian (the stop coordinate is smooth in the
@@ -154,10 +158,11 @@ pub struct CalibrationOptions {
 impl Default for CalibrationOptions {
     fn default() -> Self {
         CalibrationOptions {
-            starts: 6,
+            starts: 4,
+            screen: 32,
             max_iterations: 60,
             fd_step: 1e-5,
-            tolerances: (1e-10, 1e-8, 1e-8),
+            tolerances: (1e-7, 1e-6, 1e-6),
             alpha: DEFAULT_ALPHA,
             sim: SimOptions::default(),
         }
@@ -237,7 +242,8 @@ pub struct Calibration {
     pub bounds: KeyMap<[f64; 2]>,
     /// Fitted keys that ended on a bound.
     pub at_bound: Vec<String>,
-    /// Condition number of JᵀJ and whether it is near-singular.
+    /// Condition number of JᵀJ (columns scaled by the values) and whether it is
+    /// near-singular.
     pub condition_number: f64,
     pub near_singular: bool,
     /// RMS against the means of every carried-along column with a value in every row (such
@@ -247,8 +253,8 @@ pub struct Calibration {
     pub starts: Vec<StartResult>,
     /// Index into `starts` of the answer.
     pub best_start: usize,
-    /// Distinct local minima among the converged starts (RMS differing by more than 1e-6 m or
-    /// values by more than 1e-3 of the box), best first.
+    /// Distinct local minima reached by the starts whose rows all stop (RMS levels differing
+    /// by more than 1e-4 relative).
     pub local_minima: usize,
     /// Non-identifiability, strong correlations, values on a bound, failed starts.
     pub warnings: Vec<String>,
@@ -269,8 +275,15 @@ struct FitParam {
 /// What the model gives for one row at one point.
 #[derive(Clone, Debug)]
 enum RowEval {
-    Stopped { x_m: f64, holds: Option<bool> },
-    NotStopped { residual_m: f64, what: String, advice: String },
+    Stopped {
+        x_m: f64,
+        holds: Option<bool>,
+    },
+    NotStopped {
+        residual_m: f64,
+        what: String,
+        advice: String,
+    },
 }
 
 /// Describe a row's settings for messages: `recovery.volume = 4.2e-5 m3, ...`.
@@ -290,6 +303,19 @@ pub fn describe_settings(row: &Row) -> String {
         .join(", ")
 }
 
+/// A value with its SI unit and 4 significant digits, for messages: `134.5 N`, `0.1855 m`.
+fn short(value_si: f64, key: &str) -> String {
+    let dim = key_dim(key).unwrap_or(Dim::Dimensionless);
+    let v = if value_si == 0.0 || !value_si.is_finite() {
+        value_si
+    } else {
+        let mag = value_si.abs().log10().floor();
+        let f = 10f64.powf(3.0 - mag);
+        (value_si * f).round() / f
+    };
+    format_value(v, dim)
+}
+
 /// The driving force the supply can produce at most, N: (p_M - p_B) F_p.
 fn max_drive_force(p: &Params) -> f64 {
     (p.supply.pressure_pa - p.ambient.pressure_pa) * p.cylinder.piston_area_m2()
@@ -307,7 +333,8 @@ fn max_drive_force(p: &Params) -> f64 {
 /// * `machine.coordinate_offset`: every measured stop inside [offset, offset + stroke].
 /// * `cylinder.stroke`: from what the largest stop needs to 4 times the config's stroke.
 /// * `recovery.valve_delay`: [0, 50 ms].
-/// * any other key with a positive value v: [v / 4, 4 v], if the config accepts both ends.
+/// * any other key with a positive value v: [v / 4, 4 v] (a flow coefficient at most 1), if
+///   the config accepts both ends.
 pub fn default_bounds(
     base: &Params,
     key: &str,
@@ -329,11 +356,12 @@ pub fn default_bounds(
     };
     let stroke_bounds = || {
         explicit("cylinder.stroke").unwrap_or(Bounds {
-            lo: (max_stop - if fitted("machine.coordinate_offset") {
-                min_stop
-            } else {
-                offset
-            })
+            lo: (max_stop
+                - if fitted("machine.coordinate_offset") {
+                    min_stop
+                } else {
+                    offset
+                })
             .max(1e-3),
             hi: stroke_hi,
         })
@@ -388,7 +416,7 @@ pub fn default_bounds(
         }
         _ => {
             let v = base.get_si(key)?;
-            if !(v > 0.0) {
+            if v.is_nan() || v <= 0.0 {
                 return Err(CalibrationError::NoDefaultBounds {
                     key: key.to_string(),
                     advice: format!(
@@ -398,9 +426,15 @@ pub fn default_bounds(
                 }
                 .into());
             }
+            // A flow coefficient is a fraction of the area: at most 1.
+            let cap = if key.ends_with(".flow_coefficient") {
+                1.0
+            } else {
+                f64::INFINITY
+            };
             let b = Bounds {
                 lo: v / 4.0,
-                hi: 4.0 * v,
+                hi: (4.0 * v).min(cap),
             };
             for end in [b.lo, b.hi] {
                 let mut p = base.clone();
@@ -540,11 +574,12 @@ impl Problem<'_> {
     fn evaluate_row(&self, fitted: &Params, row: &Row) -> Result<RowEval, InverseError> {
         let mut p = fitted.clone();
         for (k, v) in &row.settings {
-            p.set_si(k, *v).map_err(|e| CalibrationError::BadRowSetting {
-                line: row.line,
-                key: k.clone(),
-                error: e.to_string(),
-            })?;
+            p.set_si(k, *v)
+                .map_err(|e| CalibrationError::BadRowSetting {
+                    line: row.line,
+                    key: k.clone(),
+                    error: e.to_string(),
+                })?;
         }
         self.simulations.fetch_add(1, Ordering::Relaxed);
         let mean = row.mean_m();
@@ -572,8 +607,8 @@ impl Problem<'_> {
                         }
                     }
                     _ => {
-                        let excess = p.machine.dry_friction_n - max_drive_force(&p)
-                            + p.machine.load_force_n;
+                        let excess =
+                            p.machine.dry_friction_n - max_drive_force(&p) + p.machine.load_force_n;
                         RowEval::NotStopped {
                             residual_m: p.machine.coordinate_offset_m
                                 - 1e-3 * excess.max(0.0)
@@ -678,7 +713,7 @@ pub fn calibrate(
     let mut params = Vec::with_capacity(keys.len());
     for (k, b) in keys.iter().zip(&bounds) {
         let dim = key_dim(k).unwrap_or(Dim::Dimensionless);
-        if !(b.lo <= b.hi) {
+        if b.lo.is_nan() || b.hi.is_nan() || b.lo > b.hi {
             return Err(CalibrationError::EmptyBounds {
                 key: k.clone(),
                 lo: format_value(b.lo, dim),
@@ -686,7 +721,9 @@ pub fn calibrate(
             }
             .into());
         }
-        let relative_to = (k == "recovery.switch_at").then_some(offset_index).flatten();
+        let relative_to = (k == "recovery.switch_at")
+            .then_some(offset_index)
+            .flatten();
         let (lo, hi) = match relative_to {
             // Travel from the piston's start, relative to the config's own offset.
             Some(_) => (
@@ -730,23 +767,40 @@ pub fn calibrate(
         .map(|(i, v)| v.clamp(lower[i], upper[i]))
         .collect();
     let mut starts = vec![first];
-    for s in 1..opts.starts {
-        starts.push(
-            (0..n)
-                .map(|i| lower[i] + halton(s, PRIMES[i % PRIMES.len()]) * (upper[i] - lower[i]))
-                .collect(),
-        );
+    if opts.starts > 1 {
+        // Screen a Halton sample of the box (in parallel) and start from its best points:
+        // from a point where some row does not stop, the first steps mostly leap to any
+        // stopping point at all, often a poor one.
+        let pool: Vec<Vec<f64>> = (1..=opts.screen.max(opts.starts - 1))
+            .map(|s| {
+                (0..n)
+                    .map(|i| lower[i] + halton(s, PRIMES[i % PRIMES.len()]) * (upper[i] - lower[i]))
+                    .collect()
+            })
+            .collect();
+        let costs: Vec<f64> = pool
+            .par_iter()
+            .map(|u| {
+                problem
+                    .residuals(u)
+                    .map(|r| r.iter().map(|v| v * v).sum::<f64>())
+            })
+            .collect::<Result<_, _>>()?;
+        let mut order: Vec<usize> = (0..pool.len()).collect();
+        order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
+        starts.extend(order.iter().take(opts.starts - 1).map(|&i| pool[i].clone()));
     }
 
     // Every row's settings must be acceptable on their own (named errors before any work).
     for row in &data.rows {
         let mut p = problem.base.clone();
         for (k, v) in &row.settings {
-            p.set_si(k, *v).map_err(|e| CalibrationError::BadRowSetting {
-                line: row.line,
-                key: k.clone(),
-                error: e.to_string(),
-            })?;
+            p.set_si(k, *v)
+                .map_err(|e| CalibrationError::BadRowSetting {
+                    line: row.line,
+                    key: k.clone(),
+                    error: e.to_string(),
+                })?;
         }
     }
 
@@ -761,18 +815,12 @@ pub fn calibrate(
         .with_tolerances(ftol, xtol, gtol)?
         .with_fd_step(opts.fd_step)?
         .with_fd_scheme(FdScheme::Forward);
-    let solutions: Vec<Result<lsq::Solution, LsqError>> = starts
-        .par_iter()
-        .map(|x0| solver.solve(&ls, x0))
-        .collect();
+    let solutions: Vec<Result<lsq::Solution, LsqError>> =
+        starts.par_iter().map(|x0| solver.solve(&ls, x0)).collect();
 
     let key_values = |u: &[f64]| -> KeyMap<f64> { KeyMap(problem.values(u)) };
     let m = data.rows.len();
-    let stops = |sol: &lsq::Solution| {
-        sol.residuals
-            .iter()
-            .all(|r| r.abs() < 0.5 * PENALTY_M)
-    };
+    let stops = |sol: &lsq::Solution| sol.residuals.iter().all(|r| r.abs() < 0.5 * PENALTY_M);
     let start_results: Vec<StartResult> = starts
         .iter()
         .zip(&solutions)
@@ -849,13 +897,33 @@ pub fn calibrate(
             }
         }
     }
-    let cov = lsq::covariance(&jac, &best.residuals, n)?;
+    // Columns scaled by each value's magnitude (its box width when it is 0), so that the
+    // conditioning and the near-singular verdict do not depend on the units (N against m).
     let values = problem.values(&best.x);
+    let scale: Vec<f64> = values
+        .iter()
+        .zip(&bounds)
+        .map(|((_, v), b)| {
+            if v.abs() > 0.0 {
+                v.abs()
+            } else if b.hi > b.lo {
+                b.hi - b.lo
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    for row in jac.iter_mut() {
+        for (j, c) in row.iter_mut().zip(&scale) {
+            *j *= c;
+        }
+    }
+    let cov = lsq::covariance(&jac, &best.residuals, n)?;
     let fitted = KeyMap(values.clone());
     let std_error = KeyMap(
         keys.iter()
             .enumerate()
-            .map(|(i, k)| (k.clone(), cov.std_errors.as_ref().map(|s| s[i])))
+            .map(|(i, k)| (k.clone(), cov.std_errors.as_ref().map(|s| s[i] * scale[i])))
             .collect(),
     );
     let correlation = KeyMap(
@@ -874,7 +942,11 @@ pub fn calibrate(
             })
             .collect(),
     );
-    let replicates: Vec<&[f64]> = data.rows.iter().map(|r| r.replicates_m.as_slice()).collect();
+    let replicates: Vec<&[f64]> = data
+        .rows
+        .iter()
+        .map(|r| r.replicates_m.as_slice())
+        .collect();
     let model: Vec<f64> = rows.iter().map(|r| r.x_model_m).collect();
     let adequacy = adequacy_test(&replicates, &model, n, opts.alpha)?;
 
@@ -904,7 +976,7 @@ pub fn calibrate(
         .collect();
 
     // Distinct local minima among the starts whose rows all stop.
-    let mut minima: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut minima: Vec<f64> = Vec::new();
     let mut order: Vec<(usize, &lsq::Solution)> = solutions
         .iter()
         .enumerate()
@@ -913,14 +985,28 @@ pub fn calibrate(
     order.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
     for (_, s) in &order {
         let rms = (2.0 * s.cost / m as f64).sqrt();
-        let same = minima.iter().any(|(r, x)| {
-            (r - rms).abs() <= 1e-6
-                && x.iter().zip(&s.x).enumerate().all(|(i, (a, b))| {
-                    (a - b).abs() <= 1e-3 * (upper[i] - lower[i]).max(f64::MIN_POSITIVE)
-                })
-        });
-        if !same {
-            minima.push((rms, s.x.clone()));
+        if !minima.iter().any(|r| (r - rms).abs() <= 1e-4 * r + 1e-9) {
+            minima.push(rms);
+        }
+    }
+    // Starts that reach the best level at visibly different values: a valley the data do not
+    // pin down.
+    let best_rms = (2.0 * best.cost / m as f64).sqrt();
+    let level: Vec<&lsq::Solution> = order
+        .iter()
+        .map(|(_, s)| *s)
+        .filter(|s| ((2.0 * s.cost / m as f64).sqrt() - best_rms).abs() <= 1e-4 * best_rms + 1e-9)
+        .collect();
+    let mut valley = Vec::new();
+    if level.len() > 1 {
+        for (i, k) in keys.iter().enumerate() {
+            let vals: Vec<f64> = level.iter().map(|s| problem.values(&s.x)[i].1).collect();
+            let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let box_width = bounds[i].hi - bounds[i].lo;
+            if hi - lo > 1e-2 * box_width {
+                valley.push(format!("{k} from {} to {}", short(lo, k), short(hi, k)));
+            }
         }
     }
 
@@ -956,6 +1042,17 @@ pub fn calibrate(
             }
         }
     }
+    for (k, v) in &values {
+        if let Some(Some(se)) = std_error.get(k) {
+            if *se > 0.5 * v.abs() {
+                warnings.push(format!(
+                    "{k} is poorly determined: {} +- {}",
+                    short(*v, k),
+                    short(*se, k)
+                ));
+            }
+        }
+    }
     for k in &at_bound {
         warnings.push(format!(
             "{k} ended on a bound of its box: the best value may lie outside it (widen \
@@ -982,9 +1079,17 @@ pub fn calibrate(
             minima.len(),
             minima
                 .iter()
-                .map(|(r, _)| format!("{:.3} mm", r * 1e3))
+                .map(|r| format!("{:.3} mm", r * 1e3))
                 .collect::<Vec<_>>()
                 .join(", ")
+        ));
+    }
+
+    if !valley.is_empty() {
+        warnings.push(format!(
+            "{} starts reach the best RMS with {}: the data do not pin these values down",
+            level.len(),
+            valley.join(", ")
         ));
     }
 
@@ -1012,4 +1117,295 @@ pub fn calibrate(
         local_minima: minima.len(),
         warnings,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use recovol_model::params::Calibration as CalibrationBounds;
+    use recovol_model::testing::reference_params;
+
+    const VOLUMES: [f64; 2] = [42e-6, 84e-6];
+    const PRECHARGES: [f64; 3] = [700e3, 400e3, 100e3];
+
+    /// Deterministic pseudo-random numbers in [-1, 1] (an LCG).
+    fn noise(k: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed;
+        (0..k)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    /// Table 2's design (2 volumes x 3 precharges) simulated on `truth`; the replicates are
+    /// the stop + `mean_noise[j]` and +-1e-4 m around it (so every row has scatter and the
+    /// mean is exactly the noisy stop).
+    fn synthetic(truth: &Params, mean_noise: &[f64]) -> Measurements {
+        let mut rows = Vec::new();
+        for &v in &VOLUMES {
+            for &p in &PRECHARGES {
+                let mut q = truth.clone();
+                q.set_si("recovery.volume", v).unwrap();
+                q.set_si("recovery.precharge", p).unwrap();
+                let r = simulate(&q, &SimOptions::default()).unwrap().result;
+                let x = r.x_stop_m.expect("the truth stops") + mean_noise[rows.len()];
+                rows.push(Row {
+                    line: rows.len() + 2,
+                    settings: vec![
+                        ("recovery.volume".to_string(), v),
+                        ("recovery.precharge".to_string(), p),
+                    ],
+                    replicates_m: vec![x + 1e-4, x, x - 1e-4],
+                    extra: vec![],
+                });
+            }
+        }
+        Measurements {
+            settings_keys: vec!["recovery.volume".into(), "recovery.precharge".into()],
+            extra_columns: vec![],
+            rows,
+        }
+    }
+
+    /// The reference machine with 150 N s/m of viscous friction: the base of every fit.
+    fn base() -> Params {
+        let mut p = reference_params();
+        p.machine.viscous_friction_n_s_m = 150.0;
+        p
+    }
+
+    /// The machine that made the synthetic data: the base with 110 N of dry friction
+    /// (base: 60 N) and the switch at 120 mm (base: 35 mm).
+    fn truth() -> Params {
+        let mut p = base();
+        p.machine.dry_friction_n = 110.0;
+        p.recovery.switch_at_m = 0.12;
+        p
+    }
+
+    fn keys(k: &[&str]) -> Vec<String> {
+        k.iter().map(|s| s.to_string()).collect()
+    }
+
+    fn one_start() -> CalibrationOptions {
+        CalibrationOptions {
+            starts: 1,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn recovers_noiseless_parameters_from_far_away() {
+        let t = truth();
+        let data = synthetic(&t, &[0.0; 6]);
+        // The start: the base's 60 N and 35 mm, far from 110 N and 120 mm.
+        let base = base();
+        let k = keys(&["machine.dry_friction", "recovery.switch_at"]);
+        let c = calibrate(&base, &data, &k, &one_start()).unwrap();
+        let dry = c.fitted.get("machine.dry_friction").unwrap();
+        let sw = c.fitted.get("recovery.switch_at").unwrap();
+        println!(
+            "noiseless: {dry} N, {sw} m, RMS {} m, {} sims",
+            c.rms_m, c.simulations
+        );
+        assert!((dry - 110.0).abs() < 1e-3, "{dry}");
+        assert!((sw - 0.12).abs() < 1e-6, "{sw}");
+        assert!(c.rms_m < 1e-8, "{}", c.rms_m);
+        assert_eq!(c.residuals_m.len(), 6);
+        assert_eq!(c.adequacy.df_adequacy, 4);
+        assert!(c.adequacy.homogeneous && c.adequacy.adequate);
+        assert!(c.starts[0].all_stop);
+    }
+
+    #[test]
+    fn recovers_three_keys_including_the_relative_switch() {
+        // Offset and switch fitted together: the switch is fitted as travel internally.
+        let mut t = truth();
+        t.machine.coordinate_offset_m = 0.2;
+        t.recovery.switch_at_m = 0.2 + 0.12;
+        let data = synthetic(&t, &[0.0; 6]);
+        let mut base = base();
+        base.machine.coordinate_offset_m = 0.15;
+        base.recovery.switch_at_m = 0.15 + 0.06;
+        base.machine.dry_friction_n = 80.0;
+        let k = keys(&[
+            "machine.dry_friction",
+            "recovery.switch_at",
+            "machine.coordinate_offset",
+        ]);
+        let opts = CalibrationOptions {
+            starts: 3,
+            ..Default::default()
+        };
+        let c = calibrate(&base, &data, &k, &opts).unwrap();
+        println!("{:?} RMS {} ({} sims)", c.fitted, c.rms_m, c.simulations);
+        let get = |key: &str| *c.fitted.get(key).unwrap();
+        assert!((get("machine.dry_friction") - 110.0).abs() < 0.01);
+        assert!((get("machine.coordinate_offset") - 0.2).abs() < 1e-5);
+        assert!((get("recovery.switch_at") - 0.32).abs() < 1e-5);
+        assert!(c.rms_m < 1e-7);
+        // Bounds are reported in machine coordinates.
+        let b = c.bounds.get("recovery.switch_at").unwrap();
+        assert!(b[0] >= 0.15 - 1e-12 && b[1] > b[0]);
+    }
+
+    #[test]
+    fn noisier_data_give_wider_errors() {
+        let t = truth();
+        let base = base();
+        let k = keys(&["machine.dry_friction", "recovery.switch_at"]);
+        let pattern = noise(6, 0x2545_F491_4F6C_DD1D);
+        let mut errors = Vec::new();
+        for sigma in [1e-3, 4e-3] {
+            let offsets: Vec<f64> = pattern.iter().map(|e| sigma * e).collect();
+            let data = synthetic(&t, &offsets);
+            let c = calibrate(&base, &data, &k, &one_start()).unwrap();
+            let se: Vec<f64> = k
+                .iter()
+                .map(|key| c.std_error.get(key).unwrap().unwrap())
+                .collect();
+            println!(
+                "sigma {sigma}: {:?} +- {se:?}, RMS {} m",
+                c.fitted.0, c.rms_m
+            );
+            // Within 4 standard errors of the truth.
+            for (i, (key, truth_value)) in [(k[0].as_str(), 110.0), (k[1].as_str(), 0.12)]
+                .iter()
+                .enumerate()
+            {
+                let v = c.fitted.get(key).unwrap();
+                assert!(
+                    (v - truth_value).abs() <= 4.0 * se[i],
+                    "{key}: {v} vs {truth_value} +- {}",
+                    se[i]
+                );
+            }
+            assert!(c.rms_m > 0.2 * sigma && c.rms_m < 2.0 * sigma);
+            errors.push(se);
+        }
+        for i in 0..2 {
+            assert!(
+                errors[1][i] > 2.0 * errors[0][i],
+                "noisier data must widen the errors: {errors:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn deterministic_whatever_the_thread_count() {
+        let t = truth();
+        let data = synthetic(
+            &t,
+            &noise(6, 7).iter().map(|e| 2e-3 * e).collect::<Vec<_>>(),
+        );
+        let base = base();
+        let k = keys(&["machine.dry_friction", "recovery.switch_at"]);
+        let opts = CalibrationOptions {
+            starts: 3,
+            screen: 6,
+            ..Default::default()
+        };
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| calibrate(&base, &data, &k, &opts).unwrap())
+        };
+        let one = run(1);
+        let three = run(3);
+        assert_eq!(one, three);
+        assert_eq!(one.starts.len(), 3);
+    }
+
+    #[test]
+    fn a_row_that_cannot_stop_is_named() {
+        // A short stroke and friction held near zero: the table hits the end in every row.
+        let t = truth();
+        let data = synthetic(&t, &[0.0; 6]);
+        let mut base = base();
+        base.cylinder.stroke_m = 0.3;
+        base.recovery.switch_at_m = 0.29;
+        base.machine.dry_friction_n = 0.5;
+        base.calibration = Some(CalibrationBounds {
+            bounds: vec![(
+                "machine.dry_friction".to_string(),
+                Bounds { lo: 0.0, hi: 1.0 },
+            )],
+        });
+        let k = keys(&["machine.dry_friction"]);
+        let e = calibrate(&base, &data, &k, &one_start()).unwrap_err();
+        let msg = e.to_string();
+        println!("{msg}");
+        assert!(matches!(
+            e,
+            InverseError::Calibration(CalibrationError::RowNotStopped { line: 2, .. })
+        ));
+        assert!(
+            msg.contains("line 2") && msg.contains("end of the stroke"),
+            "{msg}"
+        );
+        assert!(msg.contains("recovery.volume"), "{msg}");
+        assert!(e.is_input_error());
+    }
+
+    #[test]
+    fn bad_requests_read_as_advice() {
+        let data = synthetic(&truth(), &[0.0; 6]);
+        let base = base();
+        let fails = |k: &[&str], frag: &str| {
+            let e = calibrate(&base, &data, &keys(k), &one_start()).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains(frag), "`{frag}` not in: {msg}");
+            assert!(e.is_input_error(), "{msg}");
+        };
+        fails(&[], "--fit");
+        fails(&["recovery.precharge"], "set by the data");
+        fails(&["machine.dry_friction", "machine.dry_friction"], "twice");
+        fails(&["machine.dry_frictio"], "machine.dry_frictio");
+        fails(
+            &[
+                "machine.dry_friction",
+                "machine.viscous_friction",
+                "recovery.switch_at",
+                "cylinder.stroke",
+                "machine.mass",
+                "machine.coordinate_offset",
+            ],
+            "fewer fitted keys than rows",
+        );
+        fails(&["machine.load_force", "design.target_x"], "design");
+    }
+
+    #[test]
+    fn default_bounds_are_physical() {
+        let data = synthetic(&truth(), &[0.0; 6]);
+        let p = reference_params();
+        let all = keys(&[
+            "machine.dry_friction",
+            "recovery.switch_at",
+            "cylinder.stroke",
+        ]);
+        let b = |k: &str| default_bounds(&p, k, &all, &data).unwrap();
+        let drive = (630e3 - 101_325.0) * p.cylinder.piston_area_m2();
+        assert_eq!(b("machine.dry_friction").lo, 0.0);
+        assert!((b("machine.dry_friction").hi - 0.5 * drive).abs() < 1e-9);
+        assert_eq!(b("machine.viscous_friction").lo, 0.0);
+        let max_stop = data.rows.iter().map(Row::mean_m).fold(0.0, f64::max);
+        let min_stop = data.rows.iter().map(Row::mean_m).fold(1.0, f64::min);
+        // The stroke must hold every measured stop; the switch comes before the first stop
+        // and within the shortest stroke.
+        assert!((b("cylinder.stroke").lo - max_stop).abs() < 1e-12);
+        let sw = b("recovery.switch_at");
+        assert_eq!(sw.lo, 0.0);
+        assert!(sw.hi <= min_stop && sw.hi <= b("cylinder.stroke").lo);
+        let mass = b("machine.mass");
+        assert_eq!((mass.lo, mass.hi), (34.0 / 4.0, 136.0));
+        let mu = b("lines.exhaust.flow_coefficient");
+        assert_eq!(mu.hi, 1.0);
+    }
 }

@@ -1,0 +1,416 @@
+//! `recovol calibrate` and `recovol adequacy` end to end: hand-computed statistics, bad data,
+//! and the reference calibration on the paper's Table 2.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+use serde_json::Value;
+
+const REFERENCE: &str = "configs/alur-1500.toml";
+const TABLE2: &str = "../shared/data/table2-calibration.csv";
+const REFERENCE_FIT: &str =
+    "machine.dry_friction,machine.viscous_friction,recovery.switch_at,cylinder.stroke";
+
+fn recovol(args: &[&str]) -> std::process::Output {
+    Command::cargo_bin("recovol")
+        .unwrap()
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn json_of(args: &[&str]) -> Value {
+    let out = recovol(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
+/// Exit 2, an error naming every fragment, nothing on stdout.
+fn fails_naming(args: &[&str], fragments: &[&str]) -> String {
+    let out = recovol(args);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(out.stdout.is_empty(), "stdout: {:?}", out.stdout);
+    assert!(!err.contains("panicked"), "{err}");
+    for f in fragments {
+        assert!(err.contains(f), "`{f}` not in: {err}");
+    }
+    err
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Table 2's rows as (replicates, theory), read from the file with a plain split.
+fn table2_rows() -> Vec<([f64; 3], f64)> {
+    let text = std::fs::read_to_string(TABLE2).unwrap();
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|c| c.trim().parse().unwrap()).collect();
+            ([v[2], v[3], v[4]], v[5])
+        })
+        .collect()
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("`{key}` missing in {v}"))
+}
+
+fn close(a: f64, b: f64, tol: f64) {
+    assert!((a - b).abs() <= tol * b.abs().max(1e-300), "{a} vs {b}");
+}
+
+/// The small table of `adequacy.rs`'s unit test, by hand:
+/// rows [1, 2, 3], [2, 4, 6], [3, 3, 6], model [2.5, 4, 3], D = 1:
+/// G = 4 / (1 + 4 + 3) = 0.5; G_crit = x / (x + 2) with x = 2 (sqrt 60 - 1) (F(2, 4) at
+/// 0.05 / 3); s_y^2 = 16 / 6; s_ad^2 = 3 * 1.25 / 2 = 1.875; F = 0.703125;
+/// F_crit(2, 6) = 3 (20^(1/3) - 1); p = (1 + F / 3)^-3.
+#[test]
+fn adequacy_reproduces_hand_computed_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = write(
+        dir.path(),
+        "small.csv",
+        "# a hand-computed example\n\
+         recovery.precharge [kPa],x_stop_1 [m],x_stop_2 [m],x_stop_3 [m],x_model [m]\n\
+         100,1,2,3,2.5\n\
+         \n\
+         400,2,4,6,4\n\
+         700,3,3,6,3\n",
+    );
+    let csv = csv.to_str().unwrap();
+    let j = json_of(&[
+        "adequacy",
+        "--data",
+        csv,
+        "--model-column",
+        "x_model",
+        "--params",
+        "1",
+        "--json",
+    ]);
+    for key in [
+        "cochran_g",
+        "cochran_g_crit",
+        "homogeneous",
+        "s2_reproducibility",
+        "s2_adequacy",
+        "fisher_f",
+        "fisher_f_crit",
+        "adequate",
+        "df_adequacy",
+        "df_reproducibility",
+        "p_value",
+    ] {
+        assert!(j.get(key).is_some(), "`{key}` missing: {j}");
+    }
+    let x = 2.0 * (60f64.sqrt() - 1.0);
+    close(f(&j, "cochran_g"), 0.5, 1e-12);
+    close(f(&j, "cochran_g_crit"), x / (x + 2.0), 1e-10);
+    assert_eq!(j["homogeneous"], true);
+    close(f(&j, "s2_reproducibility"), 8.0 / 3.0, 1e-12);
+    close(f(&j, "s2_adequacy"), 1.875, 1e-12);
+    close(f(&j, "fisher_f"), 0.703125, 1e-12);
+    close(f(&j, "fisher_f_crit"), 3.0 * (20f64.cbrt() - 1.0), 1e-10);
+    close(f(&j, "p_value"), 1.234375f64.powi(-3), 1e-10);
+    assert_eq!(j["adequate"], true);
+    assert_eq!(j["df_adequacy"], 2);
+    assert_eq!(j["df_reproducibility"], 6);
+
+    // The human table says the same.
+    let out = recovol(&[
+        "adequacy",
+        "--data",
+        csv,
+        "--model-column",
+        "x_model",
+        "--params",
+        "1",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(text.contains("0.5000") && text.contains("0.7031"), "{text}");
+    assert!(
+        text.contains("homogeneous") && text.contains("adequate"),
+        "{text}"
+    );
+}
+
+#[test]
+fn adequacy_of_the_paper_theory_column() {
+    // Table 2's six rows against the paper's own theory column, D = 0. The largest within-row
+    // sum of squares is row 5's 8.966e-5 m2 of 1.874e-4 m2 in all.
+    let j = json_of(&[
+        "adequacy",
+        "--data",
+        TABLE2,
+        "--model-column",
+        "x_theory",
+        "--params",
+        "0",
+        "--json",
+    ]);
+    let rows = table2_rows();
+    let ss: Vec<f64> = rows
+        .iter()
+        .map(|(r, _)| {
+            let mean = r.iter().sum::<f64>() / 3.0;
+            r.iter().map(|x| (x - mean).powi(2)).sum()
+        })
+        .collect();
+    let total: f64 = ss.iter().sum();
+    close(ss[4], 8.966e-5, 1e-3);
+    close(f(&j, "cochran_g"), ss[4] / total, 1e-12);
+    close(f(&j, "s2_reproducibility"), total / 12.0, 1e-12);
+    let lack: f64 = rows
+        .iter()
+        .map(|(r, t)| (r.iter().sum::<f64>() / 3.0 - t).powi(2))
+        .sum();
+    close(f(&j, "fisher_f"), 3.0 * lack / 6.0 / (total / 12.0), 1e-12);
+    assert_eq!(j["homogeneous"], true);
+    assert_eq!(j["df_adequacy"], 6);
+    assert_eq!(j["df_reproducibility"], 12);
+    // F(6, 12) upper 5 %: 2.996 (tables).
+    close(f(&j, "fisher_f_crit"), 2.996, 2e-4);
+}
+
+#[test]
+fn bad_data_exit_2_naming_the_row_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+
+    // A model column that is not there.
+    fails_naming(
+        &[
+            "adequacy",
+            "--data",
+            TABLE2,
+            "--model-column",
+            "x_model",
+            "--params",
+            "0",
+        ],
+        &["x_model", "x_theory"],
+    );
+    // A blank model cell.
+    let blank = write(
+        d,
+        "blank.csv",
+        "x_stop_1 [m],x_stop_2 [m],x_theory [m]\n0.40,0.41,0.40\n0.42,0.43,\n",
+    );
+    fails_naming(
+        &[
+            "adequacy",
+            "--data",
+            blank.to_str().unwrap(),
+            "--model-column",
+            "x_theory",
+            "--params",
+            "0",
+        ],
+        &["line 3", "x_theory"],
+    );
+    // One replicate only.
+    let one = write(
+        d,
+        "one.csv",
+        "recovery.volume [cm3],x_stop_1 [m],x_theory [m]\n42,0.40,0.40\n84,0.38,0.38\n",
+    );
+    for cmd in [
+        vec!["adequacy", "--model-column", "x_theory", "--params", "0"],
+        vec!["calibrate", REFERENCE, "--fit", "machine.dry_friction"],
+    ] {
+        let mut args = cmd.clone();
+        args.extend(["--data", one.to_str().unwrap()]);
+        fails_naming(&args, &["line 1", "x_stop_1 [m]", "two replicate"]);
+    }
+    // A unit of the wrong dimension.
+    let unit = write(
+        d,
+        "unit.csv",
+        "recovery.volume [kg],recovery.precharge [Pa],x_stop_1 [m],x_stop_2 [m]\n\
+         42,700000,0.40,0.41\n",
+    );
+    fails_naming(
+        &[
+            "calibrate",
+            REFERENCE,
+            "--data",
+            unit.to_str().unwrap(),
+            "--fit",
+            "machine.dry_friction",
+        ],
+        &["line 1", "recovery.volume [kg]", "volume"],
+    );
+    // A setting the config refuses, in row 3 (line 4).
+    let refused = write(
+        d,
+        "refused.csv",
+        "recovery.volume [cm3],recovery.precharge [kPa],x_stop_1 [m],x_stop_2 [m]\n\
+         42,700,0.40,0.41\n\
+         42,400,0.42,0.43\n\
+         42,-5,0.44,0.45\n",
+    );
+    fails_naming(
+        &[
+            "calibrate",
+            REFERENCE,
+            "--data",
+            refused.to_str().unwrap(),
+            "--fit",
+            "machine.dry_friction",
+        ],
+        &["line 4", "recovery.precharge"],
+    );
+    // A row that ends at the end of the stroke: a 0.3 m stroke and friction held below 1 N.
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let cut = text.find("\n[design]").unwrap_or(text.len());
+    let mut short: String = text[..cut]
+        .lines()
+        .map(|l| {
+            if l.starts_with("stroke = ") {
+                "stroke = \"0.3 m\"\n".to_string()
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    short.push_str("\n[calibration]\n\"machine.dry_friction\" = [\"0 N\", \"1 N\"]\n");
+    let short_cfg = write(d, "short.toml", &short);
+    let data = write(
+        d,
+        "two.csv",
+        "recovery.volume [cm3],recovery.precharge [kPa],x_stop_1 [m],x_stop_2 [m]\n\
+         42,700,0.25,0.26\n\
+         84,100,0.27,0.28\n",
+    );
+    fails_naming(
+        &[
+            "calibrate",
+            short_cfg.to_str().unwrap(),
+            "--set",
+            "recovery.switch_at=0.29",
+            "--data",
+            data.to_str().unwrap(),
+            "--fit",
+            "machine.dry_friction",
+        ],
+        &[
+            "line 2",
+            "recovery.volume",
+            "recovery.precharge",
+            "end of the stroke",
+        ],
+    );
+    // A key the data already set, and an unknown key.
+    fails_naming(
+        &[
+            "calibrate",
+            REFERENCE,
+            "--data",
+            TABLE2,
+            "--fit",
+            "recovery.volume",
+        ],
+        &["recovery.volume", "set by the data"],
+    );
+    fails_naming(
+        &[
+            "calibrate",
+            REFERENCE,
+            "--data",
+            TABLE2,
+            "--fit",
+            "machine.dry_frict",
+        ],
+        &["machine.dry_frict", "machine.dry_friction"],
+    );
+}
+
+/// The acceptance criterion: the calibrated reference fits Table 2's six rows no worse than
+/// the paper's theory column does, and the replicates pass Cochran's test.
+#[test]
+fn reference_calibration_on_table2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_cfg = dir.path().join("calibrated.toml");
+    let j = json_of(&[
+        "calibrate",
+        REFERENCE,
+        "--data",
+        TABLE2,
+        "--fit",
+        REFERENCE_FIT,
+        "--write-config",
+        out_cfg.to_str().unwrap(),
+        "--json",
+    ]);
+    for key in [
+        "fitted",
+        "std_error",
+        "correlation",
+        "residuals_m",
+        "rms_m",
+        "adequacy",
+        "simulations",
+    ] {
+        assert!(j.get(key).is_some(), "`{key}` missing");
+    }
+    // The paper's theory column, from the file itself.
+    let rows = table2_rows();
+    let ss: f64 = rows
+        .iter()
+        .map(|(r, t)| (r.iter().sum::<f64>() / 3.0 - t).powi(2))
+        .sum();
+    let theory_rms = (ss / rows.len() as f64).sqrt();
+    let rms = f(&j, "rms_m");
+    println!("calibrated RMS {rms} m, paper theory RMS {theory_rms} m");
+    assert!(rms <= theory_rms, "{rms} > {theory_rms}");
+    close(f(&j["reference_rms_m"], "x_theory"), theory_rms, 1e-12);
+    let residuals = j["residuals_m"].as_array().unwrap();
+    assert_eq!(residuals.len(), 6);
+    let a = &j["adequacy"];
+    assert_eq!(a["homogeneous"], true);
+    assert!(f(a, "cochran_g") <= f(a, "cochran_g_crit"));
+    assert_eq!(a["df_adequacy"], 2);
+    assert!(j["simulations"].as_u64().unwrap() > 0);
+    let fitted = j["fitted"].as_object().unwrap();
+    let mut keys: Vec<&str> = fitted.keys().map(String::as_str).collect();
+    let mut expected: Vec<&str> = REFERENCE_FIT.split(',').collect();
+    keys.sort();
+    expected.sort();
+    assert_eq!(keys, expected);
+    for k in &keys {
+        assert!(j["std_error"].get(k).is_some());
+        close(f(&j["correlation"][k], k), 1.0, 1e-12);
+    }
+
+    // The written config keeps the reference's comments and gives the calibrated stops.
+    let written = std::fs::read_to_string(&out_cfg).unwrap();
+    assert!(written.contains("# PAPER: \"piston diameter"), "{written}");
+    assert!(written.contains("calibrated"), "{written}");
+    let row1 = json_of(&[
+        "simulate",
+        out_cfg.to_str().unwrap(),
+        "--set",
+        "recovery.volume=42cm3",
+        "--set",
+        "recovery.precharge=700000Pa",
+        "--json",
+    ]);
+    let x_model = f(&j["rows"][0], "x_model_m");
+    close(f(&row1, "x_stop_m"), x_model, 1e-5);
+    // Nothing but the written file in the directory (the write was atomic).
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(names.len(), 1);
+}
