@@ -25,7 +25,7 @@
 //!               # connection ["orifice" | "paper-eq8"], valve_delay [0]
 //! [gas]         # adiabatic_index [1.4], gas_constant [287.05]       (optional)
 //! [heat]        # coefficient, wall_temperature [ambient]           (optional: absent = adiabatic)
-//! [solver]      # rtol [1e-7], atol [1e-9], max_steps [100000], linear_band [1e-3],
+//! [solver]      # rtol [1e-6], atol [1e-9], max_steps [100000], linear_band [1e-3],
 //!               # max_time [1000 s]                                  (optional)
 //! [design]      # target_x, tolerance, precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi]
 //! [design.limits] # peak_pressure, peak_deceleration, stroke_time, must_hold [false] (all optional)
@@ -464,7 +464,7 @@ static SPECS: &[Spec] = &[
         dim: Dim::Dimensionless,
         range: range(0.0, true, 0.1, false),
         part: Part::Plant,
-        advice: "the relative tolerance lies in (0, 0.1]; the default is 1e-7",
+        advice: "the relative tolerance lies in (0, 0.1]; the default is 1e-6",
     },
     Spec {
         key: "solver.atol",

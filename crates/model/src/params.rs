@@ -133,7 +133,7 @@ pub struct Heat {
 /// `[solver]`: integrator settings.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Solver {
-    /// Relative tolerance (default 1e-7).
+    /// Relative tolerance (default 1e-6: x_stop then lies within 1e-7 m of a run at 1e-12).
     pub rtol: f64,
     /// Absolute tolerance on the scaled state (default 1e-9).
     pub atol: f64,
@@ -149,7 +149,7 @@ pub struct Solver {
 impl Default for Solver {
     fn default() -> Self {
         Solver {
-            rtol: 1e-7,
+            rtol: 1e-6,
             atol: 1e-9,
             max_steps: 100_000,
             linear_band: 1e-3,

@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::error::ModelError;
-use crate::ode::{self, Method, Segment, Settings, Stats, MAX_EVENTS};
+use crate::ode::{self, Method, OdeError, Segment, Settings, Stats, MAX_EVENTS};
 use crate::orifice::anr_density;
 use crate::params::{Connection, Params, PrechargeSource};
 use crate::plant::*;
@@ -126,13 +126,17 @@ pub struct Stroke {
 /// stick-slip loop.
 const MAX_SEGMENTS: usize = 200;
 
+/// Steps after which an auto-chosen DOPRI5 segment counts as stiff and is redone with Rodas4
+/// (the reference stroke's longest DOPRI5 segment takes about 50).
+const STIFF_STEPS: usize = 3000;
+
 /// Below this speed a decelerating table counts as stopped, m/s. An overdamped table creeping
 /// towards the point where the net force equals the dry friction (or to equilibrium, without
 /// dry friction) only approaches rest asymptotically and would never cross v = 0; where it
 /// does cross, this fires about 1e-7 s earlier, moving x_stop by ~v^2 / 2a, some 1e-13 m.
 const CREEP_SPEED_M_S: f64 = 1e-6;
 
-#[derive(Default)]
+#[derive(Clone, Copy, Default)]
 struct Peaks {
     v_max: f64,
     p_w: f64,
@@ -242,22 +246,42 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
             (MethodChoice::Auto, Phase::Brake, Connection::Orifice) => Method::Rodas4,
             (MethodChoice::Auto, _, _) => Method::Dopri5,
         };
-        let seg: Segment<N> = {
-            let peaks = &mut peaks;
-            let traj = &mut trajectory;
-            let mode_ref = &mode;
-            ode::integrate(
-                method,
-                &mode,
-                &mode,
-                t,
-                y,
-                params.solver.max_time_s,
-                &settings,
-                h,
-                &mut stats,
-                |ts, ys| record(mode_ref, ts, ys, peaks, traj),
-            )?
+        // Auto gives DOPRI5 a short leash: a segment that is stiff after all (a tiny dead
+        // volume filling against a heavy table, say) would crawl at its stability limit, so
+        // after `STIFF_STEPS` steps it is run again from its start with Rodas4.
+        let leash =
+            (opts.method == MethodChoice::Auto && method == Method::Dopri5).then(|| Settings {
+                max_steps: settings.max_steps.min(STIFF_STEPS),
+                ..settings
+            });
+        let (peaks0, samples0) = (peaks, trajectory.len());
+        let mut run =
+            |method: Method, settings: &Settings, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
+                let mode_ref = &mode;
+                ode::integrate(
+                    method,
+                    &mode,
+                    &mode,
+                    t,
+                    y,
+                    params.solver.max_time_s,
+                    settings,
+                    h,
+                    &mut stats,
+                    |ts, ys| record(mode_ref, ts, ys, peaks, traj),
+                )
+            };
+        let seg: Segment<N> = match leash {
+            Some(short) => match run(Method::Dopri5, &short, &mut peaks, &mut trajectory) {
+                Err(OdeError::StepBudget { .. }) => {
+                    tracing::debug!(t, "stiff segment: switching from DOPRI5 to Rodas4");
+                    peaks = peaks0;
+                    trajectory.truncate(samples0);
+                    run(Method::Rodas4, &settings, &mut peaks, &mut trajectory)?
+                }
+                other => other?,
+            },
+            None => run(method, &settings, &mut peaks, &mut trajectory)?,
         };
         t = seg.t;
         y = seg.y;

@@ -35,29 +35,36 @@ fn reference_stroke_stops_inside_the_stroke() {
     assert!(savings > 0.0 && savings < 1.0, "savings {savings}");
 }
 
-/// After the switch the working cavity is sealed: p V^k is constant (eq 7).
+/// After the switch the working cavity is sealed: p V^k is constant (eq 7). The integration
+/// error drifts it in proportion to rtol (5e-8 at the default 1e-6), so the law itself is checked
+/// at a tight tolerance, and the drift is checked to shrink with the tolerance.
 #[test]
 fn sealed_working_cavity_is_isentropic() {
-    let p = reference_params();
-    let s = run(&p);
-    let k = p.gas.adiabatic_index;
-    let fp = p.cylinder.piston_area_m2();
-    let t_sw = s.result.t_switch_s.unwrap();
-    let pvk: Vec<f64> = s
-        .trajectory
-        .iter()
-        .filter(|q| q.t_s >= t_sw)
-        .map(|q| q.p_w_pa * (p.cylinder.dead_volume_work_m3 + fp * q.x_m).powf(k))
-        .collect();
-    assert!(pvk.len() > 5);
-    for v in &pvk {
-        assert!(
-            ((v - pvk[0]) / pvk[0]).abs() < 1e-8,
-            "p V^k drifted: {} vs {}",
-            v,
-            pvk[0]
-        );
-    }
+    let drift = |rtol: f64| {
+        let mut p = reference_params();
+        p.solver.rtol = rtol;
+        p.solver.atol = rtol * 1e-3;
+        let s = run(&p);
+        let k = p.gas.adiabatic_index;
+        let fp = p.cylinder.piston_area_m2();
+        let t_sw = s.result.t_switch_s.unwrap();
+        let pvk: Vec<f64> = s
+            .trajectory
+            .iter()
+            .filter(|q| q.t_s >= t_sw)
+            .map(|q| q.p_w_pa * (p.cylinder.dead_volume_work_m3 + fp * q.x_m).powf(k))
+            .collect();
+        assert!(pvk.len() > 5);
+        pvk.iter()
+            .map(|v| ((v - pvk[0]) / pvk[0]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (loose, tight) = (drift(1e-6), drift(1e-9));
+    assert!(tight < 1e-8, "p V^k drifted by {tight:e} at rtol 1e-9");
+    assert!(
+        tight < loose,
+        "drift {tight:e} at 1e-9 vs {loose:e} at 1e-6"
+    );
 }
 
 /// While the exhaust cavity vents to the atmosphere its temperature follows eq 4:
