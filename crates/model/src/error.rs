@@ -10,7 +10,7 @@ use crate::ode::OdeError;
 pub enum ModelError {
     #[error(transparent)]
     Config(#[from] ConfigError),
-    #[error("integrating the stroke failed: {0}")]
+    #[error("integrating the stroke failed")]
     Ode(#[from] OdeError),
     #[error("interrupted")]
     Cancelled,

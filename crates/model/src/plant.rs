@@ -224,6 +224,14 @@ impl Plant {
         }
     }
 
+    /// Force resolution, N: pressure forces balance only to round-off (1e-9 of the supply
+    /// force), so at rest a net force within `p0 + force_eps()` does not move the table, and a
+    /// breakaway is a crossing of that level (for p0 = 0 too, where the start is balanced).
+    #[inline]
+    pub fn force_eps(&self) -> f64 {
+        1e-9 * self.p_m * self.fp
+    }
+
     /// Working cavity volume V_W(x), m^3.
     #[inline]
     pub fn vol_w(&self, x: f64) -> f64 {
@@ -582,7 +590,7 @@ impl<'a> Mode<'a> {
                 } else {
                     -1.0
                 };
-                (s * f - pl.p0) / (pl.p_m * pl.fp)
+                (s * f - pl.p0 - pl.force_eps()) / (pl.p_m * pl.fp)
             }
         }
     }

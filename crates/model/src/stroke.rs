@@ -188,7 +188,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     } else {
         Some(EventKind::SwitchTime(delay))
     };
-    let mut motion = rest_motion(&plant, z0[PW], z0[PE]);
+    let mut motion = rest_motion(&plant, z0[PW], z0[PE], z0[X]);
     let mut segments = 0;
 
     // The largest force the supply can ever produce: if it cannot beat static friction the
@@ -229,7 +229,8 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
                 x_m: offset + plant.unscale(&y)[X],
             });
         }
-        let events = mode_events(phase, motion, pending);
+        let at_start = plant.unscale(&y)[X] <= 0.0;
+        let events = mode_events(phase, motion, pending, at_start);
         let mode = Mode {
             plant: &plant,
             phase,
@@ -271,6 +272,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
                     |ts, ys| record(mode_ref, ts, ys, peaks, traj),
                 )
             };
+        tracing::trace!(t, ?phase, ?motion, ?method, "segment");
         let seg: Segment<N> = match leash {
             Some(short) => match run(Method::Dopri5, &short, &mut peaks, &mut trajectory) {
                 Err(OdeError::StepBudget { .. }) => {
@@ -322,7 +324,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
                 y[V] = 0.0;
                 let z = plant.unscale(&y);
                 let (pe, _) = exhaust_of(&mode, &z);
-                motion = rest_motion(&plant, z[PW], pe);
+                motion = rest_motion(&plant, z[PW], pe, z[X]);
                 if phase == Phase::Brake {
                     motion = Motion::Stick;
                     outcome = Some(Outcome::Stopped);
@@ -435,11 +437,13 @@ fn exhaust_of(mode: &Mode, z: &State) -> (f64, f64) {
 }
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
-fn rest_motion(plant: &Plant, p_w: f64, p_e: f64) -> Motion {
+/// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
+fn rest_motion(plant: &Plant, p_w: f64, p_e: f64, x: f64) -> Motion {
     let f = p_w * plant.fp - p_e * plant.fr - plant.p_b * (plant.fp - plant.fr) - plant.f_load;
-    if f > plant.p0 {
+    let hold = plant.p0 + plant.force_eps();
+    if f > hold {
         Motion::Forward
-    } else if f < -plant.p0 {
+    } else if f < -hold && x > 0.0 {
         Motion::Backward
     } else {
         Motion::Stick
@@ -467,6 +471,7 @@ fn mode_events(
     phase: Phase,
     motion: Motion,
     pending: Option<EventKind>,
+    at_start: bool,
 ) -> [Option<EventKind>; MAX_EVENTS] {
     let mut ev = [None; MAX_EVENTS];
     let mut n = 0;
@@ -477,7 +482,9 @@ fn mode_events(
     match motion {
         Motion::Stick => {
             push(EventKind::BreakawayForward);
-            push(EventKind::BreakawayBackward);
+            if !at_start {
+                push(EventKind::BreakawayBackward);
+            }
         }
         Motion::Forward => {
             push(EventKind::StopForward);

@@ -389,3 +389,48 @@ fn regression_slow_actuator_finishes() {
         .result;
     assert!(r.t_stop_s.unwrap_or(f64::INFINITY) > 10.0 || r.outcome != Outcome::Stopped);
 }
+
+/// Found by calibration: without dry friction the start is balanced to round-off, and a
+/// force of -1e-12 N sent the piston backwards through its end cap (step-size underflow).
+#[test]
+fn regression_frictionless_start_moves_forward() {
+    let mut p = reference_params();
+    p.machine.dry_friction_n = 0.0;
+    let r = simulate(&p, &SimOptions::default())
+        .expect("simulates")
+        .result;
+    assert_eq!(r.outcome, Outcome::Stopped);
+    assert!(r.x_stop_m.unwrap() > p.recovery.switch_at_m);
+}
+
+/// Found by the long property run: a 1 cm3 dead volume filling against 246 kg at 1.5 bar is
+/// stiff in the drive phase; DOPRI5 crawled into the step budget, Rodas4 takes over.
+#[test]
+fn regression_stiff_drive_phase_finishes() {
+    use recovol_model::orifice::Orifice;
+    let mut p = reference_params();
+    p.cylinder.bore_m = 0.01;
+    p.cylinder.rod_m = 0.002;
+    p.cylinder.stroke_m = 0.38;
+    p.cylinder.dead_volume_work_m3 = 1e-6;
+    p.cylinder.dead_volume_exhaust_m3 = 1e-6;
+    p.machine.mass_kg = 246.0;
+    p.machine.dry_friction_n = 0.0;
+    p.machine.viscous_friction_n_s_m = 0.0;
+    p.supply.pressure_pa = 1.5e5;
+    p.recovery.precharge_pa = 1e5;
+    p.recovery.volume_m3 = 1e-6;
+    p.recovery.switch_at_m = 0.272;
+    p.lines.supply = Orifice::MuF {
+        area_m2: 5.98e-5,
+        flow_coefficient: 0.2,
+    };
+    let small = Orifice::MuF {
+        area_m2: 1e-6,
+        flow_coefficient: 0.2,
+    };
+    p.lines.exhaust = small;
+    p.lines.recovery = small;
+    let s = simulate(&p, &SimOptions::default()).expect("finishes within the step budget");
+    assert!(s.result.steps < p.solver.max_steps);
+}
