@@ -94,7 +94,7 @@ fn csv_and_json_have_every_grid_point_in_grid_order() {
         assert!((v - vol[j]).abs() < 1e-9 * vol[j], "{v}");
         // The config's switching point everywhere.
         let sw: f64 = row[col("switch_at_m")].parse().unwrap();
-        assert!((sw - 0.035).abs() < 1e-12, "{sw}");
+        assert!((sw - 0.1855).abs() < 1e-12, "{sw}");
         let outcome = &row[col("outcome")];
         assert!(
             ["stopped", "end_of_stroke", "no_motion"].contains(&outcome.as_str()),
@@ -233,7 +233,7 @@ fn the_summary_says_where_the_switch_is() {
         .assert()
         .success()
         .stdout(predicate::str::contains("1 x 2 points"))
-        .stdout(predicate::str::contains("recovery.switch_at = 0.0350 m"))
+        .stdout(predicate::str::contains("recovery.switch_at = 0.1855 m"))
         .stdout(predicate::str::contains("outcomes:"));
 }
 

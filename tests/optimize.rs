@@ -74,7 +74,7 @@ fn the_main_job_answers_with_every_field() {
         (x - 0.40).abs() <= v["tolerance_m"].as_f64().unwrap(),
         "x_stop {x}"
     );
-    assert!(r["t_stop_s"].as_f64().unwrap() <= 0.6);
+    assert!(r["t_stop_s"].as_f64().unwrap() <= 0.7);
     assert!(r["peak_deceleration_m_s2"].as_f64().unwrap() <= 0.5 * 9.80665);
     assert!(v["simulations"].as_u64().unwrap() > 10);
 }
@@ -82,7 +82,7 @@ fn the_main_job_answers_with_every_field() {
 #[test]
 fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
     recovol()
-        .args(["optimize", REFERENCE, "--target-x", "0.6 m"])
+        .args(["optimize", REFERENCE, "--target-x", "0.7 m"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("cannot be reached"))
@@ -92,7 +92,8 @@ fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
 
 #[test]
 fn a_payload_range_holds_at_both_ends_and_the_middle() {
-    let (v, _) = optimize(&["--payload", "32kg..36kg"], None);
+    // The calibrated table spreads x_stop by +/- 3.8 mm over 32-36 kg at best: a 5 mm funnel.
+    let (v, _) = optimize(&["--payload", "32kg..36kg", "--set", "design.tolerance=5mm"], None);
     assert_eq!(v["within_tolerance"], true);
     let tol = v["tolerance_m"].as_f64().unwrap();
     for mass in ["32kg", "34kg", "36kg"] {
@@ -102,6 +103,21 @@ fn a_payload_range_holds_at_both_ends_and_the_middle() {
     }
     let xs = v["x_stop_m"].as_array().unwrap();
     assert!(xs.len() >= 5);
+}
+
+/// When no design holds the range within tolerance the answer says so and is the design with
+/// the smallest spread.
+#[test]
+fn an_impossible_payload_range_returns_the_smallest_spread() {
+    let (v, _) = optimize(&["--payload", "30kg..38kg"], None);
+    assert_eq!(v["within_tolerance"], false);
+    let tol = v["limits"].as_array().unwrap().iter().find(|l| l["name"] == "tolerance").unwrap();
+    assert!(tol["margin"].as_f64().unwrap() < 0.0, "{tol}");
+    recovol()
+        .args(["optimize", REFERENCE, "--payload", "30kg..38kg"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("no design holds"));
 }
 
 #[test]

@@ -23,7 +23,11 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     if let Some(text) = &args.target_x {
         problem = problem.with_target(parse_number_or(text, Dim::Length, "--target-x")?)?;
     }
-    let result = Optimizer::default()
+    let optimizer = Optimizer::default()
+        .with_grid(args.grid)
+        .and_then(|o| o.with_starts(args.starts))
+        .map_err(|e| InputError(e.into()))?;
+    let result = optimizer
         .optimize(&problem)
         .with_context(|| format!("optimising {}", args.config.display()))?;
     if args.json {
@@ -78,6 +82,13 @@ fn report(r: &DesignResult) -> String {
             ),
         }
     ));
+    if !r.within_tolerance {
+        out.push_str(&format!(
+            "WARNING: no design holds x_stop within +/-{:.1} mm over the payload range; this is \
+             the design with the smallest spread (see the tolerance line below)\n",
+            r.tolerance_m * 1e3
+        ));
+    }
     out.push_str(&format!(
         "  precharge p_PB     {:.1} kPa\n",
         s.precharge_pa / 1e3

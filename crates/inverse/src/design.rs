@@ -1000,10 +1000,8 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
             *l += s;
             s
         }
-        "precharge.lo" => {
-            let floor = 0.5 * d.precharge_pa.lo;
-            widen(&mut d.precharge_pa, true, floor, p_max)?
-        }
+        // A recovered precharge cannot sit below the atmosphere it was vented to.
+        "precharge.lo" => widen(&mut d.precharge_pa, true, base.ambient.pressure_pa, p_max)?,
         "precharge.hi" => widen(&mut d.precharge_pa, false, 0.0, p_max)?,
         "volume.lo" => {
             let floor = 0.5 * d.volume_m3.lo;
@@ -1380,15 +1378,18 @@ fn unreachable_message(
         .min(end);
     let t = d.target_x_m;
     let range = format!("{lo:.4} m to {hi:.4} m");
-    if t > hi {
-        let why = if hi >= end - 1e-9 {
-            format!("the stroke end at {end:.4} m")
-        } else {
-            "the upper bounds of design.switch_at and the weakest brake (design.precharge.lo, design.volume)".to_string()
-        };
+    if t > end {
         format!(
-            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over {range}, \
-             limited above by {why}; choose a target inside that range or widen the bounds"
+            "target x = {t:.4} m cannot be reached: it lies beyond the stroke end at {end:.4} m \
+             (cylinder.stroke plus machine.coordinate_offset); within the design bounds x_stop \
+             ranges over {range}"
+        )
+    } else if t > hi {
+        format!(
+            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over \
+             {range}, limited above by the upper bound of design.switch_at and the weakest brake \
+             (design.precharge lower bound, design.volume); choose a target inside that range or \
+             widen the bounds"
         )
     } else if t < lo {
         format!(

@@ -72,11 +72,10 @@ fn answer_resimulates_within_tolerance_and_limits() {
     assert_eq!(r, best.simulate, "the reported simulation is the answer's");
 }
 
-/// A binding limit is named: tighten the stroke time until it shapes the answer.
+/// A binding limit is named: on the calibrated reference the stroke time shapes the answer.
 #[test]
-fn a_tight_stroke_time_binds_and_is_reported() {
-    let mut p = reference();
-    p.design.as_mut().unwrap().limits.stroke_time_s = Some(0.55);
+fn the_stroke_time_binds_and_is_reported() {
+    let p = reference();
     let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
     let best = Optimizer::default().optimize(&problem).unwrap();
     let st = best
