@@ -41,6 +41,9 @@ pub enum Command {
     /// Nightly regression: optimise every config of a folder and compare with a baseline;
     /// `regress merge` joins shard outputs.
     Regress(RegressArgs),
+    /// Sign-off report: one self-contained HTML file (design, air and its cost, Figure 2 style
+    /// plots, design map, air against stroke time, robustness, model provenance).
+    Report(ReportArgs),
 }
 
 /// `recovol simulate CONFIG`.
@@ -76,9 +79,50 @@ pub struct OptimizeArgs {
     /// Override a config key: `--set design.limits.stroke_time=0.7s`. May be repeated.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Points per axis of the coarse grid over (precharge, volume) that seeds Nelder-Mead.
+    #[arg(long, default_value_t = 6, value_name = "N")]
+    pub grid: usize,
+    /// Nelder-Mead starts from the best grid points.
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub starts: usize,
     /// Print the result as one JSON object (SI units; names carry the unit).
     #[arg(long)]
     pub json: bool,
+}
+
+/// `recovol report CONFIG --out report.html`.
+///
+/// The design is `recovol optimize`'s for the same inputs (one optimisation, formatted); the
+/// rest is computed around it. Both files are written atomically, only once everything is done.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The machine config (TOML) with a [design] section; its [economics] table, if any, prices
+    /// the air.
+    pub config: PathBuf,
+    /// Target stop coordinate (machine coordinates): metres or a unit string ("400 mm").
+    /// Default: design.target_x of the config.
+    #[arg(long, value_name = "X")]
+    pub target_x: Option<String>,
+    /// The moving mass: one value ("34kg") or a range ("30kg..38kg") the design must hold over.
+    /// Default: machine.mass of the config.
+    #[arg(long, value_name = "MASS|LO..HI")]
+    pub payload: Option<String>,
+    /// Override a config key: `--set design.limits.stroke_time=0.7s`. May be repeated.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Points per axis of the optimiser's coarse grid (as `optimize --grid`).
+    #[arg(long, default_value_t = 6, value_name = "N")]
+    pub grid: usize,
+    /// Nelder-Mead starts (as `optimize --starts`).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub starts: usize,
+    /// The HTML report to write.
+    #[arg(long, value_name = "REPORT.html")]
+    pub out: PathBuf,
+    /// Also write the numbers as JSON: every field of `recovol optimize --json`, plus `report`
+    /// (header, air and economics, traces, map, trade-off, robustness, provenance).
+    #[arg(long, value_name = "REPORT.json")]
+    pub json: Option<PathBuf>,
 }
 
 /// `recovol calibrate CONFIG --data FILE.csv --fit KEY[,KEY...]`.

@@ -10,6 +10,7 @@ mod map;
 mod optimize;
 mod output;
 mod regress;
+mod report;
 mod simulate;
 
 use std::process::ExitCode;
@@ -50,6 +51,7 @@ fn main() -> ExitCode {
         Command::Adequacy(args) => adequacy::run(args),
         Command::Map(args) => map::run(args),
         Command::Regress(args) => regress::run(args),
+        Command::Report(args) => report::run(args),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,571 @@
+//! `recovol report` as a reviewer gets it: every section, every number equal to `recovol
+//! optimize --json` for the same inputs, HTML that parses, self-contained, plots whose axes
+//! carry units.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use assert_cmd::Command;
+use scraper::{Html, Selector};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+
+const REFERENCE: &str = "configs/alur-1500.toml";
+
+fn recovol() -> Command {
+    Command::cargo_bin("recovol").expect("binary built")
+}
+
+fn optimize_json(config: &str, args: &[&str]) -> Value {
+    let out = recovol()
+        .args(["optimize", config, "--json"])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("optimize prints JSON")
+}
+
+struct Report {
+    html: String,
+    json: Value,
+    /// `recovol optimize --json` for the same inputs.
+    optimize: Value,
+    _dir: tempfile::TempDir,
+}
+
+fn make_report(config: &str, args: &[&str]) -> Report {
+    let dir = tempfile::tempdir().unwrap();
+    let html = dir.path().join("report.html");
+    let json = dir.path().join("report.json");
+    let out = recovol()
+        .args(["report", config])
+        .args(args)
+        .arg("--out")
+        .arg(&html)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Report {
+        html: std::fs::read_to_string(&html).unwrap(),
+        json: serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap(),
+        optimize: optimize_json(config, args),
+        _dir: dir,
+    }
+}
+
+/// The reference report, made once for the tests that only read it.
+fn reference() -> &'static Report {
+    static R: OnceLock<Report> = OnceLock::new();
+    R.get_or_init(|| make_report(REFERENCE, &[]))
+}
+
+fn sel(s: &str) -> Selector {
+    Selector::parse(s).unwrap()
+}
+
+fn number(v: &Value) -> f64 {
+    match v {
+        Value::Number(n) => n.as_f64().unwrap(),
+        Value::Null => f64::NAN,
+        other => panic!("not a number: {other}"),
+    }
+}
+
+/// `report.json` carries every field of `optimize --json` unchanged (the wall time aside).
+fn assert_design_equals_optimize(r: &Report) {
+    let opt = r.optimize.as_object().unwrap();
+    let rep = r.json.as_object().unwrap();
+    for (k, v) in opt {
+        if k == "wall_time_s" {
+            continue;
+        }
+        assert_eq!(
+            rep.get(k),
+            Some(v),
+            "report.json field {k} differs from optimize --json"
+        );
+    }
+    assert!(rep.contains_key("report"));
+}
+
+/// Every tagged number of the page: its exact value is the JSON's at its pointer, and the
+/// text shown is that value scaled and rounded. Returns the pointers seen.
+fn assert_numbers_match(r: &Report) -> Vec<String> {
+    let doc = Html::parse_document(&r.html);
+    let mut keys = Vec::new();
+    for el in doc.select(&sel("span.num")) {
+        let key = el.value().attr("data-key").expect("data-key");
+        let si: f64 = el.value().attr("data-si").unwrap().parse().unwrap();
+        let scale: f64 = el.value().attr("data-scale").unwrap().parse().unwrap();
+        let shown: String = el.text().collect();
+        let json = r
+            .json
+            .pointer(key)
+            .unwrap_or_else(|| panic!("{key} is not in report.json"));
+        let want = number(json);
+        if !key.starts_with("/report/") && key != "/wall_time_s" {
+            let opt = r
+                .optimize
+                .pointer(key)
+                .unwrap_or_else(|| panic!("{key} is not in optimize --json"));
+            assert_eq!(
+                si.to_bits(),
+                number(opt).to_bits(),
+                "{key}: the page says {si}, optimize --json {opt}"
+            );
+        }
+        if want.is_nan() {
+            assert!(si.is_nan(), "{key}");
+            assert_eq!(shown, "\u{2014}", "{key}");
+        } else {
+            assert_eq!(
+                si.to_bits(),
+                want.to_bits(),
+                "{key}: page {si}, JSON {want}"
+            );
+            let dec = shown.split('.').nth(1).map_or(0, str::len);
+            let v: f64 = shown
+                .parse()
+                .unwrap_or_else(|_| panic!("{key}: {shown:?} is not a number"));
+            let tol = 0.5 * 10f64.powi(-(dec as i32)) * (1.0 + 1e-9) + 1e-12;
+            assert!(
+                (v - si * scale).abs() <= tol,
+                "{key}: shows {shown}, value {si} x {scale}"
+            );
+        }
+        keys.push(key.to_string());
+    }
+    keys
+}
+
+#[test]
+fn every_design_number_equals_optimize_json() {
+    let r = reference();
+    assert_design_equals_optimize(r);
+    let keys = assert_numbers_match(r);
+    let o = &r.optimize;
+    let mut required: Vec<String> = [
+        "/settings/precharge_pa",
+        "/settings/volume_m3",
+        "/settings/switch_at_m",
+        "/target_x_m",
+        "/tolerance_m",
+        "/x_stop_m",
+        "/payloads_kg/0",
+        "/supply_air_kg",
+        "/precharge_air_kg",
+        "/free_air_nl",
+        "/baseline_air_kg",
+        "/savings",
+        "/simulate/t_stop_s",
+        "/simulate/peak_deceleration_m_s2",
+        "/simulate/peak_pressure_exhaust_pa",
+        "/simulations",
+        "/report/geometry/hh_m",
+        "/report/air/supply_nl",
+        "/report/air/precharge_nl",
+        "/report/air/baseline_nl",
+        "/report/air/economics/cycles_per_hour",
+        "/report/air/economics/design_nm3_per_hour",
+        "/report/air/economics/saved_kwh_per_year",
+        "/report/air/economics/saved_cost_per_year",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for (i, _) in o["limits"].as_array().unwrap().iter().enumerate() {
+        for f in ["value", "limit", "margin"] {
+            required.push(format!("/limits/{i}/{f}"));
+        }
+    }
+    let binding = o["binding"].as_array().unwrap();
+    assert!(
+        !binding.is_empty(),
+        "the reference design has a binding bound"
+    );
+    for (i, b) in binding.iter().enumerate() {
+        required.push(format!("/binding/{i}/value"));
+        if !b["marginal_saving_kg"].is_null() {
+            required.push(format!("/binding/{i}/marginal_saving_kg"));
+        }
+    }
+    for k in &required {
+        assert!(keys.contains(k), "the page does not show {k}");
+    }
+
+    // Derived numbers follow from the design and the config.
+    let rep = &r.json["report"];
+    let fr = std::f64::consts::PI / 4.0 * (0.032f64.powi(2) - 0.012f64.powi(2));
+    let hh = number(&rep["geometry"]["hh_m"]);
+    assert!((hh - number(&o["settings"]["volume_m3"]) / fr).abs() < 1e-12);
+    let rho = 100e3 / (287.05 * 293.15);
+    let baseline_nl = number(&o["baseline_air_kg"]) / rho * 1e3;
+    assert!((number(&rep["air"]["baseline_nl"]) - baseline_nl).abs() < 1e-9);
+    let e = &rep["air"]["economics"];
+    let saved_nm3_year = (baseline_nl - number(&o["free_air_nl"])) / 1e3
+        * number(&e["cycles_per_hour"])
+        * number(&e["hours_per_year"]);
+    let kwh = saved_nm3_year * number(&e["specific_energy_kwh_nm3"]);
+    assert!((number(&e["saved_kwh_per_year"]) - kwh).abs() < 1e-6 * kwh);
+    assert!(
+        (number(&e["saved_cost_per_year"]) - kwh * number(&e["energy_price_per_kwh"])).abs()
+            < 1e-6 * kwh
+    );
+    // The plots' stroke is the design's.
+    assert_eq!(rep["traces"]["design_matches_result"], Value::Bool(true));
+}
+
+#[test]
+fn the_report_has_every_section() {
+    let r = reference();
+    let doc = Html::parse_document(&r.html);
+    assert!(doc.select(&sel("header#header h1")).next().is_some());
+    for id in [
+        "design",
+        "air",
+        "traces",
+        "map",
+        "tradeoff",
+        "robustness",
+        "provenance",
+        "signoff",
+    ] {
+        let s = sel(&format!("section#{id} h2"));
+        assert!(doc.select(&s).next().is_some(), "no section {id}");
+    }
+    // Header: machine, config and its hash, version, date, command line.
+    let text = |css: &str| -> String {
+        doc.select(&sel(css))
+            .next()
+            .unwrap_or_else(|| panic!("no {css}"))
+            .text()
+            .collect()
+    };
+    let bytes = std::fs::read(REFERENCE).unwrap();
+    let sha: String = Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(text("#sha256"), sha);
+    let header = text("header#header");
+    assert!(header.contains("Alur-1500"), "{header}");
+    assert!(header.contains(REFERENCE));
+    assert!(header.contains(env!("CARGO_PKG_VERSION")));
+    let date = text("#date");
+    let b = date.as_bytes();
+    assert!(
+        date.len() == 23 && date.ends_with(" UTC") && b[4] == b'-' && b[13] == b':',
+        "{date}"
+    );
+    let command = text("#command");
+    assert!(
+        command.contains(" report ") && command.contains("--out"),
+        "{command}"
+    );
+    // The sections' content.
+    let air = text("section#air");
+    assert!(air.contains("NL") && air.contains("kWh/year") && air.contains("EUR"));
+    let traces = doc.select(&sel("section#traces svg")).count();
+    assert_eq!(traces, 4, "x, v, p_W and p_E/p_A over time");
+    assert_eq!(doc.select(&sel("section#map svg")).count(), 2);
+    let tradeoff = text("section#tradeoff");
+    assert!(tradeoff.contains("chosen design"));
+    let robust = text("section#robustness");
+    for f in ["dry friction", "flow coefficient", "payload"] {
+        assert!(robust.contains(f), "robustness lacks {f}");
+    }
+    let prov = text("section#provenance");
+    assert!(prov.contains("ENGINEERING ESTIMATE") && prov.contains("PAPER"));
+    let status = text("#calibration-status");
+    let cal = &r.json["report"]["provenance"]["calibration"];
+    if r.json["report"]["provenance"]["status"] == "calibrated" {
+        assert!(status.starts_with("Calibrated:"), "{status}");
+        // The data the config names is found from the repository root (../shared/...):
+        // the verdict of the paper's test is then on the page.
+        if !cal["data_path"].is_null() {
+            assert!(doc.select(&sel("#adequacy")).next().is_some());
+            assert!(cal["adequacy"]["df_adequacy"].as_u64().is_some());
+        }
+    } else {
+        assert!(status.starts_with("Uncalibrated:"), "{status}");
+    }
+    // The trade-off: several stroke-time limits, the chosen design among the points.
+    let pts = r.json["report"]["pareto"]["points"].as_array().unwrap();
+    assert!(pts.len() >= 4);
+    assert!(pts.iter().filter(|p| p["error"].is_null()).count() >= 3);
+}
+
+#[test]
+fn the_page_parses_and_fetches_nothing() {
+    let r = reference();
+    let doc = Html::parse_document(&r.html);
+    assert!(doc.errors.is_empty(), "HTML parse errors: {:?}", doc.errors);
+    for tag in ["script", "link", "img", "iframe", "object", "embed"] {
+        assert!(
+            doc.select(&sel(tag)).next().is_none(),
+            "the page has a <{tag}>"
+        );
+    }
+    for el in doc.select(&sel("*")) {
+        for (name, value) in el.value().attrs() {
+            if name == "xmlns" {
+                continue;
+            }
+            assert!(
+                !(value.contains("://") || value.starts_with("//")),
+                "{name}={value} points outside the page"
+            );
+            assert!(!name.starts_with("on"), "event handler {name}");
+        }
+    }
+    let css: String = doc.select(&sel("style")).flat_map(|s| s.text()).collect();
+    assert!(css.contains("@page") && css.contains("@media print"));
+    assert!(!css.contains("url(") && !css.contains("@import"));
+}
+
+#[test]
+fn every_plot_has_axes_with_units() {
+    let r = reference();
+    let doc = Html::parse_document(&r.html);
+    let svgs: Vec<_> = doc.select(&sel("svg")).collect();
+    assert_eq!(svgs.len(), 4 + 2 + 1 + 1);
+    let unit = |t: &str| {
+        let t = t.trim();
+        t.ends_with(']') && t.contains(" [") && t.find(" [").unwrap() + 3 < t.len()
+    };
+    let mut all = Vec::new();
+    for svg in &svgs {
+        let w: f64 = svg.value().attr("width").unwrap().parse().unwrap();
+        let h: f64 = svg.value().attr("height").unwrap().parse().unwrap();
+        let texts: Vec<String> = svg
+            .select(&sel("text"))
+            .map(|t| t.text().collect::<String>().trim().to_string())
+            .collect();
+        let labels: Vec<&String> = texts.iter().filter(|t| unit(t)).collect();
+        assert!(
+            !labels.is_empty(),
+            "a plot without an axis label: {texts:?}"
+        );
+        let ticks = texts.iter().filter(|t| t.parse::<f64>().is_ok()).count();
+        assert!(ticks >= 4, "a plot with {ticks} tick labels: {texts:?}");
+        // Every label is anchored inside the drawing.
+        for t in svg.select(&sel("text")) {
+            let x: f64 = t.value().attr("x").unwrap().parse().unwrap();
+            let y: f64 = t.value().attr("y").unwrap().parse().unwrap();
+            assert!(
+                (0.0..=w).contains(&x) && (0.0..=h).contains(&y),
+                "text {:?} at ({x}, {y}) outside {w} x {h}",
+                t.text().collect::<String>()
+            );
+        }
+        all.extend(texts);
+    }
+    for label in [
+        "t [s]",
+        "x [m]",
+        "v [m/s]",
+        "p_W abs. [kPa]",
+        "p abs. [kPa]",
+        "precharge p_PB abs. [kPa]",
+        "additional volume V_A [cm³]",
+        "x_stop [m]",
+        "air per stroke [NL]",
+        "stroke time (start to stop) [s]",
+        "x_stop - x_stop(nominal) [mm]",
+    ] {
+        assert!(all.iter().any(|t| t == label), "no axis {label:?}");
+    }
+    assert_eq!(all.iter().filter(|t| *t == "t [s]").count(), 4);
+}
+
+/// The reference config without its `[economics]` table.
+fn without_economics(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let mut out = String::new();
+    let mut skip = false;
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            skip = t == "[economics]";
+        }
+        if !skip {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert!(text.contains("[economics]") && !out.contains("[economics]"));
+    let path = dir.join("no-economics.toml");
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn without_economics_the_report_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = without_economics(dir.path());
+    let r = make_report(config.to_str().unwrap(), &[]);
+    assert_design_equals_optimize(&r);
+    let keys = assert_numbers_match(&r);
+    assert!(keys.iter().all(|k| !k.contains("economics")));
+    assert!(keys.contains(&"/free_air_nl".to_string()));
+    assert!(r.json["report"]["air"]["economics"].is_null());
+    let doc = Html::parse_document(&r.html);
+    let note: String = doc
+        .select(&sel("#no-economics"))
+        .next()
+        .expect("a note that [economics] is absent")
+        .text()
+        .collect();
+    assert!(note.contains("[economics]") && note.contains("per-stroke"));
+}
+
+#[test]
+fn a_payload_range_lists_every_payload() {
+    let args = [
+        "--payload",
+        "32kg..36kg",
+        "--set",
+        "design.limits.peak_deceleration=1g",
+    ];
+    let r = make_report(REFERENCE, &args);
+    assert_design_equals_optimize(&r);
+    let keys = assert_numbers_match(&r);
+    let n = r.optimize["payloads_kg"].as_array().unwrap().len();
+    assert!(n >= 3);
+    for i in 0..n {
+        assert!(
+            keys.contains(&format!("/x_stop_m/{i}")),
+            "x_stop at payload {i}"
+        );
+        assert!(keys.contains(&format!("/payloads_kg/{i}")));
+    }
+    assert!(r.html.contains("design.limits.peak_deceleration=1g"));
+}
+
+#[test]
+fn a_calibrated_config_shows_its_data_fit_and_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    // The paper's Table 2 (volume, precharge, three replicate stops, its theory column).
+    let data = "recovery.volume [cm3],recovery.precharge [Pa],x_stop_1 [m],x_stop_2 [m],x_stop_3 [m],x_theory [m]\n\
+                42,700000,0.4036,0.3985,0.4012,0.3974\n\
+                42,400000,0.4308,0.4213,0.4265,0.4225\n\
+                42,100000,0.4485,0.4529,0.4495,0.4468\n\
+                84,700000,0.3721,0.3785,0.3754,0.3715\n\
+                84,400000,0.4245,0.4112,0.4192,0.4147\n\
+                84,100000,0.4626,0.4587,0.4617,0.4567\n";
+    std::fs::write(dir.path().join("table2.csv"), data).unwrap();
+    // The note `recovol calibrate --write-config` puts on each fitted value.
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("dry_friction ="))
+        .unwrap();
+    let calibrated = text.replace(
+        line,
+        "dry_friction = \"60 N\"  # calibrated +- 4.1 N: recovol calibrate --data table2.csv \
+         --fit machine.dry_friction (RMS 12.00 mm)",
+    );
+    let config = dir.path().join("calibrated.toml");
+    std::fs::write(&config, calibrated).unwrap();
+    let r = make_report(config.to_str().unwrap(), &[]);
+    let doc = Html::parse_document(&r.html);
+    let prov: String = doc
+        .select(&sel("section#provenance"))
+        .next()
+        .unwrap()
+        .text()
+        .collect();
+    assert!(prov.contains("Calibrated:"), "{prov}");
+    assert!(prov.contains("table2.csv") && prov.contains("machine.dry_friction"));
+    let verdict: String = doc
+        .select(&sel("#adequacy"))
+        .next()
+        .expect("an adequacy verdict")
+        .text()
+        .collect();
+    assert!(
+        verdict == "adequate" || verdict == "not adequate",
+        "{verdict}"
+    );
+    let c = &r.json["report"]["provenance"]["calibration"];
+    assert_eq!(c["rows"].as_array().unwrap().len(), 6);
+    assert_eq!(c["adequacy"]["rows"], 6);
+    assert_eq!(
+        c["adequacy"]["df_adequacy"], 5,
+        "N - D with D = 1 fitted key"
+    );
+    let sha: String = Sha256::digest(data.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(c["data_sha256"], Value::String(sha));
+}
+
+#[test]
+fn bad_input_exits_2_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("report.html");
+    let json = dir.path().join("report.json");
+    // An existing report stays as it was.
+    std::fs::write(&out, "old").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["--set".into(), "machine.mass=-1kg".into()],
+            "machine.mass",
+        ),
+        (vec!["--target-x".into(), "2 m".into()], "cannot be reached"),
+        (vec!["--payload".into(), "heavy".into()], "--payload"),
+        (vec!["--grid".into(), "1".into()], "grid"),
+    ];
+    for (args, says) in cases {
+        let o = recovol()
+            .args(["report", REFERENCE])
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .arg("--json")
+            .arg(&json)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+        assert!(!json.exists());
+    }
+    let o = recovol()
+        .args(["report", "configs/no-such.toml", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no-such.toml"));
+    let o = recovol()
+        .args(["report", REFERENCE, "--out"])
+        .arg(&out)
+        .arg("--json")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let o = recovol().args(["report", REFERENCE]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "--out is required");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+    // Nothing but the old file in the folder: no temporary file left behind.
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("report.html")]);
+}
