@@ -44,6 +44,14 @@ fn main() -> ExitCode {
         }
     };
     flags::init_tracing(cli.verbose, cli.quiet);
+    // Ctrl-C: the first asks every computation to stop (each simulation checks, nothing is
+    // written, exit 130); a second one ends the process at once.
+    let _ = ctrlc::set_handler(|| {
+        if recovol_model::cancel::requested() {
+            std::process::exit(130);
+        }
+        recovol_model::cancel::request();
+    });
     let result = match &cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Optimize(args) => optimize::run(args),
@@ -53,6 +61,10 @@ fn main() -> ExitCode {
         Command::Regress(args) => regress::run(args),
         Command::Report(args) => report::run(args),
     };
+    if recovol_model::cancel::requested() {
+        eprintln!("interrupted: nothing was written");
+        return ExitCode::from(130);
+    }
     match result {
         Ok(code) => code,
         Err(err) => {
@@ -71,8 +83,7 @@ fn is_input_error(err: &anyhow::Error) -> bool {
     err.chain().any(|e| {
         e.is::<InputError>()
             || e.is::<recovol_model::config::ConfigError>()
-            || e
-                .downcast_ref::<recovol_inverse::InverseError>()
+            || e.downcast_ref::<recovol_inverse::InverseError>()
                 .is_some_and(|e| e.is_input_error())
             || matches!(
                 e.downcast_ref::<recovol_model::ModelError>(),

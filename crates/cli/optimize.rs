@@ -25,7 +25,8 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     }
     let optimizer = Optimizer::default()
         .with_grid(args.grid)
-        .and_then(|o| o.with_starts(args.starts))
+        .map_err(|e| InputError(e.into()))?
+        .with_starts(args.starts)
         .map_err(|e| InputError(e.into()))?;
     let result = optimizer
         .optimize(&problem)

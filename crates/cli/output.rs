@@ -8,6 +8,10 @@ use anyhow::Context;
 
 /// Write `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    // An interrupted run writes nothing, even when its last computation finished.
+    if recovol_model::cancel::requested() {
+        anyhow::bail!("interrupted before writing {}", path.display());
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

@@ -1,0 +1,89 @@
+//! Ctrl-C during a long run: the binary stops within a second, writes nothing, exits 130.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("binary starts")
+}
+
+/// SIGINT after `after`, then the exit code, the time from signal to exit and the output.
+fn interrupt(mut child: Child, after: Duration) -> (Option<i32>, Duration, String, String) {
+    std::thread::sleep(after);
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run finished before the signal: make it longer"
+    );
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success());
+    let sent = Instant::now();
+    let out = loop {
+        if child.try_wait().unwrap().is_some() {
+            break child.wait_with_output().unwrap();
+        }
+        if sent.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("still running 10 s after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    (
+        out.status.code(),
+        sent.elapsed(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn ctrl_c_stops_a_long_optimize() {
+    let child = spawn(&[
+        "optimize",
+        "configs/alur-1500.toml",
+        "--grid",
+        "60",
+        "--json",
+    ]);
+    let (code, took, stdout, stderr) = interrupt(child, Duration::from_millis(800));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    assert!(stdout.is_empty(), "partial output: {stdout}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn ctrl_c_during_map_writes_no_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("map.csv");
+    let child = Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+        .args([
+            "map",
+            "configs/alur-1500.toml",
+            "--precharge",
+            "100kPa..700kPa:200",
+            "--volume",
+            "10cm3..400cm3:200",
+            "--csv",
+        ])
+        .arg(&csv)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, took, _, stderr) = interrupt(child, Duration::from_millis(800));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    assert!(!Path::new(&csv).exists(), "a partial CSV was written");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
