@@ -63,6 +63,24 @@ fn fmt(value: Option<f64>, scale: f64, dec: usize) -> String {
     }
 }
 
+/// A value with 6 significant digits, trailing zeros dropped (SI values in tables).
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if !(1e-6..1e6).contains(&a) {
+        return format!("{v:.5e}");
+    }
+    let dec = (5 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.dec$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 const CSS: &str = r#"
 @page { size: A4; margin: 13mm 12mm 14mm 12mm; }
 * { box-sizing: border-box; }
@@ -1260,7 +1278,7 @@ fn provenance_section(o: &mut String, s: &SignOff) {
             "Fitted keys (values in this config, SI)",
             &[c.fitted
                 .iter()
-                .map(|(k, v)| format!("<code>{}</code> = {}", esc(k), v))
+                .map(|(k, v)| format!("<code>{}</code> = {}", esc(k), sig(*v)))
                 .collect::<Vec<_>>()
                 .join("<br>")],
         );
@@ -1325,7 +1343,7 @@ fn provenance_section(o: &mut String, s: &SignOff) {
                 let settings = r
                     .settings
                     .iter()
-                    .map(|(k, v)| format!("{} = {}", esc(k), v))
+                    .map(|(k, v)| format!("{} = {}", esc(k), sig(*v)))
                     .collect::<Vec<_>>()
                     .join(", ");
                 let _ = writeln!(
@@ -1380,6 +1398,11 @@ mod tests {
         assert!(s.contains(">192.3<"));
         assert!(num("/x", f64::NAN, 1.0, 2).contains("&#8212;"));
         assert_eq!(fmt(Some(-0.01), 1.0, 1), "0.0");
+        assert_eq!(sig(0.6557999999999999), "0.6558");
+        assert_eq!(sig(700000.0), "700000");
+        assert_eq!(sig(2.5e7), "2.50000e7");
+        assert_eq!(sig(134.5), "134.5");
+        assert_eq!(sig(0.000042), "0.000042");
         assert_eq!(fmt(Some(-0.06), 1.0, 1), "-0.1");
         assert_eq!(
             esc("<a href=\"x\">&'"),
