@@ -93,7 +93,10 @@ fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
 #[test]
 fn a_payload_range_holds_at_both_ends_and_the_middle() {
     // The calibrated table spreads x_stop by +/- 3.8 mm over 32-36 kg at best: a 5 mm funnel.
-    let (v, _) = optimize(&["--payload", "32kg..36kg", "--set", "design.tolerance=5mm"], None);
+    let (v, _) = optimize(
+        &["--payload", "32kg..36kg", "--set", "design.tolerance=5mm"],
+        None,
+    );
     assert_eq!(v["within_tolerance"], true);
     let tol = v["tolerance_m"].as_f64().unwrap();
     for mass in ["32kg", "34kg", "36kg"] {
@@ -111,7 +114,12 @@ fn a_payload_range_holds_at_both_ends_and_the_middle() {
 fn an_impossible_payload_range_returns_the_smallest_spread() {
     let (v, _) = optimize(&["--payload", "30kg..38kg"], None);
     assert_eq!(v["within_tolerance"], false);
-    let tol = v["limits"].as_array().unwrap().iter().find(|l| l["name"] == "tolerance").unwrap();
+    let tol = v["limits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["name"] == "tolerance")
+        .unwrap();
     assert!(tol["margin"].as_f64().unwrap() < 0.0, "{tol}");
     recovol()
         .args(["optimize", REFERENCE, "--payload", "30kg..38kg"])

@@ -138,7 +138,12 @@ pub struct CalibrateArgs {
     /// The keys to fit, comma separated: `--fit machine.dry_friction,recovery.switch_at`.
     /// Bounds come from the config's [calibration] table or physical defaults (friction >= 0,
     /// the switch within the stroke and before the first stop, ...).
-    #[arg(long, value_name = "KEY[,KEY...]", value_delimiter = ',', required = true)]
+    #[arg(
+        long,
+        value_name = "KEY[,KEY...]",
+        value_delimiter = ',',
+        required = true
+    )]
     pub fit: Vec<String>,
     /// Write the config with the fitted values (atomically); the original text is edited so
     /// its comments survive.

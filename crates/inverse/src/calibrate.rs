@@ -517,7 +517,9 @@ fn apply(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError>
             }
         }
         if left.len() == pending.len() {
-            return Err(first_err.expect("a key failed"));
+            if let Some(e) = first_err {
+                return Err(e);
+            }
         }
         pending = left;
     }

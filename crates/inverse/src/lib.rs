@@ -1,9 +1,11 @@
 //! Inverse problems on the plant.
+// No panic reachable from user input: library code neither unwraps nor expects (tests may).
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 pub mod adequacy;
 pub mod calibrate;
-pub mod lsq;
-pub mod measurements;
 pub mod design;
 pub mod error;
+pub mod lsq;
+pub mod measurements;
 
 pub use error::InverseError;

@@ -531,6 +531,7 @@ pub fn covariance(
     let j = DMatrix::from_fn(rows, n, |i, k| if i < m { jacobian[i][k] } else { 0.0 });
     let svd = j.svd(false, true);
     let sigma: Vec<f64> = svd.singular_values.iter().cloned().collect();
+    #[allow(clippy::expect_used)] // invariant: svd(_, true) computes V^T
     let v_t = svd.v_t.expect("V requested");
     let sigma_max = sigma.iter().cloned().fold(0.0_f64, f64::max);
     let sigma_min = sigma.iter().cloned().fold(f64::INFINITY, f64::min);

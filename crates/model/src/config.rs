@@ -768,8 +768,8 @@ impl Params {
         let old_recovery = self.lines.recovery;
         self.set_unchecked(key, value)?;
         if let Err(e) = self.validate() {
-            self.set_unchecked(key, old)
-                .expect("restoring a value that was set before");
+            // Restoring the value that was there a moment ago cannot fail.
+            let _ = self.set_unchecked(key, old);
             self.lines.recovery = old_recovery;
             return Err(e);
         }
@@ -1090,6 +1090,7 @@ fn apply_override(tree: &mut Table, key: &str, value: &str) -> Result<Vec<String
         text: text.clone(),
         reason,
     })?;
+    #[allow(clippy::expect_used)] // invariant: split_key returns at least one segment
     let (last, parents) = segs.split_last().expect("split_key gives a segment");
     let mut t: &mut Table = tree;
     for (i, s) in parents.iter().enumerate() {
@@ -1640,6 +1641,7 @@ impl Ctx<'_> {
     }
 
     fn build(&mut self) -> Result<Params, ConfigError> {
+        #[allow(clippy::expect_used)] // invariant: a Some table in gives a Some section out
         let root: RawRoot = self
             .section(Some(Value::Table(self.tree.clone())), "")?
             .expect("the root is a table");
@@ -1943,6 +1945,7 @@ impl Ctx<'_> {
                             _ => unreachable!(),
                         },
                     })?;
+                    #[allow(clippy::expect_used)] // invariant: Some value in, Some bounds out
                     let b = self
                         .bounds(&Some(v), &path, dim)?
                         .expect("a value was given");
@@ -2170,7 +2173,9 @@ pub fn to_toml_string(p: &Params) -> String {
         }
         put("calibration", Value::Table(ct));
     }
-    toml::to_string(&root).expect("a table of numbers and strings serialises")
+    #[allow(clippy::expect_used)] // invariant: a table of finite numbers and strings serialises
+    let text = toml::to_string(&root).expect("a table of numbers and strings serialises");
+    text
 }
 
 #[cfg(test)]

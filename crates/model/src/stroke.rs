@@ -295,7 +295,13 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
                 v_m_s: plant.unscale(&y)[V],
             });
         };
-        let kind = events[i].expect("integrate reports only events in use");
+        let Some(kind) = events.get(i).copied().flatten() else {
+            return Err(ModelError::Ode(OdeError::InvalidSetting {
+                name: "event index",
+                value: i as f64,
+                requirement: "an event in use (internal error: please report)",
+            }));
+        };
         match kind {
             EventKind::SwitchAt(_) if delay > 0.0 => {
                 pending = Some(EventKind::SwitchTime(t + delay));

@@ -1,4 +1,6 @@
 //! Reports.
+// No panic reachable from user input: library code neither unwraps nor expects (tests may).
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 pub mod html;
 pub mod map;
 pub mod plots;

@@ -1105,7 +1105,9 @@ fn robustness(at_design: &Params, design: &DesignResult, payload: Payload) -> Ro
     let factors = specs
         .iter()
         .map(|(name, label, rel, _)| {
+            #[allow(clippy::expect_used)] // invariant: `results` holds two entries per spec
             let low = it.next().expect("two results per factor");
+            #[allow(clippy::expect_used)] // invariant: as above
             let high = it.next().expect("two results per factor");
             let (low_label, high_label) = if rel.is_nan() {
                 (format!("{mass_lo:.2} kg"), format!("{mass_hi:.2} kg"))
