@@ -87,3 +87,33 @@ fn ctrl_c_during_map_writes_no_csv() {
     let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
+
+#[test]
+fn ctrl_c_during_regress_update_writes_no_baseline() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("configs/alur-1500.toml").unwrap();
+    for i in 0..24 {
+        std::fs::write(dir.path().join(format!("machine-{i:02}.toml")), &text).unwrap();
+    }
+    let baseline = dir.path().join("baseline.json");
+    let child = Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+        .arg("regress")
+        .arg(dir.path())
+        .arg("--baseline")
+        .arg(&baseline)
+        .arg("--update")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (code, took, _, stderr) = interrupt(child, Duration::from_millis(600));
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    assert!(!baseline.exists(), "a baseline was written");
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.ends_with(".toml"))
+        .collect();
+    assert!(names.is_empty(), "left behind: {names:?}");
+}

@@ -83,6 +83,7 @@ pub struct Optimizer {
     root_tolerance_m: f64,
     payload_points: usize,
     binding_margin: f64,
+    max_simulations: usize,
 }
 
 impl Default for Optimizer {
@@ -95,6 +96,7 @@ impl Default for Optimizer {
             root_tolerance_m: 1e-6,
             payload_points: 5,
             binding_margin: 5e-3,
+            max_simulations: 200_000,
         }
     }
 }
@@ -142,6 +144,16 @@ impl Optimizer {
         self.payload_points = n;
         Ok(self)
     }
+    /// Simulations one optimisation may spend before it is declared a runaway (default
+    /// 200,000, some 100 times what the reference needs).
+    pub fn with_max_simulations(mut self, n: usize) -> Result<Self, InverseError> {
+        if n == 0 {
+            return Err(bad("the simulation budget must be at least 1".into()));
+        }
+        self.max_simulations = n;
+        Ok(self)
+    }
+
     /// Nelder-Mead iterations per start (default 60).
     pub fn with_max_iters(mut self, n: u64) -> Result<Self, InverseError> {
         if n == 0 {
@@ -367,6 +379,7 @@ struct Evaluator<'a> {
     air_ref: f64,
     objective: Objective,
     sims: &'a AtomicUsize,
+    budget: usize,
 }
 
 impl<'a> Evaluator<'a> {
@@ -401,6 +414,7 @@ impl<'a> Evaluator<'a> {
             air_ref,
             objective,
             sims,
+            budget: opt.max_simulations,
         }
     }
 
@@ -414,7 +428,11 @@ impl<'a> Evaluator<'a> {
     }
 
     fn run(&self, p: &Params) -> Result<SimResult, InverseError> {
-        self.sims.fetch_add(1, Ordering::Relaxed);
+        if self.sims.fetch_add(1, Ordering::Relaxed) >= self.budget {
+            return Err(InverseError::Runaway {
+                budget: self.budget,
+            });
+        }
         Ok(simulate(p, &SimOptions::default())?.result)
     }
 
@@ -1046,7 +1064,7 @@ impl Optimizer {
 
         // Global stage: the coarse grid, in parallel.
         let grid = self.grid_stage(&ev, axes);
-        interrupted()?;
+        interrupted_or_spent(&sims, self.max_simulations)?;
         tracing::debug!(
             points = grid.len(),
             simulations = sims.load(Ordering::Relaxed),
@@ -1054,7 +1072,7 @@ impl Optimizer {
             "grid stage done"
         );
         let (mut best, closest) = self.local_stage(&ev, axes, &grid);
-        interrupted()?;
+        interrupted_or_spent(&sims, self.max_simulations)?;
         tracing::debug!(
             simulations = sims.load(Ordering::Relaxed),
             elapsed_s = started.elapsed().as_secs_f64(),
@@ -1093,7 +1111,7 @@ impl Optimizer {
             ));
         };
 
-        interrupted()?;
+        interrupted_or_spent(&sims, self.max_simulations)?;
         // Verify on the full payload set (the search used the ends and the middle).
         let payloads = problem.payload.points(self.payload_points);
         let ev_full = Evaluator::new(
@@ -1133,7 +1151,7 @@ impl Optimizer {
             Vec::new()
         };
 
-        interrupted()?;
+        interrupted_or_spent(&sims, self.max_simulations)?;
         let x_stop = if results.len() == 1 {
             StopCoordinates::One(nominal.x_stop_m.unwrap_or(f64::NAN))
         } else {
@@ -1335,10 +1353,14 @@ impl Optimizer {
     }
 }
 
-/// Failed simulations are penalties inside a stage; a Ctrl-C must end the whole run instead.
-fn interrupted() -> Result<(), InverseError> {
+/// Failed simulations are penalties inside a stage; a Ctrl-C or a spent budget must end the
+/// whole run instead.
+fn interrupted_or_spent(sims: &AtomicUsize, budget: usize) -> Result<(), InverseError> {
     if recovol_model::cancel::requested() {
         return Err(InverseError::Model(recovol_model::ModelError::Cancelled));
+    }
+    if sims.load(Ordering::Relaxed) >= budget {
+        return Err(InverseError::Runaway { budget });
     }
     Ok(())
 }

@@ -18,6 +18,12 @@ pub enum InverseError {
     /// The config lacks what the command needs, or asks for something inconsistent.
     #[error("{0}")]
     BadInput(String),
+    /// A search ran past its simulation budget.
+    #[error(
+        "the optimisation used its budget of {budget} simulations without finishing: the \
+         objective is probably flat or noisy there; narrow the [design] bounds or raise the budget"
+    )]
+    Runaway { budget: usize },
     #[error(transparent)]
     Lsq(#[from] crate::lsq::LsqError),
     #[error(transparent)]
@@ -33,7 +39,7 @@ impl InverseError {
     pub fn is_input_error(&self) -> bool {
         match self {
             InverseError::Model(ModelError::Config(_)) => true,
-            InverseError::Model(_) => false,
+            InverseError::Model(_) | InverseError::Runaway { .. } => false,
             InverseError::Config(_) | InverseError::Unreachable(_) | InverseError::BadInput(_) => {
                 true
             }

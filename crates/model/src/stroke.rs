@@ -161,6 +161,9 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     if crate::cancel::requested() {
         return Err(ModelError::Cancelled);
     }
+    // Params built in code (not read from a config) get the same checks: a zero dead volume
+    // or a NaN would otherwise become a numerical fault deep in the integrator.
+    params.validate()?;
     let plant = Plant::new(params);
     let settings = Settings::new(
         params.solver.rtol,
