@@ -80,8 +80,10 @@ fn runaway_optimisation_stops_at_its_budget() {
     let p = config::load(&path, &[]).unwrap();
     let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
     let opt = Optimizer::default().with_max_simulations(50).unwrap();
-    let err = quick("runaway", || opt.optimize(&problem)).unwrap_err();
-    let msg = err.to_string();
+    let msg = quick("runaway", || {
+        opt.optimize(&problem).map_err(|e| e.to_string())
+    })
+    .unwrap_err();
     assert!(
         msg.contains("budget of 50 simulations") && msg.contains("narrow"),
         "{msg}"

@@ -39,6 +39,9 @@ pub enum MethodChoice {
 pub struct SimOptions {
     /// Record the trajectory at every accepted step and event.
     pub trajectory: bool,
+    /// The plain cylinder: the valves never switch, so lines 1 and 2 stay open to the end
+    /// (the conventional stroke that reports compare against).
+    pub plain_cylinder: bool,
     pub method: MethodChoice,
 }
 
@@ -162,8 +165,11 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
         return Err(ModelError::Cancelled);
     }
     // Params built in code (not read from a config) get the same checks: a zero dead volume
-    // or a NaN would otherwise become a numerical fault deep in the integrator.
-    params.validate()?;
+    // or a NaN would otherwise become a numerical fault deep in the integrator. The full
+    // validation allocates, so it runs only when this cheap screen fails.
+    if !sizes_are_sane(params) {
+        params.validate()?;
+    }
     let plant = Plant::new(params);
     let settings = Settings::new(
         params.solver.rtol,
@@ -186,7 +192,9 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     let mut eq8: Option<Eq8> = None;
     let mut t_switch: Option<f64> = None;
     // The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
-    let mut pending = if x_sp > 0.0 {
+    let mut pending = if opts.plain_cylinder {
+        None
+    } else if x_sp > 0.0 {
         Some(EventKind::SwitchAt(x_sp))
     } else {
         Some(EventKind::SwitchTime(delay))
@@ -443,6 +451,30 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
 fn exhaust_of(mode: &Mode, z: &State) -> (f64, f64) {
     let d = mode.derived(z);
     (d.p_e_pa, d.p_a_pa)
+}
+
+/// The sizes that, zero or non-finite, would make a chamber vanish or the motion undefined.
+fn sizes_are_sane(p: &Params) -> bool {
+    let c = &p.cylinder;
+    let positive = [
+        p.machine.mass_kg,
+        c.bore_m,
+        c.stroke_m,
+        c.dead_volume_work_m3,
+        c.dead_volume_exhaust_m3,
+        p.recovery.volume_m3,
+        p.supply.pressure_pa,
+        p.ambient.pressure_pa,
+        p.recovery.precharge_pa,
+        c.initial_pressure_exhaust_pa,
+        p.supply.temperature_k,
+        p.ambient.temperature_k,
+    ];
+    positive.iter().all(|x| x.is_finite() && *x > 0.0)
+        && c.rod_m >= 0.0
+        && c.rod_m < c.bore_m
+        && p.machine.dry_friction_n >= 0.0
+        && p.machine.viscous_friction_n_s_m >= 0.0
 }
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.

@@ -683,12 +683,15 @@ fn traces(at_design: &Params, design: &DesignResult) -> Result<Traces, ReportErr
     if !matches {
         tracing::warn!("the design re-simulated with its trajectory differs from the result");
     }
-    // The plain cylinder: the switch beyond the stroke end never comes, so lines 1 and 2 stay
-    // open and the exhaust vents throughout.
-    let mut plain = at_design.clone();
-    plain.recovery.switch_at_m =
-        plain.machine.coordinate_offset_m + 2.0 * plain.cylinder.stroke_m + 1.0;
-    let base = simulate(&plain, &with_trajectory())?;
+    // The plain cylinder: the valves never switch, so lines 1 and 2 stay open and the exhaust
+    // vents throughout.
+    let base = simulate(
+        at_design,
+        &SimOptions {
+            plain_cylinder: true,
+            ..with_trajectory()
+        },
+    )?;
     let x_stop = design.simulate.x_stop_m;
     let mut baseline = base.trajectory;
     let mut reach = (None, None, None);

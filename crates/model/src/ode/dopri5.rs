@@ -298,32 +298,10 @@ mod tests {
 
     #[test]
     fn harmonic_oscillator_energy_and_phase() {
-        let sys = Oscillator { omega: 2.0 };
-        let s = Settings::new(1e-9, 1e-12, 100_000, f64::INFINITY).unwrap();
-        let mut stats = Stats::default();
-        let mut max_drift: f64 = 0.0;
-        let e0 = sys.energy(&sys.y0());
-        let t_end = 20.0;
-        let seg = integrate(
-            Method::Dopri5,
-            &sys,
-            &NoEvents,
-            0.0,
-            sys.y0(),
-            t_end,
-            &s,
-            None,
-            &mut stats,
-            |_, y| max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0),
-        )
-        .unwrap();
-        let err = (seg.y - sys.exact(t_end)).amax();
+        let (steps, err, max_drift) = oscillator_run(Method::Dopri5);
         assert!(err < 1e-7, "error {err}");
         assert!(max_drift < 1e-8, "energy drift {max_drift}");
-        println!(
-            "dopri5 oscillator: {} steps, err {err:.2e}, drift {max_drift:.2e}",
-            stats.steps
-        );
+        println!("dopri5 oscillator: {steps} steps, err {err:.2e}, drift {max_drift:.2e}");
     }
 
     /// Observed orders with fixed steps: 5 at the step ends, and 5 for the dense output too:

@@ -244,3 +244,29 @@ impl System<1> for NanAfter {
         Matrix1::new(-1.0)
     }
 }
+
+/// The oscillator over 20 s at rtol 1e-9 with `method`: (steps, error at the end, largest
+/// relative energy drift). Shared by each method's tests.
+pub(crate) fn oscillator_run(method: super::Method) -> (usize, f64, f64) {
+    use super::{integrate, NoEvents, Settings, Stats};
+    let sys = Oscillator { omega: 2.0 };
+    let s = Settings::new(1e-9, 1e-12, 100_000, f64::INFINITY).unwrap();
+    let mut stats = Stats::default();
+    let mut max_drift: f64 = 0.0;
+    let e0 = sys.energy(&sys.y0());
+    let t_end = 20.0;
+    let seg = integrate(
+        method,
+        &sys,
+        &NoEvents,
+        0.0,
+        sys.y0(),
+        t_end,
+        &s,
+        None,
+        &mut stats,
+        |_, y| max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0),
+    )
+    .unwrap();
+    ((stats.steps), (seg.y - sys.exact(t_end)).amax(), max_drift)
+}
