@@ -63,11 +63,10 @@ pub struct SimulateArgs {
     pub trajectory: Option<PathBuf>,
 }
 
-/// `recovol optimize CONFIG`.
+/// What chooses a design: shared by `optimize` and `report`, so a report's design is the
+/// optimisation of the same flags.
 #[derive(Debug, Args)]
-pub struct OptimizeArgs {
-    /// The machine config (TOML) with a [design] section.
-    pub config: PathBuf,
+pub struct DesignArgs {
     /// Target stop coordinate (machine coordinates): metres or a unit string ("400 mm").
     /// Default: design.target_x of the config.
     #[arg(long, value_name = "X")]
@@ -85,6 +84,15 @@ pub struct OptimizeArgs {
     /// Nelder-Mead starts from the best grid points.
     #[arg(long, default_value_t = 3, value_name = "N")]
     pub starts: usize,
+}
+
+/// `recovol optimize CONFIG`.
+#[derive(Debug, Args)]
+pub struct OptimizeArgs {
+    /// The machine config (TOML) with a [design] section.
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub design: DesignArgs,
     /// Print the result as one JSON object (SI units; names carry the unit).
     #[arg(long)]
     pub json: bool,
@@ -99,23 +107,9 @@ pub struct ReportArgs {
     /// The machine config (TOML) with a [design] section; its [economics] table, if any, prices
     /// the air.
     pub config: PathBuf,
-    /// Target stop coordinate (machine coordinates): metres or a unit string ("400 mm").
-    /// Default: design.target_x of the config.
-    #[arg(long, value_name = "X")]
-    pub target_x: Option<String>,
-    /// The moving mass: one value ("34kg") or a range ("30kg..38kg") the design must hold over.
-    /// Default: machine.mass of the config.
-    #[arg(long, value_name = "MASS|LO..HI")]
-    pub payload: Option<String>,
-    /// Override a config key: `--set design.limits.stroke_time=0.7s`. May be repeated.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Points per axis of the optimiser's coarse grid (as `optimize --grid`).
-    #[arg(long, default_value_t = 6, value_name = "N")]
-    pub grid: usize,
-    /// Nelder-Mead starts (as `optimize --starts`).
-    #[arg(long, default_value_t = 3, value_name = "N")]
-    pub starts: usize,
+    /// The design inputs, exactly as `recovol optimize` takes them.
+    #[command(flatten)]
+    pub design: DesignArgs,
     /// The HTML report to write.
     #[arg(long, value_name = "REPORT.html")]
     pub out: PathBuf,

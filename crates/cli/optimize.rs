@@ -4,30 +4,23 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload, StopCoordinates};
-use recovol_model::config;
 use recovol_model::units::{parse_quantity, Dim};
+use recovol_model::{config, Params};
 
-use crate::flags::OptimizeArgs;
+use crate::flags::{DesignArgs, OptimizeArgs};
 use crate::output::to_json;
 use crate::simulate::parse_overrides;
 use crate::InputError;
 
 pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
-    let overrides = parse_overrides(&args.set)?;
-    let params = config::load(&args.config, &overrides)?;
-    let payload = match &args.payload {
-        Some(text) => parse_payload(text)?,
-        None => Payload::Single(params.machine.mass_kg),
-    };
+    let d = &args.design;
+    let params = config::load(&args.config, &parse_overrides(&d.set)?)?;
+    let payload = d.payload(&params)?;
     let mut problem = DesignProblem::new(params, payload)?;
-    if let Some(text) = &args.target_x {
-        problem = problem.with_target(parse_number_or(text, Dim::Length, "--target-x")?)?;
+    if let Some(x) = d.target_x_m()? {
+        problem = problem.with_target(x)?;
     }
-    let optimizer = Optimizer::default()
-        .with_grid(args.grid)
-        .map_err(|e| InputError(e.into()))?
-        .with_starts(args.starts)
-        .map_err(|e| InputError(e.into()))?;
+    let optimizer = d.optimizer()?;
     let result = optimizer
         .optimize(&problem)
         .with_context(|| format!("optimising {}", args.config.display()))?;
@@ -37,6 +30,33 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
         print!("{}", report(&result));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+impl DesignArgs {
+    /// `--payload`, or the config's machine.mass.
+    pub fn payload(&self, params: &Params) -> anyhow::Result<Payload> {
+        match &self.payload {
+            Some(text) => parse_payload(text),
+            None => Ok(Payload::Single(params.machine.mass_kg)),
+        }
+    }
+
+    /// `--target-x` in metres, when given.
+    pub fn target_x_m(&self) -> anyhow::Result<Option<f64>> {
+        self.target_x
+            .as_deref()
+            .map(|t| parse_number_or(t, Dim::Length, "--target-x"))
+            .transpose()
+    }
+
+    /// The optimiser with `--grid` and `--starts`.
+    pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
+        Ok(Optimizer::default()
+            .with_grid(self.grid)
+            .map_err(|e| InputError(e.into()))?
+            .with_starts(self.starts)
+            .map_err(|e| InputError(e.into()))?)
+    }
 }
 
 /// A bare number in SI units, or a string with a unit.

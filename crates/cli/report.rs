@@ -11,13 +11,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::design::{Optimizer, Payload};
 use recovol_model::config;
-use recovol_model::units::Dim;
 use recovol_report::signoff::{self, Header, Inputs, ReportOptions};
 
 use crate::flags::ReportArgs;
-use crate::optimize::{parse_number_or, parse_payload};
 use crate::output::to_json;
 use crate::simulate::parse_overrides;
 use crate::InputError;
@@ -42,22 +39,13 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             args.config.display()
         ))
     })?;
-    let overrides = parse_overrides(&args.set)?;
+    let d = &args.design;
+    let overrides = parse_overrides(&d.set)?;
     let params = config::parse_str(&text, &overrides)
         .with_context(|| format!("reading {}", args.config.display()))?;
-    let payload = match &args.payload {
-        Some(text) => parse_payload(text)?,
-        None => Payload::Single(params.machine.mass_kg),
-    };
-    let target_x_m = match &args.target_x {
-        Some(text) => Some(parse_number_or(text, Dim::Length, "--target-x")?),
-        None => None,
-    };
-    let optimizer = Optimizer::default()
-        .with_grid(args.grid)
-        .map_err(|e| InputError(e.into()))?
-        .with_starts(args.starts)
-        .map_err(|e| InputError(e.into()))?;
+    let payload = d.payload(&params)?;
+    let target_x_m = d.target_x_m()?;
+    let optimizer = d.optimizer()?;
     let stem = args
         .config
         .file_stem()
@@ -70,7 +58,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         recovol_version: env!("CARGO_PKG_VERSION").to_string(),
         date_utc: signoff::now_utc(),
         command_line: command_line(),
-        overrides: args.set.clone(),
+        overrides: d.set.clone(),
     };
     let inputs = Inputs {
         params: &params,
