@@ -5,6 +5,12 @@
 //! mass at supply pressure, energies by `p_M V_W(s)`), so one scalar `atol` fits every component.
 //! Dry friction is a mode (`Motion`), never a `signum(v)` in the right-hand side; the valves'
 //! state is a `Phase`. Both are switched by events in `stroke.rs`.
+//!
+//! Two sizes of the same plant: [`CORE`] (8 states: what the motion depends on, the one a
+//! design run integrates) and [`FULL`] (14: the core plus six quadratures of the energy and
+//! mass bookkeeping, for the balance checks). The quadratures feed nothing back and stay out
+//! of the error norm (`System::implicit_dim`), so both sizes take the same steps and give the
+//! same core trajectory; the core size skips a third of the vector work of every stage.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -12,12 +18,14 @@ use crate::ode::{Events, System, MAX_EVENTS};
 use crate::orifice::{Flow, PreparedOrifice};
 use crate::params::{Connection, Params};
 
-/// Number of state components.
-pub const N: usize = 14;
+/// State components with the bookkeeping quadratures.
+pub const FULL: usize = 14;
+/// State components the dynamics depend on (x, v and the three chambers' p and m).
+pub const CORE: usize = 8;
 /// The (scaled) state vector.
-pub type State = SVector<f64, N>;
+pub type State<const N: usize = FULL> = SVector<f64, N>;
 /// Jacobian of the scaled right-hand side.
-pub type Jacobian = SMatrix<f64, N, N>;
+pub type Jacobian<const N: usize = FULL> = SMatrix<f64, N, N>;
 
 /// Piston displacement x, m.
 pub const X: usize = 0;
@@ -41,8 +49,7 @@ pub const H2: usize = 11;
 pub const QH: usize = 12;
 pub const M2: usize = 13;
 
-/// Number of "core" components the dynamics depend on (the quadratures feed nothing back).
-const C: usize = 8;
+const C: usize = CORE;
 type Grad = SVector<f64, C>;
 
 #[inline]
@@ -123,9 +130,10 @@ pub struct Derived {
     pub net_pressure_force_n: f64,
 }
 
-/// Constants of one plant, prepared once per stroke.
+/// Constants of one plant, prepared once per stroke, for a state of `N` ([`CORE`] or [`FULL`])
+/// components.
 #[derive(Clone, Debug)]
-pub struct Plant {
+pub struct Plant<const N: usize = FULL> {
     pub fp: f64,
     pub fr: f64,
     pub bore: f64,
@@ -153,15 +161,16 @@ pub struct Plant {
     pub area_a: f64,
     pub connection: Connection,
     /// Physical value of one unit of each scaled state component.
-    pub scale: State,
+    pub scale: State<N>,
     /// 1 / scale.
-    inv_scale: State,
+    inv_scale: State<N>,
     /// scale[c] / scale[r]: turns the physical Jacobian into the scaled one.
-    jac_scale: Jacobian,
+    jac_scale: Jacobian<N>,
 }
 
-impl Plant {
-    pub fn new(p: &Params) -> Plant {
+impl<const N: usize> Plant<N> {
+    pub fn new(p: &Params) -> Plant<N> {
+        const { assert!(N == CORE || N == FULL, "a plant has CORE or FULL states") };
         let cyl = &p.cylinder;
         let fp = cyl.piston_area_m2();
         let fr = cyl.rod_side_area_m2();
@@ -176,7 +185,8 @@ impl Plant {
         let vw_max = fp * (x01 + cyl.stroke_m);
         let ve_max = fr * (cyl.stroke_m + x02);
         let m_ref = |v: f64| p_m * v / (r * t_b);
-        let mut scale = State::zeros();
+        let mut full = State::<FULL>::zeros();
+        let scale = &mut full;
         scale[X] = cyl.stroke_m;
         scale[V] = 1.0;
         scale[PW] = p_m;
@@ -190,6 +200,7 @@ impl Plant {
         for i in [WFR, H1, H2, QH] {
             scale[i] = p_m * vw_max;
         }
+        let scale = State::<N>::from_fn(|i, _| full[i]);
         Plant {
             fp,
             fr,
@@ -220,7 +231,7 @@ impl Plant {
             connection: p.recovery.connection,
             scale,
             inv_scale: scale.map(|s| 1.0 / s),
-            jac_scale: Jacobian::from_fn(|r, c| scale[c] / scale[r]),
+            jac_scale: Jacobian::<N>::from_fn(|r, c| scale[c] / scale[r]),
         }
     }
 
@@ -246,19 +257,19 @@ impl Plant {
 
     /// The physical state from the scaled one.
     #[inline]
-    pub fn unscale(&self, y: &State) -> State {
+    pub fn unscale(&self, y: &State<N>) -> State<N> {
         y.component_mul(&self.scale)
     }
 
     /// The scaled state from the physical one.
     #[inline]
-    pub fn rescale(&self, z: &State) -> State {
+    pub fn rescale(&self, z: &State<N>) -> State<N> {
         z.component_div(&self.scale)
     }
 
     /// The physical state at the start of a stroke (MODEL.md "The stroke, as events", 1).
-    pub fn initial_state(&self, p: &Params) -> State {
-        let mut z = State::zeros();
+    pub fn initial_state(&self, p: &Params) -> State<N> {
+        let mut z = State::<N>::zeros();
         let p_w = self.p_b;
         let p_e = p.cylinder.initial_pressure_exhaust_pa;
         let p_a = p.recovery.precharge_pa;
@@ -278,25 +289,25 @@ impl Plant {
     }
 
     /// Total internal energy of the gas in W, E and A, J (U = p V / (k - 1)).
-    pub fn internal_energy(&self, z: &State) -> f64 {
+    pub fn internal_energy(&self, z: &State<N>) -> f64 {
         (z[PW] * self.vol_w(z[X]) + z[PE] * self.vol_e(z[X]) + z[PA] * self.v_a) / (self.k - 1.0)
     }
 }
 
 /// One mode of the stroke: the valves' phase, the friction mode and the watched events.
 #[derive(Clone, Copy, Debug)]
-pub struct Mode<'a> {
-    pub plant: &'a Plant,
+pub struct Mode<'a, const N: usize = FULL> {
+    pub plant: &'a Plant<N>,
     pub phase: Phase,
     pub motion: Motion,
     pub eq8: Option<Eq8>,
     pub events: [Option<EventKind>; MAX_EVENTS],
 }
 
-impl<'a> Mode<'a> {
+impl<const N: usize> Mode<'_, N> {
     /// Exhaust-side pressure p_E and its x-derivative under eq 8, or the state's own.
     #[inline]
-    fn exhaust_pressure(&self, z: &State) -> (f64, f64) {
+    fn exhaust_pressure(&self, z: &State<N>) -> (f64, f64) {
         match (self.phase, self.eq8) {
             (Phase::Brake, Some(e)) => {
                 let pl = self.plant;
@@ -309,7 +320,7 @@ impl<'a> Mode<'a> {
     }
 
     /// Physical quantities at the (physical) state `z`.
-    pub fn derived(&self, z: &State) -> Derived {
+    pub fn derived(&self, z: &State<N>) -> Derived {
         let pl = self.plant;
         let x = z[X];
         let (p_e, _) = self.exhaust_pressure(z);
@@ -350,14 +361,16 @@ impl<'a> Mode<'a> {
 
     /// dz/dt and (if `jac_out` is given) d(dz/dt)/dz, physical units. One function for both
     /// so the physics is written once; the Jacobian (zero on entry) is only touched when asked for.
+    /// The quadratures (rows MSUP.. of both) only when `N` is [`FULL`].
     #[inline(always)]
-    fn eval(&self, z: &State, jac_out: Option<&mut Jacobian>) -> State {
+    fn eval(&self, z: &State<N>, jac_out: Option<&mut Jacobian<N>>) -> State<N> {
+        let quad = N == FULL;
         let jac = jac_out.is_some();
         let pl = self.plant;
         let (k, r) = (pl.k, pl.r);
         let x = z[X];
         let v = z[V];
-        let mut dz = State::zeros();
+        let mut dz = State::<N>::zeros();
 
         // Volumes and temperatures with their gradients over the core states.
         let vw = pl.vol_w(x);
@@ -509,16 +522,18 @@ impl<'a> Mode<'a> {
         }
 
         // Quadratures.
-        let fric = fric_sign * pl.p0 + pl.kv * v_eff;
-        dz[MSUP] = g1;
-        dz[WFR] = fric * v_eff;
-        dz[H1] = pl.cp * e1;
-        dz[H2] = pl.cp * e2;
-        dz[QH] = qw + qe + qa;
-        dz[M2] = g2;
+        if quad {
+            let fric = fric_sign * pl.p0 + pl.kv * v_eff;
+            dz[MSUP] = g1;
+            dz[WFR] = fric * v_eff;
+            dz[H1] = pl.cp * e1;
+            dz[H2] = pl.cp * e2;
+            dz[QH] = qw + qe + qa;
+            dz[M2] = g2;
+        }
 
         if let Some(j) = jac_out {
-            let set_row = |j: &mut Jacobian, row: usize, g: &Grad| {
+            let set_row = |j: &mut Jacobian<N>, row: usize, g: &Grad| {
                 for c in 0..C {
                     j[(row, c)] = g[c];
                 }
@@ -560,19 +575,23 @@ impl<'a> Mode<'a> {
                 }
                 gf[V] = -pl.kv;
                 set_row(j, V, &(gf / pl.mass));
-                j[(WFR, V)] = fric_sign * pl.p0 + 2.0 * pl.kv * v;
+                if quad {
+                    j[(WFR, V)] = fric_sign * pl.p0 + 2.0 * pl.kv * v;
+                }
             }
-            set_row(j, MSUP, &gg1);
-            set_row(j, H1, &(pl.cp * ge1));
-            set_row(j, H2, &(pl.cp * ge2));
-            set_row(j, QH, &(gqw + gqe + gqa));
-            set_row(j, M2, &gg2);
+            if quad {
+                set_row(j, MSUP, &gg1);
+                set_row(j, H1, &(pl.cp * ge1));
+                set_row(j, H2, &(pl.cp * ge2));
+                set_row(j, QH, &(gqw + gqe + gqa));
+                set_row(j, M2, &gg2);
+            }
         }
         dz
     }
 
     /// Value of event function `kind` at the physical state `z`, time `t`.
-    fn event_value(&self, kind: EventKind, t: f64, z: &State) -> f64 {
+    fn event_value(&self, kind: EventKind, t: f64, z: &State<N>) -> f64 {
         let pl = self.plant;
         match kind {
             EventKind::SwitchAt(xs) => (z[X] - xs) / pl.stroke,
@@ -596,7 +615,7 @@ impl<'a> Mode<'a> {
     }
 }
 
-impl System<N> for Mode<'_> {
+impl<const N: usize> System<N> for Mode<'_, N> {
     /// The quadratures (MSUP..) feed nothing back.
     #[inline]
     fn implicit_dim(&self) -> usize {
@@ -604,18 +623,18 @@ impl System<N> for Mode<'_> {
     }
 
     #[inline]
-    fn rhs(&self, _t: f64, y: &State) -> State {
+    fn rhs(&self, _t: f64, y: &State<N>) -> State<N> {
         let z = self.plant.unscale(y);
         self.eval(&z, None).component_mul(&self.plant.inv_scale)
     }
 
-    fn jacobian(&self, t: f64, y: &State) -> Jacobian {
-        let mut j = Jacobian::zeros();
+    fn jacobian(&self, t: f64, y: &State<N>) -> Jacobian<N> {
+        let mut j = Jacobian::<N>::zeros();
         self.rhs_and_jacobian(t, y, &mut j);
         j
     }
 
-    fn rhs_and_jacobian(&self, _t: f64, y: &State, j: &mut Jacobian) -> State {
+    fn rhs_and_jacobian(&self, _t: f64, y: &State<N>, j: &mut Jacobian<N>) -> State<N> {
         let z = self.plant.unscale(y);
         j.as_mut_slice().fill(0.0);
         let dz = self.eval(&z, Some(j));
@@ -628,12 +647,12 @@ impl System<N> for Mode<'_> {
     }
 }
 
-impl Events<N> for Mode<'_> {
+impl<const N: usize> Events<N> for Mode<'_, N> {
     fn count(&self) -> usize {
         self.events.iter().take_while(|e| e.is_some()).count()
     }
 
-    fn eval(&self, t: f64, y: &State, g: &mut [f64; MAX_EVENTS]) {
+    fn eval(&self, t: f64, y: &State<N>, g: &mut [f64; MAX_EVENTS]) {
         let z = self.plant.unscale(y);
         for (gi, e) in g.iter_mut().zip(self.events.iter()) {
             if let Some(kind) = e {
@@ -648,7 +667,7 @@ mod tests {
     use super::*;
     use crate::params::Params;
 
-    pub(crate) fn sample_state(pl: &Plant, p: &Params) -> State {
+    pub(crate) fn sample_state<const N: usize>(pl: &Plant<N>, p: &Params) -> State<N> {
         let mut z = pl.initial_state(p);
         z[X] = 0.13;
         z[V] = 0.8;
@@ -661,16 +680,64 @@ mod tests {
         z
     }
 
-    /// The analytic Jacobian agrees with central differences in every mode.
+    /// The analytic Jacobian agrees with central differences in every mode, at both sizes.
     #[test]
     fn jacobian_matches_finite_differences() {
+        jacobian_check::<CORE>();
+        jacobian_check::<FULL>();
+    }
+
+    /// The core plant is the full one without its quadratures: same core derivatives and
+    /// Jacobian, to the last bit.
+    #[test]
+    fn core_is_the_full_plant_without_quadratures() {
+        let p = crate::testing::reference_params();
+        let (full, core) = (Plant::<FULL>::new(&p), Plant::<CORE>::new(&p));
+        let z = sample_state(&full, &p);
+        let zc = State::<CORE>::from_fn(|i, _| z[i]);
+        for phase in [Phase::Drive, Phase::Brake] {
+            for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
+                let (mf, mc) = (
+                    Mode {
+                        plant: &full,
+                        phase,
+                        motion,
+                        eq8: None,
+                        events: [None; MAX_EVENTS],
+                    },
+                    Mode {
+                        plant: &core,
+                        phase,
+                        motion,
+                        eq8: None,
+                        events: [None; MAX_EVENTS],
+                    },
+                );
+                let (yf, yc) = (full.rescale(&z), core.rescale(&zc));
+                let (jf, jc) = (mf.jacobian(0.0, &yf), mc.jacobian(0.0, &yc));
+                let (ff, fc) = (mf.rhs(0.0, &yf), mc.rhs(0.0, &yc));
+                for r in 0..CORE {
+                    assert_eq!(
+                        ff[r].to_bits(),
+                        fc[r].to_bits(),
+                        "f[{r}] {phase:?} {motion:?}"
+                    );
+                    for c in 0..CORE {
+                        assert_eq!(jf[(r, c)].to_bits(), jc[(r, c)].to_bits(), "J[{r},{c}]");
+                    }
+                }
+            }
+        }
+    }
+
+    fn jacobian_check<const N: usize>() {
         let mut p = crate::testing::reference_params();
         for heat in [false, true] {
             p.heat = heat.then_some(crate::params::Heat {
                 coefficient_w_m2_k: 30.0,
                 wall_temperature_k: 300.0,
             });
-            let pl = Plant::new(&p);
+            let pl = Plant::<N>::new(&p);
             let z = sample_state(&pl, &p);
             let eq8 = Eq8 {
                 c: 1e-3,

@@ -42,6 +42,11 @@ pub struct SimOptions {
     /// The plain cylinder: the valves never switch, so lines 1 and 2 stay open to the end
     /// (the conventional stroke that reports compare against).
     pub plain_cylinder: bool,
+    /// Also integrate the energy and mass bookkeeping (friction work, enthalpy through the
+    /// lines, heat, mass through lines 1 and 2) and report [`Diagnostics::balances`]: 14 states
+    /// instead of 8, for the same steps and the same result (the bookkeeping is left out of
+    /// the error norm), at about a quarter more work per step.
+    pub balances: bool,
     pub method: MethodChoice,
 }
 
@@ -97,14 +102,18 @@ pub struct Sample {
 #[derive(Clone, Debug)]
 pub struct Diagnostics {
     pub stats: Stats,
-    /// Physical state at the start and at the end.
-    pub initial_state: State,
-    pub final_state: State,
     /// Piston displacement at the end, m.
     pub x_end_m: f64,
     pub t_end_s: f64,
     /// Modes run (segments integrated).
     pub segments: usize,
+    /// The balances, when [`SimOptions::balances`] asked for them.
+    pub balances: Option<Balances>,
+}
+
+/// Mass and energy balances over the stroke (MODEL.md "Chambers"; the first law over W + E + A).
+#[derive(Clone, Copy, Debug)]
+pub struct Balances {
     /// Energy balance: change of kinetic + internal energy minus the work and heat that crossed
     /// the boundary, J (orifice connection only; NaN under eq 8).
     pub energy_residual_j: f64,
@@ -161,6 +170,15 @@ impl Peaks {
 
 /// Simulate one stroke of `params`.
 pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+    if opts.balances {
+        stroke::<FULL>(params, opts)
+    } else {
+        stroke::<CORE>(params, opts)
+    }
+}
+
+/// `simulate` with the plant of `N` states.
+fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
     if crate::cancel::requested() {
         return Err(ModelError::Cancelled);
     }
@@ -170,7 +188,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     if !sizes_are_sane(params) {
         params.validate()?;
     }
-    let plant = Plant::new(params);
+    let plant = Plant::<N>::new(params);
     let settings = Settings::new(
         params.solver.rtol,
         params.solver.atol,
@@ -209,14 +227,17 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     if motion == Motion::Stick && max_force <= plant.p0 {
         outcome = Some(Outcome::NoMotion);
     }
-    let record = |mode: &Mode, t: f64, y: &State, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
-        let z = plant.unscale(y);
-        let d = mode.derived(&z);
-        peaks.update(&d, mode.phase);
-        if opts.trajectory {
-            traj.push(sample(&d, t, z[MSUP], offset));
-        }
-    };
+    // Supply air drawn so far: W gains mass through line 1 only.
+    let supply_air = |z: &State<N>| z[MW] - z0[MW];
+    let record =
+        |mode: &Mode<N>, t: f64, y: &State<N>, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
+            let z = plant.unscale(y);
+            let d = mode.derived(&z);
+            peaks.update(&d, mode.phase);
+            if opts.trajectory {
+                traj.push(sample(&d, t, supply_air(&z), offset));
+            }
+        };
     let mut impact = None;
 
     while outcome.is_none() {
@@ -385,7 +406,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     let holds = (outcome == Outcome::Stopped).then(|| d.net_pressure_force_n.abs() <= plant.p0);
 
     let r = plant.r;
-    let supply_air_kg = z[MSUP];
+    let supply_air_kg = supply_air(&z);
     let precharge_air_kg = match params.recovery.precharge_source {
         PrechargeSource::Supply if params.recovery.precharge_pa > plant.p_b => {
             (params.recovery.precharge_pa - plant.p_b) * plant.v_a / (r * plant.t_b)
@@ -397,19 +418,28 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     let baseline = stopped
         .then(|| (plant.p_m * plant.vol_w(z[X]) - plant.p_b * plant.vol_w(0.0)) / (r * plant.t_b));
 
-    // Balances (MODEL.md "Chambers"; energy per the first law over W + E + A).
-    let ke = |z: &State| 0.5 * plant.mass * z[V] * z[V];
-    let gas_mass = z[MW] + z[ME] + z[MA];
-    let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
-    let energy_residual = if eq8.is_some() {
-        f64::NAN
-    } else {
-        let de = ke(&z) + plant.internal_energy(&z) - ke(&z0) - plant.internal_energy(&z0);
-        let boundary =
-            z[H1] - z[H2] - z[WFR] - (plant.p_b * (plant.fp - plant.fr) + plant.f_load) * z[X]
-                + z[QH];
-        de - boundary
-    };
+    // Balances (MODEL.md "Chambers"; energy per the first law over W + E + A), from the
+    // quadratures, which only the full plant carries.
+    let balances = (N == FULL).then(|| {
+        let ke = |z: &State<N>| 0.5 * plant.mass * z[V] * z[V];
+        let gas_mass = z[MW] + z[ME] + z[MA];
+        let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
+        let energy_residual = if eq8.is_some() {
+            f64::NAN
+        } else {
+            let de = ke(&z) + plant.internal_energy(&z) - ke(&z0) - plant.internal_energy(&z0);
+            let boundary =
+                z[H1] - z[H2] - z[WFR] - (plant.p_b * (plant.fp - plant.fr) + plant.f_load) * z[X]
+                    + z[QH];
+            de - boundary
+        };
+        Balances {
+            energy_residual_j: energy_residual,
+            energy_in_j: z[H1],
+            mass_residual_kg: mass_residual,
+            gas_mass_kg: gas_mass,
+        }
+    });
 
     let result = SimResult {
         outcome,
@@ -434,21 +464,16 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
         result,
         diagnostics: Diagnostics {
             stats,
-            initial_state: z0,
-            final_state: z,
             x_end_m: z[X],
             t_end_s: t,
             segments,
-            energy_residual_j: energy_residual,
-            energy_in_j: z[H1],
-            mass_residual_kg: mass_residual,
-            gas_mass_kg: gas_mass,
+            balances,
         },
         trajectory,
     })
 }
 
-fn exhaust_of(mode: &Mode, z: &State) -> (f64, f64) {
+fn exhaust_of<const N: usize>(mode: &Mode<N>, z: &State<N>) -> (f64, f64) {
     let d = mode.derived(z);
     (d.p_e_pa, d.p_a_pa)
 }
@@ -479,7 +504,7 @@ fn sizes_are_sane(p: &Params) -> bool {
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
 /// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
-fn rest_motion(plant: &Plant, p_w: f64, p_e: f64, x: f64) -> Motion {
+fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
     let f = p_w * plant.fp - p_e * plant.fr - plant.p_b * (plant.fp - plant.fr) - plant.f_load;
     let hold = plant.p0 + plant.force_eps();
     if f > hold {
@@ -492,7 +517,7 @@ fn rest_motion(plant: &Plant, p_w: f64, p_e: f64, x: f64) -> Motion {
 }
 
 /// The eq 8 closed form's constants at the switch, when that connection is chosen.
-fn switch_state(plant: &Plant, z: &State) -> Option<Eq8> {
+fn switch_state<const N: usize>(plant: &Plant<N>, z: &State<N>) -> Option<Eq8> {
     if plant.connection != Connection::PaperEq8 {
         return None;
     }

@@ -127,19 +127,22 @@ fn ode_integrate_does_not_allocate() {
 /// A whole stroke of the reference plant (all its segments: stick, drive, brake; events,
 /// restarts, the observer that tracks the peaks) allocates nothing when no trajectory is
 /// recorded: the count is the same, zero, whether the stroke takes ~100 steps (the default
-/// method choice at rtol 1e-6) or twenty times as many (DOPRI5 through the stiff brake). Counted
+/// method choice at rtol 1e-6) or twenty times as many (DOPRI5 through the stiff brake), with
+/// the 8-state plant or the 14-state one that carries the balances. Counted
 /// around the whole `simulate` call, which is sound because nothing outside the integration
 /// allocates either: an allocation anywhere in the call would show.
 #[test]
 fn simulate_reference_stroke_does_not_allocate() {
     let mut runs = vec![];
-    for method in [
-        MethodChoice::Auto,
-        MethodChoice::Rodas4,
-        MethodChoice::Dopri5,
+    for (method, balances) in [
+        (MethodChoice::Auto, false),
+        (MethodChoice::Auto, true),
+        (MethodChoice::Rodas4, false),
+        (MethodChoice::Dopri5, false),
     ] {
         let opts = SimOptions {
             method,
+            balances,
             ..Default::default()
         };
         for rtol in [1e-6, 1e-10] {

@@ -2,13 +2,14 @@
 
 use recovol_model::params::{Connection, Params, PrechargeSource};
 use recovol_model::testing::reference_params;
-use recovol_model::{simulate, Outcome, SimOptions, Stroke};
+use recovol_model::{simulate, MethodChoice, Outcome, SimOptions, Stroke};
 
 fn run(p: &Params) -> Stroke {
     simulate(
         p,
         &SimOptions {
             trajectory: true,
+            balances: true,
             ..Default::default()
         },
     )
@@ -105,7 +106,7 @@ fn energy_balance_closes() {
             coefficient_w_m2_k: 50.0,
             wall_temperature_k: 293.15,
         });
-        let d = run(&p).diagnostics;
+        let d = run(&p).diagnostics.balances.expect("balances asked for");
         let rel = d.energy_residual_j.abs() / d.energy_in_j;
         assert!(rel < 1e-6, "energy residual {rel:e} relative (heat {heat})");
     }
@@ -113,9 +114,50 @@ fn energy_balance_closes() {
 
 #[test]
 fn mass_balance_closes() {
-    let d = run(&reference_params()).diagnostics;
+    let d = run(&reference_params())
+        .diagnostics
+        .balances
+        .expect("balances asked for");
     let rel = d.mass_residual_kg.abs() / d.gas_mass_kg;
     assert!(rel < 1e-10, "mass residual {rel:e} relative");
+}
+
+/// The bookkeeping quadratures change nothing: with and without them, every method takes the
+/// same steps to the same result, to the last bit; and the supply air the design run takes
+/// from W's mass is the line-1 quadrature's.
+#[test]
+fn balances_do_not_change_the_stroke() {
+    let mut p = reference_params();
+    for heat in [false, true] {
+        p.heat = heat.then_some(recovol_model::params::Heat {
+            coefficient_w_m2_k: 50.0,
+            wall_temperature_k: 293.15,
+        });
+        for method in [
+            MethodChoice::Auto,
+            MethodChoice::Rodas4,
+            MethodChoice::Dopri5,
+        ] {
+            let run = |balances| {
+                let o = SimOptions {
+                    method,
+                    balances,
+                    trajectory: true,
+                    ..Default::default()
+                };
+                simulate(&p, &o).expect("simulates")
+            };
+            let (core, full) = (run(false), run(true));
+            assert!(core.diagnostics.balances.is_none());
+            assert_eq!(
+                serde_json::to_string(&core.result).unwrap(),
+                serde_json::to_string(&full.result).unwrap(),
+                "{method:?}, heat {heat}"
+            );
+            assert_eq!(core.trajectory, full.trajectory, "{method:?}, heat {heat}");
+            assert_eq!(core.diagnostics.stats, full.diagnostics.stats);
+        }
+    }
 }
 
 /// x_stop converges as the tolerance tightens: successive differences shrink.
@@ -136,7 +178,6 @@ fn x_stop_converges_with_rtol() {
 /// The result does not depend on the integrator used (Rodas4 vs DOPRI5 vs auto).
 #[test]
 fn methods_agree() {
-    use recovol_model::MethodChoice;
     let p = reference_params();
     let xs: Vec<f64> = [
         MethodChoice::Auto,

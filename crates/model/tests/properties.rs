@@ -136,7 +136,7 @@ proptest! {
     #[test]
     fn every_stroke_ends_conserves_and_balances(m in machine()) {
         let p = params(&m);
-        let s = simulate(&p, &SimOptions::default());
+        let s = simulate(&p, &SimOptions { balances: true, ..Default::default() });
         let s = match s {
             Ok(s) => s,
             Err(e) => return Err(TestCaseError::fail(format!("{e:#}"))),
@@ -147,7 +147,9 @@ proptest! {
         if let Err(e) = finite_fields(r) {
             return Err(TestCaseError::fail(format!("non-finite field {e}: {r:?}")));
         }
-        let d = &s.diagnostics;
+        let Some(d) = &s.diagnostics.balances else {
+            return Err(TestCaseError::fail("no balances"));
+        };
         let mass = d.mass_residual_kg.abs() / d.gas_mass_kg;
         prop_assert!(mass < 1e-9, "mass residual {mass:e}");
         if !m.eq8 && d.energy_in_j > 0.0 {

@@ -154,7 +154,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         self.y_new = y_new;
         self.h = h;
         Trial::Done {
-            err: error_norm(&e, y, &y_new, rtol, atol),
+            err: error_norm(&e, y, &y_new, rtol, atol, sys.implicit_dim()),
         }
     }
 

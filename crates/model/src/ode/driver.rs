@@ -106,7 +106,8 @@ pub(crate) fn check<const N: usize>(v: &SVector<f64, N>, q: Quantity) -> Result<
     }
 }
 
-/// Hairer's error norm: RMS of e_i / (atol + rtol max(|y_i|, |y_new_i|)).
+/// Hairer's error norm over the leading `m` components (the others are quadratures, see
+/// [`System::implicit_dim`]): RMS of e_i / (atol + rtol max(|y_i|, |y_new_i|)), i < m.
 #[inline]
 pub(crate) fn error_norm<const N: usize>(
     e: &SVector<f64, N>,
@@ -114,22 +115,25 @@ pub(crate) fn error_norm<const N: usize>(
     y_new: &SVector<f64, N>,
     rtol: f64,
     atol: f64,
+    m: usize,
 ) -> f64 {
-    if N == 0 {
+    let m = m.min(N);
+    if m == 0 {
         return 0.0;
     }
     let mut s = 0.0;
-    for i in 0..N {
+    for i in 0..m {
         let sk = atol + rtol * y[i].abs().max(y_new[i].abs());
         let r = e[i] / sk;
         s += r * r;
     }
-    (s / N as f64).sqrt()
+    (s / m as f64).sqrt()
 }
 
 /// Hairer's starting step (HINIT of DOPRI5, Hairer, Nørsett & Wanner I, Sec. II.4): a step
 /// making an explicit Euler step's local error about 0.01 in the error norm, for a method of
-/// order `order`. Costs one evaluation of f.
+/// order `order`, measured over the leading `implicit_dim()` components like the error norm.
+/// Costs one evaluation of f.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn initial_step<const N: usize, S: System<N>>(
     sys: &S,
@@ -142,9 +146,10 @@ pub(crate) fn initial_step<const N: usize, S: System<N>>(
     stats: &mut Stats,
 ) -> f64 {
     let (rtol, atol) = (settings.rtol, settings.atol);
+    let m = sys.implicit_dim().min(N);
     let mut dnf = 0.0;
     let mut dny = 0.0;
-    for i in 0..N {
+    for i in 0..m {
         let sk = atol + rtol * y[i].abs();
         dnf += (f0[i] / sk).powi(2);
         dny += (y[i] / sk).powi(2);
@@ -160,7 +165,7 @@ pub(crate) fn initial_step<const N: usize, S: System<N>>(
     let f1 = sys.rhs(t + h, &y1);
     stats.rhs_evals += 1;
     let mut der2 = 0.0;
-    for i in 0..N {
+    for i in 0..m {
         let sk = atol + rtol * y[i].abs();
         der2 += ((f1[i] - f0[i]) / sk).powi(2);
     }

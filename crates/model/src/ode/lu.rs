@@ -16,8 +16,9 @@ use nalgebra::{SMatrix, SVector};
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Lu<const N: usize> {
     lu: SMatrix<f64, N, N>,
-    /// Row k was swapped with row `piv[k]` (>= k) at elimination step k (LAPACK's ipiv).
-    piv: [usize; N],
+    /// Row i of P A is row `perm[i]` of A (the row interchanges of the elimination composed,
+    /// so that the solve gathers P b in one pass instead of a chain of dependent swaps).
+    perm: [usize; N],
     /// 1 / U[k, k].
     inv_diag: [f64; N],
     /// Size of the leading block that is factorised; rows and columns from `m` on belong to
@@ -29,13 +30,9 @@ pub(crate) struct Lu<const N: usize> {
 impl<const N: usize> Lu<N> {
     /// An identity factorisation (a placeholder until the first `factor`).
     pub(crate) fn identity() -> Self {
-        let mut piv = [0; N];
-        for (k, p) in piv.iter_mut().enumerate() {
-            *p = k;
-        }
         Lu {
             lu: SMatrix::identity(),
-            piv,
+            perm: std::array::from_fn(|k| k),
             inv_diag: [1.0; N],
             m: N,
         }
@@ -77,6 +74,7 @@ impl<const N: usize> Lu<N> {
     #[inline(always)]
     fn factor_in_place(&mut self, n: usize) -> bool {
         let m = self.lu.as_mut_slice(); // column-major: m[i + j * N] = a[(i, j)]
+        self.perm = std::array::from_fn(|k| k);
         for k in 0..n {
             // Pivot: largest |a[i, k]| for k <= i < n (quadrature rows never pivot).
             let col_k = &m[k * N..k * N + n];
@@ -92,8 +90,8 @@ impl<const N: usize> Lu<N> {
             if !(best > 0.0 && best.is_finite()) {
                 return false;
             }
-            self.piv[k] = p;
             if p != k {
+                self.perm.swap(k, p);
                 for j in 0..n {
                     m.swap(k + j * N, p + j * N);
                 }
@@ -133,10 +131,8 @@ impl<const N: usize> Lu<N> {
         let n = m;
         let m = self.lu.as_slice();
         // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
-        let mut x: [f64; N] = b.data.0[0];
-        for k in 0..n {
-            x.swap(k, self.piv[k]);
-        }
+        let bb: &[f64; N] = &b.data.0[0];
+        let mut x: [f64; N] = std::array::from_fn(|i| if i < n { bb[self.perm[i]] } else { bb[i] });
         // Forward substitution with unit L, column by column (contiguous columns).
         for j in 0..n {
             let xj = x[j];

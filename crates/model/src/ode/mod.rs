@@ -99,7 +99,10 @@ pub trait System<const N: usize> {
         SVector::zeros()
     }
     /// Components `implicit_dim()..N` are quadratures: nothing depends on them (their
-    /// Jacobian columns are zero), so Rodas4 factorises only the leading block. Default: none.
+    /// Jacobian columns are zero), so Rodas4 factorises only the leading block, and they are
+    /// left out of the error norm (as CVODES does by default, `CVodeSetQuadErrCon`): they are
+    /// integrated by the same stages, and a system run with or without its quadratures takes
+    /// the same steps. Default: none.
     fn implicit_dim(&self) -> usize {
         N
     }

@@ -236,7 +236,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
         self.y_old = *y;
         self.y_new = y_new;
         Trial::Done {
-            err: error_norm(&k6, y, &y_new, rtol, atol),
+            err: error_norm(&k6, y, &y_new, rtol, atol, sys.implicit_dim()),
         }
     }
 
