@@ -164,6 +164,9 @@ pub struct Plant<const N: usize = FULL> {
     pub scale: State<N>,
     /// 1 / scale.
     inv_scale: State<N>,
+    /// 1 / mass and 1 / v_a: the right-hand side multiplies rather than divides.
+    inv_mass: f64,
+    inv_v_a: f64,
     /// scale[c] / scale[r]: turns the physical Jacobian into the scaled one.
     jac_scale: Jacobian<N>,
 }
@@ -231,6 +234,8 @@ impl<const N: usize> Plant<N> {
             connection: p.recovery.connection,
             scale,
             inv_scale: scale.map(|s| 1.0 / s),
+            inv_mass: 1.0 / p.machine.mass_kg,
+            inv_v_a: 1.0 / v_a,
             jac_scale: Jacobian::<N>::from_fn(|r, c| scale[c] / scale[r]),
         }
     }
@@ -317,6 +322,26 @@ impl<const N: usize> Mode<'_, N> {
             }
             _ => (z[PE], 0.0),
         }
+    }
+
+    /// What the stroke's peaks track, without the temperatures that [`Mode::derived`] also
+    /// computes (this runs at every accepted step): (v, p_W, p_E, p_A, a).
+    #[inline]
+    pub fn peak_quantities(&self, z: &State<N>) -> (f64, f64, f64, f64, f64) {
+        let pl = self.plant;
+        let (p_e, _) = self.exhaust_pressure(z);
+        let p_a = if self.eq8.is_some() && self.phase == Phase::Brake {
+            p_e
+        } else {
+            z[PA]
+        };
+        let f = pl.net_force(z[PW], p_e);
+        let a = match self.motion {
+            Motion::Stick => 0.0,
+            Motion::Forward => (f - pl.p0 - pl.kv * z[V]) / pl.mass,
+            Motion::Backward => (f + pl.p0 - pl.kv * z[V]) / pl.mass,
+        };
+        (z[V], z[PW], p_e, p_a, a)
     }
 
     /// Physical quantities at the (physical) state `z`.
@@ -504,7 +529,7 @@ impl<const N: usize> Mode<'_, N> {
         if !eq8 {
             dz[PE] = num_e / ve;
             dz[ME] = -g2 - g3;
-            dz[PA] = num_a / pl.v_a;
+            dz[PA] = num_a * pl.inv_v_a;
             dz[MA] = g3;
         }
 
@@ -518,7 +543,7 @@ impl<const N: usize> Mode<'_, N> {
         };
         dz[X] = dx;
         if self.motion != Motion::Stick {
-            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) / pl.mass;
+            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) * pl.inv_mass;
         }
 
         // Quadratures.

@@ -157,14 +157,17 @@ struct Peaks {
 }
 
 impl Peaks {
-    fn update(&mut self, d: &Derived, phase: Phase) {
-        self.v_max = self.v_max.max(d.v_m_s);
-        self.p_w = self.p_w.max(d.p_w_pa);
-        self.p_e = self.p_e.max(d.p_e_pa);
-        if phase == Phase::Brake {
-            self.p_e = self.p_e.max(d.p_a_pa);
+    /// Track the peaks at the physical state `z` of `mode`.
+    #[inline]
+    fn update<const N: usize>(&mut self, mode: &Mode<N>, z: &State<N>) {
+        let (v, p_w, p_e, p_a, a) = mode.peak_quantities(z);
+        self.v_max = self.v_max.max(v);
+        self.p_w = self.p_w.max(p_w);
+        self.p_e = self.p_e.max(p_e);
+        if mode.phase == Phase::Brake {
+            self.p_e = self.p_e.max(p_a);
         }
-        self.decel = self.decel.max(-d.a_m_s2);
+        self.decel = self.decel.max(-a);
     }
 }
 
@@ -219,6 +222,8 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
     };
     let mut motion = rest_motion(&plant, z0[PW], z0[PE], z0[X]);
     let mut segments = 0;
+    // Whether DOPRI5 found the current mode stiff (Auto then runs it with Rodas4).
+    let mut stiff = false;
 
     // The largest force the supply can ever produce: if it cannot beat static friction the
     // table never moves (and integrating towards that equilibrium would take forever).
@@ -232,10 +237,9 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
     let record =
         |mode: &Mode<N>, t: f64, y: &State<N>, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
             let z = plant.unscale(y);
-            let d = mode.derived(&z);
-            peaks.update(&d, mode.phase);
+            peaks.update(mode, &z);
             if opts.trajectory {
-                traj.push(sample(&d, t, supply_air(&z), offset));
+                traj.push(sample(&mode.derived(&z), t, supply_air(&z), offset));
             }
         };
     let mut impact = None;
@@ -276,15 +280,17 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         let method = match (opts.method, phase, params.recovery.connection) {
             (MethodChoice::Rodas4, _, _) => Method::Rodas4,
             (MethodChoice::Dopri5, _, _) => Method::Dopri5,
-            (MethodChoice::Auto, Phase::Brake, Connection::Orifice) => Method::Rodas4,
+            (MethodChoice::Auto, _, _) if stiff => Method::Rodas4,
             (MethodChoice::Auto, _, _) => Method::Dopri5,
         };
-        // Auto gives DOPRI5 a short leash: a segment that is stiff after all (a tiny dead
-        // volume filling against a heavy table, say) would crawl at its stability limit, so
-        // after `STIFF_STEPS` steps it is run again from its start with Rodas4.
+        // Auto starts every mode with DOPRI5, which ends the segment where its stiffness test
+        // fires (the mode then goes on with Rodas4). As a backstop it also has a short leash:
+        // a segment the test misses would crawl at the stability limit, so after
+        // `STIFF_STEPS` steps it is run again from its start with Rodas4.
         let leash =
             (opts.method == MethodChoice::Auto && method == Method::Dopri5).then(|| Settings {
                 max_steps: settings.max_steps.min(STIFF_STEPS),
+                stop_if_stiff: true,
                 ..settings
             });
         let (peaks0, samples0) = (peaks, trajectory.len());
@@ -320,6 +326,12 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         t = seg.t;
         y = seg.y;
         h = Some(seg.h_next);
+        if seg.stiff {
+            tracing::trace!(t, "stiff: going on with Rodas4");
+            stiff = true;
+            continue;
+        }
+        stiff = false;
         let Some(i) = seg.event else {
             return Err(ModelError::Timeout {
                 max_time_s: params.solver.max_time_s,

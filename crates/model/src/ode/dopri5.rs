@@ -67,6 +67,14 @@ const BETA: f64 = 0.04;
 /// Exponent of the current error (1/5 - 0.75 beta).
 const EXPO1: f64 = 0.2 - BETA * 0.75;
 
+/// Hairer's stiffness test (dopri5.f): h λ is estimated as h |k7 - k6| / |y7 - y6| from the
+/// last two stages, whose arguments y6 and y7 = y_new lie close together; past the real stability
+/// boundary of DOPRI5 (3.25) on this many accepted steps (without `NONSTIFF_RESET` non-stiff
+/// ones in between) the problem counts as stiff.
+const STIFF_STEPS: u32 = 5;
+const NONSTIFF_RESET: u32 = 6;
+const STABILITY_BOUNDARY: f64 = 3.25;
+
 pub(crate) struct Dopri5<const N: usize> {
     /// Stages k1..k7 of the last attempt (k1 = f at its start, k7 = f at its end).
     k: [SVector<f64, N>; 7],
@@ -75,6 +83,10 @@ pub(crate) struct Dopri5<const N: usize> {
     h: f64,
     /// Previous accepted error norm (PI control).
     facold: f64,
+    /// h λ estimate of the last attempt, and the stiffness test's counters.
+    h_lambda: f64,
+    stiff_count: u32,
+    nonstiff_count: u32,
 }
 
 impl<const N: usize> Dopri5<N> {
@@ -85,6 +97,9 @@ impl<const N: usize> Dopri5<N> {
             y_new: SVector::zeros(),
             h: 0.0,
             facold: 1e-4,
+            h_lambda: 0.0,
+            stiff_count: 0,
+            nonstiff_count: 0,
         }
     }
 }
@@ -139,15 +154,22 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
             t + C5 * h,
             y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h
         );
-        let k6 = stage!(
-            t + h,
-            y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h
-        );
+        let y6 = y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h;
+        let k6 = stage!(t + h, y6);
         let y_new = y + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * h;
         if let Err(b) = check(&y_new, Quantity::State) {
             return Trial::NonFinite(b);
         }
         let k7 = stage!(t + h, y_new);
+        let m = sys.implicit_dim();
+        let (num, den) = (0..m).fold((0.0, 0.0), |(n, d), i| {
+            (n + (k7[i] - k6[i]).powi(2), d + (y_new[i] - y6[i]).powi(2))
+        });
+        self.h_lambda = if den > 0.0 {
+            h * (num / den).sqrt()
+        } else {
+            0.0
+        };
         let e = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
         self.k = [k1, k2, k3, k4, k5, k6, k7];
         self.y_old = *y;
@@ -195,6 +217,19 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
         self.facold = err.max(1e-4);
         h / fac
+    }
+
+    fn accepted_is_stiff(&mut self) -> bool {
+        if self.h_lambda > STABILITY_BOUNDARY {
+            self.nonstiff_count = 0;
+            self.stiff_count += 1;
+        } else {
+            self.nonstiff_count += 1;
+            if self.nonstiff_count == NONSTIFF_RESET {
+                self.stiff_count = 0;
+            }
+        }
+        self.stiff_count >= STIFF_STEPS
     }
 
     #[inline]
@@ -357,5 +392,54 @@ mod tests {
             derrs.push(de);
         }
         (errs, derrs)
+    }
+
+    /// Hairer's stiffness test ends a segment on a stiff linear system once the fast mode has
+    /// decayed and the steps sit at the stability boundary, and never on non-stiff problems.
+    #[test]
+    fn stiffness_test_fires_on_stiff_problems_only() {
+        let run = |sys: &dyn Fn(f64, &SVector<f64, 2>) -> SVector<f64, 2>, y0, t_end| {
+            struct F<'a>(&'a dyn Fn(f64, &SVector<f64, 2>) -> SVector<f64, 2>);
+            impl System<2> for F<'_> {
+                fn rhs(&self, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
+                    (self.0)(t, y)
+                }
+                fn jacobian(&self, _: f64, _: &SVector<f64, 2>) -> nalgebra::Matrix2<f64> {
+                    unreachable!("DOPRI5 needs no Jacobian")
+                }
+            }
+            let s = Settings {
+                stop_if_stiff: true,
+                ..Settings::new(1e-6, 1e-9, 100_000, f64::INFINITY).unwrap()
+            };
+            let mut stats = Stats::default();
+            let seg = integrate(
+                Method::Dopri5,
+                &F(sys),
+                &NoEvents,
+                0.0,
+                y0,
+                t_end,
+                &s,
+                None,
+                &mut stats,
+                |_, _| {},
+            )
+            .unwrap();
+            (seg, stats)
+        };
+        let stiff = StiffLinear {
+            lambda_slow: -1.0,
+            lambda_fast: -1e4,
+        };
+        let (seg, stats) = run(&|t, y| stiff.rhs(t, y), stiff.y0(), 5.0);
+        assert!(seg.stiff && seg.event.is_none(), "{seg:?}");
+        // Early: a handful of steps once the fast transient (~1e-3) is gone, not the ~1e4
+        // steps DOPRI5 would take to the end at its stability limit.
+        assert!(seg.t < 0.01 && stats.steps < 60, "t {} after {stats:?}", seg.t);
+        // The oscillator is not stiff: integrated to the end.
+        let osc = Oscillator { omega: 2.0 };
+        let (seg, _) = run(&|t, y| osc.rhs(t, y), osc.y0(), 20.0);
+        assert!(!seg.stiff && seg.t == 20.0, "{seg:?}");
     }
 }

@@ -74,6 +74,12 @@ pub(crate) trait Stepper<const N: usize> {
 
     /// Next step size after a rejected step of size h with error norm err > 1.
     fn h_rejected(&mut self, h: f64, err: f64) -> f64;
+
+    /// Called once per accepted step: whether the method now finds the problem stiff (its
+    /// steps held at its stability boundary rather than by accuracy). Default: never.
+    fn accepted_is_stiff(&mut self) -> bool {
+        false
+    }
 }
 
 /// Whether every entry is finite (its exponent bits are not all ones). An integer OR
@@ -242,6 +248,7 @@ where
             y: y0,
             event: None,
             h_next: h,
+            stiff: false,
         });
     }
     let bad_at = |b: Bad, t: f64| match b {
@@ -348,6 +355,7 @@ where
                     y: y_ev,
                     event: Some(i),
                     h_next: h_new,
+                    stiff: false,
                 });
             }
         }
@@ -367,12 +375,14 @@ where
         y = *stepper.y_new();
         g_old = g_new;
         observer(t, &y);
-        if last {
+        let stiff = stepper.accepted_is_stiff() && settings.stop_if_stiff;
+        if last || stiff {
             return Ok(Segment {
                 t,
                 y,
                 event: None,
                 h_next: h_new,
+                stiff,
             });
         }
         h = h_new;

@@ -154,6 +154,9 @@ pub struct Settings {
     pub h_max: f64,
     /// First step size when the caller passes none (`None`: Hairer's starting-step heuristic).
     pub h_init: Option<f64>,
+    /// End the segment early, with [`Segment::stiff`], when the method's stiffness test says
+    /// the problem has become stiff (DOPRI5 only), so the caller can go on with Rodas4.
+    pub stop_if_stiff: bool,
 }
 
 impl Settings {
@@ -165,6 +168,7 @@ impl Settings {
             max_steps,
             h_max,
             h_init: None,
+            stop_if_stiff: false,
         };
         s.validate()?;
         Ok(s)
@@ -221,6 +225,7 @@ impl Default for Settings {
             max_steps: 100_000,
             h_max: f64::INFINITY,
             h_init: None,
+            stop_if_stiff: false,
         }
     }
 }
@@ -252,6 +257,8 @@ pub struct Segment<const N: usize> {
     pub event: Option<usize>,
     /// A good first step for the next segment (pass it as `h0`).
     pub h_next: f64,
+    /// The segment ended early because it became stiff (see [`Settings::stop_if_stiff`]).
+    pub stiff: bool,
 }
 
 /// Which computed quantity turned out non-finite.
