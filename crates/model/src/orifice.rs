@@ -95,12 +95,12 @@ impl Orifice {
             } => {
                 let beta = critical_ratio(gas);
                 let mut law = Law::MuF {
-                    inv_k: 1.0 / k,
                     k_plus_1: k + 1.0,
                     inv_2k: 0.5 / k,
                     half_e: 0.5 * (k - 1.0) / k,
                     beta,
                     h_beta: 0.0,
+                    powers: Powers::cached(1.0 / k, beta),
                 };
                 // h(beta) by the subsonic branch itself, so G is continuous at beta to rounding.
                 let h_beta = law.shape(beta).0;
@@ -149,13 +149,14 @@ enum Law {
     /// h = sqrt(phi(sigma)). With r = sigma^(1/k) and q = sigma / r = sigma^((k-1)/k):
     /// phi = r^2 (1 - q), so one `powf` per subsonic evaluation.
     MuF {
-        inv_k: f64,
         k_plus_1: f64,
         inv_2k: f64,
         /// (k-1)/(2k).
         half_e: f64,
         beta: f64,
         h_beta: f64,
+        /// sigma^(1/k) and sigma^((k-1)/k) on [beta, 1].
+        powers: Powers,
     },
     /// h = psi(sigma).
     Iso {
@@ -172,18 +173,17 @@ impl Law {
     fn shape(&self, sigma: f64) -> (f64, f64, f64) {
         match *self {
             Law::MuF {
-                inv_k,
                 k_plus_1,
                 inv_2k,
                 half_e,
                 beta,
                 h_beta,
+                ref powers,
             } => {
                 if sigma < beta {
                     (h_beta, 0.0, h_beta)
                 } else {
-                    let r = sigma.powf(inv_k);
-                    let q = sigma / r;
+                    let (r, q) = powers.eval(sigma);
                     let w = (1.0 - q).sqrt();
                     // phi' = (r/k)(2/q - (k+1)), h' = phi' / (2h), h = r w;
                     // h - sigma h' = (2 phi - sigma phi') / (2h) = r (k-1)/k (2 - q) / (2 w).
@@ -211,6 +211,93 @@ impl Law {
                 }
             }
         }
+    }
+}
+
+/// Intervals and series degree of [`Powers`].
+const POW_PIECES: usize = 16;
+const POW_DEGREE: usize = 9;
+
+/// s^a and s^(1-a) for s in [lo, 1] (a = 1/k; the mu-f law's subsonic branch needs both):
+/// on each of `POW_PIECES` equal intervals, (c (1 + d))^a = c^a (1 + d)^a with c its centre and
+/// the binomial series of (1 + d)^a to degree `POW_DEGREE` (|d| <= (1 - lo) / (2 K lo), 0.028 for
+/// air: truncation ~1e-18), evaluated by Estrin's scheme.
+///
+/// Ours rather than `powf`: the subsonic flow law is evaluated at most right-hand-side calls,
+/// and glibc's `pow` (~60 cycles, a dependency chain the stages wait on) was 15 % of a stroke;
+/// this is a few multiply-adds deep and also gives s^(1-a) without the division s / s^a.
+/// Accurate to a few ulps (tested against `powf` over the whole range).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Powers {
+    a: f64,
+    lo: f64,
+    /// POW_PIECES / (1 - lo).
+    scale: f64,
+    /// Per interval: centre, 1 / centre, centre^a, centre^(1-a).
+    centre: [[f64; 4]; POW_PIECES],
+    /// Binomial coefficients of (1 + d)^a and (1 + d)^(1-a).
+    ca: [f64; POW_DEGREE + 1],
+    cb: [f64; POW_DEGREE + 1],
+}
+
+impl Powers {
+    /// The table for (a, lo), from a per-thread memo of the last one built: every plant of a
+    /// gas has the same, and building it costs 32 `powf`.
+    fn cached(a: f64, lo: f64) -> Powers {
+        thread_local! {
+            static LAST: std::cell::Cell<Option<Powers>> = const { std::cell::Cell::new(None) };
+        }
+        LAST.with(|last| match last.get() {
+            Some(p) if p.a.to_bits() == a.to_bits() && p.lo.to_bits() == lo.to_bits() => p,
+            _ => {
+                let p = Powers::new(a, lo);
+                last.set(Some(p));
+                p
+            }
+        })
+    }
+
+    fn new(a: f64, lo: f64) -> Powers {
+        let width = (1.0 - lo) / POW_PIECES as f64;
+        let centre = std::array::from_fn(|i| {
+            let c = lo + (i as f64 + 0.5) * width;
+            [c, 1.0 / c, c.powf(a), c.powf(1.0 - a)]
+        });
+        let binomial = |b: f64| {
+            let mut c = [0.0; POW_DEGREE + 1];
+            c[0] = 1.0;
+            for n in 1..=POW_DEGREE {
+                c[n] = c[n - 1] * (b - (n - 1) as f64) / n as f64;
+            }
+            c
+        };
+        Powers {
+            a,
+            lo,
+            scale: POW_PIECES as f64 / (1.0 - lo),
+            centre,
+            ca: binomial(a),
+            cb: binomial(1.0 - a),
+        }
+    }
+
+    /// (s^a, s^(1-a)) for lo <= s <= 1.
+    #[inline(always)]
+    fn eval(&self, s: f64) -> (f64, f64) {
+        // `as` saturates, and a NaN becomes 0: the index is always in range.
+        let i = (((s - self.lo) * self.scale) as usize).min(POW_PIECES - 1);
+        let [c, inv_c, c_a, c_b] = self.centre[i];
+        let d = (s - c) * inv_c;
+        let (d2, d4) = (d * d, d * d * (d * d));
+        let series = |k: &[f64; POW_DEGREE + 1]| {
+            let p01 = k[0] + k[1] * d;
+            let p23 = k[2] + k[3] * d;
+            let p45 = k[4] + k[5] * d;
+            let p67 = k[6] + k[7] * d;
+            let p89 = k[8] + k[9] * d;
+            (p01 + d2 * p23) + d4 * ((p45 + d2 * p67) + d4 * p89)
+        };
+        (c_a * series(&self.ca), c_b * series(&self.cb))
     }
 }
 
@@ -580,5 +667,29 @@ mod tests {
         let rho = anr_density(&gas());
         assert!(rel(rho, 1.0e5 / (287.05 * 293.15)) < 1e-15);
         assert!((rho - 1.188).abs() < 1e-3, "rho_ANR = {rho}");
+    }
+
+    /// The piecewise series agrees with `powf` to a few ulps over [beta, 1], for air and for
+    /// other adiabatic indices.
+    #[test]
+    fn powers_match_powf() {
+        for k in [1.4, 1.3, 1.667, 1.1] {
+            let g = Gas {
+                adiabatic_index: k,
+                ..Gas::default()
+            };
+            let lo = critical_ratio(&g);
+            let p = Powers::new(1.0 / k, lo);
+            let n = 100_000;
+            let mut worst: f64 = 0.0;
+            for j in 0..=n {
+                let s = lo + (1.0 - lo) * j as f64 / n as f64;
+                let (r, q) = p.eval(s);
+                worst = worst
+                    .max(rel(r, s.powf(1.0 / k)))
+                    .max(rel(q, s.powf(1.0 - 1.0 / k)));
+            }
+            assert!(worst < 1e-15, "k {k}: worst relative error {worst:e}");
+        }
     }
 }

@@ -329,6 +329,9 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         if seg.stiff {
             tracing::trace!(t, "stiff: going on with Rodas4");
             stiff = true;
+            // DOPRI5's last step was held by its stability limit, not by accuracy: Rodas4
+            // picks its own first step (Hairer's heuristic, one evaluation of f).
+            h = None;
             continue;
         }
         stiff = false;

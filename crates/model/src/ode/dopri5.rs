@@ -64,6 +64,8 @@ const FAC_MIN: f64 = 0.2;
 const FAC_MAX: f64 = 10.0;
 /// PI control: exponent of the previous error.
 const BETA: f64 = 0.04;
+/// ln 1e-4: the previous error norm counts as at least 1e-4.
+const LN_FACOLD_MIN: f64 = -9.210340371976182;
 /// Exponent of the current error (1/5 - 0.75 beta).
 const EXPO1: f64 = 0.2 - BETA * 0.75;
 
@@ -81,8 +83,8 @@ pub(crate) struct Dopri5<const N: usize> {
     y_old: SVector<f64, N>,
     y_new: SVector<f64, N>,
     h: f64,
-    /// Previous accepted error norm (PI control).
-    facold: f64,
+    /// ln of the previous accepted error norm, at least ln 1e-4 (PI control).
+    ln_facold: f64,
     /// h λ estimate of the last attempt, and the stiffness test's counters.
     h_lambda: f64,
     stiff_count: u32,
@@ -96,7 +98,7 @@ impl<const N: usize> Dopri5<N> {
             y_old: SVector::zeros(),
             y_new: SVector::zeros(),
             h: 0.0,
-            facold: 1e-4,
+            ln_facold: LN_FACOLD_MIN,
             h_lambda: 0.0,
             stiff_count: 0,
             nonstiff_count: 0,
@@ -211,11 +213,14 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         Ok(())
     }
 
+    /// Hairer's PI controller, err^EXPO1 / facold^BETA written as one exponential of logs
+    /// (two `powf` per step were a few percent of a stroke).
     #[inline]
     fn h_accepted(&mut self, h: f64, err: f64) -> f64 {
-        let fac11 = err.powf(EXPO1);
-        let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-        self.facold = err.max(1e-4);
+        let ln_err = err.ln();
+        let fac = ((EXPO1 * ln_err - BETA * self.ln_facold).exp() / SAFE)
+            .clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+        self.ln_facold = ln_err.max(LN_FACOLD_MIN);
         h / fac
     }
 
@@ -234,7 +239,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
 
     #[inline]
     fn h_rejected(&mut self, h: f64, err: f64) -> f64 {
-        let fac11 = err.powf(EXPO1);
+        let fac11 = (EXPO1 * err.ln()).exp();
         h / (fac11 / SAFE).min(1.0 / FAC_MIN)
     }
 }
@@ -436,7 +441,11 @@ mod tests {
         assert!(seg.stiff && seg.event.is_none(), "{seg:?}");
         // Early: a handful of steps once the fast transient (~1e-3) is gone, not the ~1e4
         // steps DOPRI5 would take to the end at its stability limit.
-        assert!(seg.t < 0.01 && stats.steps < 60, "t {} after {stats:?}", seg.t);
+        assert!(
+            seg.t < 0.01 && stats.steps < 60,
+            "t {} after {stats:?}",
+            seg.t
+        );
         // The oscillator is not stiff: integrated to the end.
         let osc = Oscillator { omega: 2.0 };
         let (seg, _) = run(&|t, y| osc.rhs(t, y), osc.y0(), 20.0);

@@ -263,10 +263,11 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
     #[inline]
     fn h_accepted(&mut self, h: f64, err: f64) -> f64 {
         // rodas.f: FAC = max(FAC2, min(FAC1, err^(1/4) / SAFE)), h_new = h / FAC.
-        let mut fac = (err.powf(0.25) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+        // x^(1/4) as two square roots: `powf` twice per step was a few percent of a stroke.
+        let mut fac = (err.sqrt().sqrt() / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
         if self.n_acc > 0 {
             // Predictive controller of Gustafsson.
-            let facgus = (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
+            let facgus = (self.h_acc / h) * (err * err / self.err_acc).sqrt().sqrt() / SAFE;
             fac = fac.max(facgus.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN));
         }
         self.n_acc += 1;
@@ -277,7 +278,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
 
     #[inline]
     fn h_rejected(&mut self, h: f64, err: f64) -> f64 {
-        h / (err.powf(0.25) / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN)
+        h / (err.sqrt().sqrt() / SAFE).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN)
     }
 }
 
