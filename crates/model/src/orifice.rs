@@ -289,15 +289,21 @@ impl Powers {
         let [c, inv_c, c_a, c_b] = self.centre[i];
         let d = (s - c) * inv_c;
         let (d2, d4) = (d * d, d * d * (d * d));
-        let series = |k: &[f64; POW_DEGREE + 1]| {
-            let p01 = k[0] + k[1] * d;
-            let p23 = k[2] + k[3] * d;
-            let p45 = k[4] + k[5] * d;
-            let p67 = k[6] + k[7] * d;
-            let p89 = k[8] + k[9] * d;
-            (p01 + d2 * p23) + d4 * ((p45 + d2 * p67) + d4 * p89)
-        };
-        (c_a * series(&self.ca), c_b * series(&self.cb))
+        (
+            c_a * Self::series(&self.ca, d, d2, d4),
+            c_b * Self::series(&self.cb, d, d2, d4),
+        )
+    }
+
+    /// Estrin's scheme for the degree-9 series at d (with d^2, d^4).
+    #[inline(always)]
+    fn series(k: &[f64; POW_DEGREE + 1], d: f64, d2: f64, d4: f64) -> f64 {
+        let p01 = k[0] + k[1] * d;
+        let p23 = k[2] + k[3] * d;
+        let p45 = k[4] + k[5] * d;
+        let p67 = k[6] + k[7] * d;
+        let p89 = k[8] + k[9] * d;
+        (p01 + d2 * p23) + d4 * ((p45 + d2 * p67) + d4 * p89)
     }
 }
 

@@ -56,8 +56,10 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
-// Hairer's defaults.
-const SAFE: f64 = 0.9;
+// Hairer's defaults, but for the safety factor: 0.8 (MATLAB's ode45) instead of 0.9. The
+// stroke's step sequences shrink as a line nears its linear band, where 0.9 had every other
+// step rejected (reference stroke: 25 -> 15 rejections, 729 -> 692 evaluations of f).
+const SAFE: f64 = 0.8;
 /// h_new / h >= FAC_MIN.
 const FAC_MIN: f64 = 0.2;
 /// h_new / h <= FAC_MAX.
