@@ -1,8 +1,9 @@
 //! One stroke of the reference machine (`configs/alur-1500.toml`) at its default tolerances
-//! (rtol 1e-7, atol 1e-9), with the orifice connection (DOPRI5 for the drive, Rodas4 for the
-//! brake) and, for comparison, each method alone, the paper's eq 8 closed form, and the
-//! default method choice at rtol 1e-6 (the loosest tolerance the crate's physics tests accept
-//! is about 2e-7: at 1e-6 the sealed cavity's p V^k drifts by 5e-8, over its 1e-8 test).
+//! (rtol 1e-6, atol 1e-9) with the orifice connection: the default method choice (DOPRI5 in
+//! every mode until its stiffness test hands over to Rodas4), each method alone for comparison,
+//! and the paper's eq 8 closed form. Before timing, each prints its work counters and how far
+//! its x_stop lies from a run at rtol 1e-12 (target: 1e-6 m; the test
+//! `reference_config_x_stop_within_1e6_m_of_rtol_1e12` checks it).
 
 use std::hint::black_box;
 use std::path::Path;
@@ -18,6 +19,14 @@ fn reference() -> recovol_model::Params {
 
 fn bench(c: &mut Criterion) {
     let p = reference();
+    let mut tight = p.clone();
+    tight.solver.rtol = 1e-12;
+    tight.solver.atol = 1e-15;
+    let x_ref = simulate(&tight, &SimOptions::default())
+        .expect("simulates")
+        .result
+        .x_stop_m
+        .expect("stops");
     let mut g = c.benchmark_group("simulate");
     for (name, method) in [
         ("orifice_auto", MethodChoice::Auto),
@@ -30,23 +39,19 @@ fn bench(c: &mut Criterion) {
         };
         let s = simulate(&p, &opts).expect("simulates");
         let st = &s.diagnostics.stats;
+        let x = s.result.x_stop_m.expect("stops");
         eprintln!(
-            "{name}: x_stop {:?} m, steps {}, rejected {}, rhs {}, jacobians {}, LU {}",
-            s.result.x_stop_m, st.steps, st.rejected, st.rhs_evals, st.jac_evals, st.lu_decomps
+            "{name}: x_stop {x} m ({:+.2e} m from rtol 1e-12), steps {}, rejected {}, rhs {}, \
+             jacobians {}, LU {}",
+            x - x_ref,
+            st.steps,
+            st.rejected,
+            st.rhs_evals,
+            st.jac_evals,
+            st.lu_decomps
         );
         g.bench_function(name, |b| b.iter(|| simulate(black_box(&p), &opts).unwrap()));
     }
-    let mut loose = p.clone();
-    loose.solver.rtol = 1e-6;
-    let s = simulate(&loose, &SimOptions::default()).expect("simulates");
-    let st = &s.diagnostics.stats;
-    eprintln!(
-        "orifice_auto_rtol_1e-6: x_stop {:?} m, steps {}, rejected {}, rhs {}, jacobians {}, LU {}",
-        s.result.x_stop_m, st.steps, st.rejected, st.rhs_evals, st.jac_evals, st.lu_decomps
-    );
-    g.bench_function("orifice_auto_rtol_1e-6", |b| {
-        b.iter(|| simulate(black_box(&loose), &SimOptions::default()).unwrap())
-    });
     let mut p8 = p.clone();
     p8.recovery.connection = Connection::PaperEq8;
     g.bench_function("paper_eq8", |b| {

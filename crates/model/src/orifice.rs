@@ -144,6 +144,9 @@ impl Orifice {
 
 /// The state-independent part of a flow law. `shape` gives the dimensionless law h(sigma) with
 /// G = coefficient * p_u / sqrt(T_u) * h(sigma), outside the linear band.
+// The mu-f variant carries its power table (~700 bytes): one per line, built once per stroke
+// and read in place, so the size difference costs nothing where it would matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Law {
     /// h = sqrt(phi(sigma)). With r = sigma^(1/k) and q = sigma / r = sigma^((k-1)/k):

@@ -25,7 +25,8 @@ pub enum Outcome {
 /// Which integrator each mode uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum MethodChoice {
-    /// Dormand-Prince where the problem is not stiff, Rodas4 for the orifice-connected brake.
+    /// Dormand-Prince in every mode until its stiffness test fires, Rodas4 from there (see the
+    /// `ode` module's docs for the measurements behind it).
     #[default]
     Auto,
     /// Rodas4 everywhere.
@@ -138,8 +139,8 @@ pub struct Stroke {
 /// stick-slip loop.
 const MAX_SEGMENTS: usize = 200;
 
-/// Steps after which an auto-chosen DOPRI5 segment counts as stiff and is redone with Rodas4
-/// (the reference stroke's longest DOPRI5 segment takes about 50).
+/// Steps after which an auto-chosen DOPRI5 segment counts as stiff and is redone with Rodas4:
+/// a backstop for the stiffness test (the reference stroke's longest DOPRI5 segment takes ~30).
 const STIFF_STEPS: usize = 3000;
 
 /// Below this speed a decelerating table counts as stopped, m/s. An overdamped table creeping

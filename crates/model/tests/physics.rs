@@ -175,6 +175,40 @@ fn x_stop_converges_with_rtol() {
     assert!(d[2] < 1e-7, "{d:?}");
 }
 
+/// The benchmark's accuracy target: on the reference machine (`configs/alur-1500.toml`), the
+/// default tolerances put x_stop within 1e-6 m of a run at rtol 1e-12, with each method.
+#[test]
+fn reference_config_x_stop_within_1e6_m_of_rtol_1e12() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
+    let p = recovol_model::config::load(&path, &[]).expect("reference config loads");
+    assert!(
+        p.solver.rtol >= 1e-6,
+        "the check is meant at the default tolerances"
+    );
+    let mut tight = p.clone();
+    tight.solver.rtol = 1e-12;
+    tight.solver.atol = 1e-15;
+    let reference = x_stop(&tight);
+    for method in [
+        MethodChoice::Auto,
+        MethodChoice::Rodas4,
+        MethodChoice::Dopri5,
+    ] {
+        let s = simulate(
+            &p,
+            &SimOptions {
+                method,
+                ..Default::default()
+            },
+        )
+        .expect("reference stroke simulates");
+        let err = (s.result.x_stop_m.unwrap() - reference).abs();
+        println!("{method:?}: |x_stop - x_stop(rtol 1e-12)| = {err:.2e} m");
+        assert!(err < 1e-6, "{method:?}: {err:e} m");
+    }
+}
+
 /// The result does not depend on the integrator used (Rodas4 vs DOPRI5 vs auto).
 #[test]
 fn methods_agree() {

@@ -15,49 +15,47 @@
 //!
 //! # Which method where (the stroke's `MethodChoice::Auto`)
 //!
-//! DOPRI5 for the drive (stick, breakaway, acceleration), Rodas4 for the orifice-connected
-//! brake. Measured on the reference stroke (`configs/alur-1500.toml`, the 14-state plant) at
-//! the default rtol 1e-7, attempts = accepted + rejected steps, time = CPU time per stroke
-//! (release build, `perf stat -e task-clock`, min of repeated runs on a shared 2 GHz EPYC;
-//! `cargo bench --bench simulate` gives the same ranking):
+//! Every mode starts with DOPRI5; where Hairer's stiffness test fires (h λ estimated from the
+//! last two stages beyond DOPRI5's stability boundary 3.25 on 5 accepted steps, `dopri5.rs`),
+//! the segment ends there and the mode goes on with Rodas4 from a fresh starting step. As a
+//! backstop, a DOPRI5 segment still running after 3000 steps is redone with Rodas4.
 //!
-//! | method choice        | drive attempts | brake attempts | RHS    | Jacobians / LUs | time     |
-//! |----------------------|----------------|----------------|--------|-----------------|----------|
-//! | auto (DOPRI5, Rodas4)| 70             | 116            | 1108   | 105 / 116       | 228 µs   |
-//! | Rodas4 throughout    | 86             | 115            | 1184   | 178 / 201       | 310 µs   |
-//! | DOPRI5 throughout    | 70             | 1934           | 12028  | 0 / 0           | 1144 µs  |
+//! Measured on the reference stroke (`configs/alur-1500.toml`, the 8-state plant) at the
+//! default rtol 1e-6, atol 1e-9; attempts = accepted + rejected steps; time = criterion median
+//! of `cargo bench --bench simulate` on this 2-core machine:
 //!
-//! (At rtol 1e-6: auto 57 + 66 attempts, 735 RHS, 143 µs; Rodas4 62 + 66, 199 µs; DOPRI5
-//! 57 + 1924, 1140 µs.)
+//! | method choice | stick + drive attempts | brake attempts | RHS   | Jacobians / LUs | time    |
+//! |---------------|------------------------|----------------|-------|-----------------|---------|
+//! | auto          | 4 + 30 DOPRI5, 21 Rodas4 | 34 DOPRI5, 26 Rodas4 | 692 | 43 / 47 | 90 µs   |
+//! | Rodas4 only   | 63                     | 66             | 754   | 108 / 129       | 147 µs  |
+//! | DOPRI5 only   | 73                     | 1827           | 11404 | 0 / 0           | 794 µs  |
 //!
-//! * The brake is stiff: once E and A have equalised, line 3 runs in its linearised band,
-//!   whose slope makes the E-A pressure difference relax with |λ| far above 1/h. DOPRI5 is
-//!   then held to |h λ| <~ 3.3 by its stability region: its brake step count (~1930) hardly
-//!   changes between rtol 1e-6 and 1e-7, the signature of a stability limit, and it costs
-//!   about 1.1 ms against ~190 µs for Rodas4, whose L-stability (R(∞) = 0, stiffly accurate)
-//!   damps the fast mode at any step size, so its steps follow the accuracy of the slow motion.
-//! * The drive is not stiff enough to need it: DOPRI5's drive step count still falls with the
-//!   tolerance (70 -> 57 attempts from rtol 1e-7 to 1e-6, where the brake's does not), and
-//!   Rodas4 takes more attempts there (86 vs 70), each costing a Jacobian, an 8x8 LU and six
-//!   linear solves on top of its six RHS evaluations: the whole stroke costs 82 µs more with
-//!   Rodas4 in the drive (310 vs 228 µs).
+//! * Where a line runs in its linearised band it is stiff: the band's slope (the law's, capped
+//!   at the band edge, the steepest it gets) makes the pressure difference across the line
+//!   relax with |λ| far above 1/h. DOPRI5 is then held to |h λ| <~ 3.3: through the brake, where
+//!   line 3 joins E to the small volume A, it needs ~1830 steps whatever the tolerance (the
+//!   signature of a stability limit), against 25 for Rodas4, whose L-stability (R(∞) = 0,
+//!   stiffly accurate) damps the fast mode at any step size.
+//! * Outside the band it is not: right after the switch, while E and A equalise through the
+//!   subsonic law, DOPRI5 takes 34 attempts to the band where Rodas4 (there from the switch)
+//!   took ~45, each costing a Jacobian, an 8x8 LU and six solves on top of its six RHS
+//!   evaluations; likewise the stick phase and the start of the drive, before line 1 reaches
+//!   its band. Starting each mode with DOPRI5 and handing over at the stiffness test's verdict
+//!   took the stroke from 127 to ~100 µs (before the orifice and controller changes below).
 //!
-//! A Rosenbrock method with fewer stages is not as good here: ROS4 (Hairer & Wanner's L-stable
-//! 4-stage 4(3) set, 3 RHS evaluations and 4 solves per step, tried with a cubic Hermite dense
-//! output, which costs one more RHS at the step's end) needs ~155 accepted brake steps where
-//! Rodas4 needs 105 (rtol 1e-7): 258 against 231 µs per stroke (165 against 144 µs at 1e-6).
+//! Earlier measurements that shaped this (14-state plant, rtol 1e-7): a Rosenbrock method with
+//! fewer stages is not as good here: ROS4 (Hairer & Wanner's L-stable 4-stage 4(3) set, 3 RHS
+//! evaluations and 4 solves per step, with a cubic Hermite dense output) needs ~155 accepted
+//! brake steps where Rodas4 needs 105: 258 against 231 µs per stroke. The explicit inverse of
+//! the Rosenbrock matrix (Gauss-Jordan) does not pay: forming it costs more than the six
+//! triangular solves it saves (8x8: 358 ns against 6 x 41 ns). Events at the kinks of the flow
+//! laws (choke points, band edges, reversal) cost more steps than they save: the step across a
+//! kink is rejected before the event can be seen (145 against 127 µs).
 //!
-//! Where the work goes (perf, auto at 1e-7): the Rodas4 linear algebra ~35% (the six
-//! triangular solves per step are dependency chains: ~90 ns each), the RHS ~33% (~40% of
-//! that the `powf` of the subsonic orifice law), the Jacobian ~10%. Tried and not kept, measured
-//! slower or no better: the explicit inverse of the Rosenbrock matrix by Gauss-Jordan (a solve
-//! becomes a ~30-40 ns matrix-vector product, but forming the inverse costs 2.4x the LU, so six
-//! solves do not pay for it: 243 vs 228 µs); skipping zero quadrature rows in the solve;
-//! `exp(ln σ / k)` instead of `powf` (1%); the heuristic starting step capping the previous
-//! segment's `h_next` at the switch (fewer rejections at 1e-7, more at 1e-6); leaving the
-//! diagnostic quadratures out of the error norm (105 -> 104 steps at 1e-6: the drive saves a
-//! few, the brake, whose RMS then runs over fewer components, takes more).
-//!
+//! Where the work goes now (perf, auto): the right-hand side ~40% (of which the orifice
+//! powers, `orifice.rs`, ~5%), the Rodas4 linear algebra (LU, six latency-bound triangular
+//! solves per step) ~30%, DOPRI5's stage arithmetic ~10%, the Jacobian ~8%.
+
 //! A call integrates one *segment*: from `t0` to `t_end` or to the first event, whichever comes
 //! first. Events are located on the dense output to (about) machine precision in t, so the stop
 //! time and state are smooth functions of the model parameters (never snapped to a step end).
