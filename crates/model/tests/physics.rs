@@ -179,9 +179,7 @@ fn x_stop_converges_with_rtol() {
 /// default tolerances put x_stop within 1e-6 m of a run at rtol 1e-12, with each method.
 #[test]
 fn reference_config_x_stop_within_1e6_m_of_rtol_1e12() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
-    let p = recovol_model::config::load(&path, &[]).expect("reference config loads");
+    let p = reference_config();
     assert!(
         p.solver.rtol >= 1e-6,
         "the check is meant at the default tolerances"
@@ -207,6 +205,43 @@ fn reference_config_x_stop_within_1e6_m_of_rtol_1e12() {
         println!("{method:?}: |x_stop - x_stop(rtol 1e-12)| = {err:.2e} m");
         assert!(err < 1e-6, "{method:?}: {err:e} m");
     }
+}
+
+/// The reference machine, `configs/alur-1500.toml`.
+fn reference_config() -> Params {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
+    recovol_model::config::load(&path, &[]).expect("reference config loads")
+}
+
+/// The default method choice earns its keep on the reference machine: DOPRI5 where it is not
+/// stiff and Rodas4 from where it is cost fewer evaluations of f than either method throughout,
+/// and under half of Rodas4's Jacobians and LUs.
+#[test]
+fn auto_method_does_less_work_than_either_alone() {
+    let p = reference_config();
+    let stats = |method| {
+        let o = SimOptions {
+            method,
+            ..Default::default()
+        };
+        simulate(&p, &o).expect("simulates").diagnostics.stats
+    };
+    let (auto, rodas4, dopri5) = (
+        stats(MethodChoice::Auto),
+        stats(MethodChoice::Rodas4),
+        stats(MethodChoice::Dopri5),
+    );
+    // Both methods ran: some Jacobians, but far fewer than Rodas4 alone needs.
+    assert!(
+        auto.jac_evals > 0 && 2 * auto.jac_evals < rodas4.jac_evals,
+        "{auto:?} vs {rodas4:?}"
+    );
+    assert!(auto.rhs_evals < rodas4.rhs_evals, "{auto:?} vs {rodas4:?}");
+    assert!(
+        10 * auto.rhs_evals < dopri5.rhs_evals,
+        "{auto:?} vs {dopri5:?}"
+    );
 }
 
 /// The result does not depend on the integrator used (Rodas4 vs DOPRI5 vs auto).
