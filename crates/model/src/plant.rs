@@ -164,9 +164,6 @@ pub struct Plant<const N: usize = FULL> {
     pub scale: State<N>,
     /// 1 / scale.
     inv_scale: State<N>,
-    /// 1 / mass and 1 / v_a: the right-hand side multiplies rather than divides.
-    inv_mass: f64,
-    inv_v_a: f64,
     /// scale[c] / scale[r]: turns the physical Jacobian into the scaled one.
     jac_scale: Jacobian<N>,
 }
@@ -188,8 +185,8 @@ impl<const N: usize> Plant<N> {
         let vw_max = fp * (x01 + cyl.stroke_m);
         let ve_max = fr * (cyl.stroke_m + x02);
         let m_ref = |v: f64| p_m * v / (r * t_b);
-        let mut full = State::<FULL>::zeros();
-        let scale = &mut full;
+        // The full plant's scales; the core plant takes the first CORE.
+        let mut scale = State::<FULL>::zeros();
         scale[X] = cyl.stroke_m;
         scale[V] = 1.0;
         scale[PW] = p_m;
@@ -203,7 +200,7 @@ impl<const N: usize> Plant<N> {
         for i in [WFR, H1, H2, QH] {
             scale[i] = p_m * vw_max;
         }
-        let scale = State::<N>::from_fn(|i, _| full[i]);
+        let scale = State::<N>::from_fn(|i, _| scale[i]);
         Plant {
             fp,
             fr,
@@ -234,8 +231,6 @@ impl<const N: usize> Plant<N> {
             connection: p.recovery.connection,
             scale,
             inv_scale: scale.map(|s| 1.0 / s),
-            inv_mass: 1.0 / p.machine.mass_kg,
-            inv_v_a: 1.0 / v_a,
             jac_scale: Jacobian::<N>::from_fn(|r, c| scale[c] / scale[r]),
         }
     }
@@ -322,26 +317,6 @@ impl<const N: usize> Mode<'_, N> {
             }
             _ => (z[PE], 0.0),
         }
-    }
-
-    /// What the stroke's peaks track, without the temperatures that [`Mode::derived`] also
-    /// computes (this runs at every accepted step): (v, p_W, p_E, p_A, a).
-    #[inline]
-    pub fn peak_quantities(&self, z: &State<N>) -> (f64, f64, f64, f64, f64) {
-        let pl = self.plant;
-        let (p_e, _) = self.exhaust_pressure(z);
-        let p_a = if self.eq8.is_some() && self.phase == Phase::Brake {
-            p_e
-        } else {
-            z[PA]
-        };
-        let f = pl.net_force(z[PW], p_e);
-        let a = match self.motion {
-            Motion::Stick => 0.0,
-            Motion::Forward => (f - pl.p0 - pl.kv * z[V]) / pl.mass,
-            Motion::Backward => (f + pl.p0 - pl.kv * z[V]) / pl.mass,
-        };
-        (z[V], z[PW], p_e, p_a, a)
     }
 
     /// Physical quantities at the (physical) state `z`.
@@ -529,7 +504,7 @@ impl<const N: usize> Mode<'_, N> {
         if !eq8 {
             dz[PE] = num_e / ve;
             dz[ME] = -g2 - g3;
-            dz[PA] = num_a * pl.inv_v_a;
+            dz[PA] = num_a / pl.v_a;
             dz[MA] = g3;
         }
 
@@ -543,7 +518,7 @@ impl<const N: usize> Mode<'_, N> {
         };
         dz[X] = dx;
         if self.motion != Motion::Stick {
-            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) * pl.inv_mass;
+            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) / pl.mass;
         }
 
         // Quadratures.

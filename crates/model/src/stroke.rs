@@ -46,7 +46,7 @@ pub struct SimOptions {
     /// Also integrate the energy and mass bookkeeping (friction work, enthalpy through the
     /// lines, heat, mass through lines 1 and 2) and report [`Diagnostics::balances`]: 14 states
     /// instead of 8, for the same steps and the same result (the bookkeeping is left out of
-    /// the error norm), at about a quarter more work per step.
+    /// the error norm), at about a third more time (reference stroke: 119 against 91 µs).
     pub balances: bool,
     pub method: MethodChoice,
 }
@@ -158,17 +158,14 @@ struct Peaks {
 }
 
 impl Peaks {
-    /// Track the peaks at the physical state `z` of `mode`.
-    #[inline]
-    fn update<const N: usize>(&mut self, mode: &Mode<N>, z: &State<N>) {
-        let (v, p_w, p_e, p_a, a) = mode.peak_quantities(z);
-        self.v_max = self.v_max.max(v);
-        self.p_w = self.p_w.max(p_w);
-        self.p_e = self.p_e.max(p_e);
-        if mode.phase == Phase::Brake {
-            self.p_e = self.p_e.max(p_a);
+    fn update(&mut self, d: &Derived, phase: Phase) {
+        self.v_max = self.v_max.max(d.v_m_s);
+        self.p_w = self.p_w.max(d.p_w_pa);
+        self.p_e = self.p_e.max(d.p_e_pa);
+        if phase == Phase::Brake {
+            self.p_e = self.p_e.max(d.p_a_pa);
         }
-        self.decel = self.decel.max(-a);
+        self.decel = self.decel.max(-d.a_m_s2);
     }
 }
 
@@ -238,9 +235,10 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
     let record =
         |mode: &Mode<N>, t: f64, y: &State<N>, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
             let z = plant.unscale(y);
-            peaks.update(mode, &z);
+            let d = mode.derived(&z);
+            peaks.update(&d, mode.phase);
             if opts.trajectory {
-                traj.push(sample(&mode.derived(&z), t, supply_air(&z), offset));
+                traj.push(sample(&d, t, supply_air(&z), offset));
             }
         };
     let mut impact = None;
@@ -278,11 +276,11 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         if segments == 1 {
             record(&mode, t, &y, &mut peaks, &mut trajectory);
         }
-        let method = match (opts.method, phase, params.recovery.connection) {
-            (MethodChoice::Rodas4, _, _) => Method::Rodas4,
-            (MethodChoice::Dopri5, _, _) => Method::Dopri5,
-            (MethodChoice::Auto, _, _) if stiff => Method::Rodas4,
-            (MethodChoice::Auto, _, _) => Method::Dopri5,
+        let method = match opts.method {
+            MethodChoice::Rodas4 => Method::Rodas4,
+            MethodChoice::Dopri5 => Method::Dopri5,
+            MethodChoice::Auto if stiff => Method::Rodas4,
+            MethodChoice::Auto => Method::Dopri5,
         };
         // Auto starts every mode with DOPRI5, which ends the segment where its stiffness test
         // fires (the mode then goes on with Rodas4). As a backstop it also has a short leash:

@@ -180,7 +180,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
         self.y_new = y_new;
         self.h = h;
         Trial::Done {
-            err: error_norm(&e, y, &y_new, rtol, atol, sys.implicit_dim()),
+            err: error_norm(&e, y, &y_new, rtol, atol, m),
         }
     }
 
@@ -251,7 +251,7 @@ mod tests {
     use super::super::driver::testing::fixed_steps;
     use super::super::driver::Stepper;
     use super::super::test_problems::*;
-    use super::super::{integrate, Method, NoEvents, Settings, Stats};
+    use super::super::{integrate, Method, NoEvents, Segment, Settings, Stats};
     use super::*;
 
     #[test]
@@ -405,16 +405,7 @@ mod tests {
     /// decayed and the steps sit at the stability boundary, and never on non-stiff problems.
     #[test]
     fn stiffness_test_fires_on_stiff_problems_only() {
-        let run = |sys: &dyn Fn(f64, &SVector<f64, 2>) -> SVector<f64, 2>, y0, t_end| {
-            struct F<'a>(&'a dyn Fn(f64, &SVector<f64, 2>) -> SVector<f64, 2>);
-            impl System<2> for F<'_> {
-                fn rhs(&self, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
-                    (self.0)(t, y)
-                }
-                fn jacobian(&self, _: f64, _: &SVector<f64, 2>) -> nalgebra::Matrix2<f64> {
-                    unreachable!("DOPRI5 needs no Jacobian")
-                }
-            }
+        fn run<S: System<2>>(sys: &S, y0: SVector<f64, 2>, t_end: f64) -> (Segment<2>, Stats) {
             let s = Settings {
                 stop_if_stiff: true,
                 ..Settings::new(1e-6, 1e-9, 100_000, f64::INFINITY).unwrap()
@@ -422,7 +413,7 @@ mod tests {
             let mut stats = Stats::default();
             let seg = integrate(
                 Method::Dopri5,
-                &F(sys),
+                sys,
                 &NoEvents,
                 0.0,
                 y0,
@@ -434,12 +425,12 @@ mod tests {
             )
             .unwrap();
             (seg, stats)
-        };
+        }
         let stiff = StiffLinear {
             lambda_slow: -1.0,
             lambda_fast: -1e4,
         };
-        let (seg, stats) = run(&|t, y| stiff.rhs(t, y), stiff.y0(), 5.0);
+        let (seg, stats) = run(&stiff, stiff.y0(), 5.0);
         assert!(seg.stiff && seg.event.is_none(), "{seg:?}");
         // Early: a handful of steps once the fast transient (~1e-3) is gone, not the ~1e4
         // steps DOPRI5 would take to the end at its stability limit.
@@ -450,7 +441,7 @@ mod tests {
         );
         // The oscillator is not stiff: integrated to the end.
         let osc = Oscillator { omega: 2.0 };
-        let (seg, _) = run(&|t, y| osc.rhs(t, y), osc.y0(), 20.0);
+        let (seg, _) = run(&osc, osc.y0(), 20.0);
         assert!(!seg.stiff && seg.t == 20.0, "{seg:?}");
     }
 }

@@ -38,7 +38,7 @@
 //!   stiffly accurate) damps the fast mode at any step size.
 //! * Outside the band it is not: right after the switch, while E and A equalise through the
 //!   subsonic law, DOPRI5 takes 34 attempts to the band where Rodas4 (there from the switch)
-//!   took ~45, each costing a Jacobian, an 8x8 LU and six solves on top of its six RHS
+//!   took ~39, each costing a Jacobian, an 8x8 LU and six solves on top of its six RHS
 //!   evaluations; likewise the stick phase and the start of the drive, before line 1 reaches
 //!   its band. Starting each mode with DOPRI5 and handing over at the stiffness test's verdict
 //!   took the stroke from 127 to ~100 µs (before the orifice and controller changes below).
