@@ -469,24 +469,22 @@ fn regression_overdamped_creep_stops() {
     }
 }
 
-/// Found by the property tests: a slow actuator (1.5 bar, 1 mm2 orifices, 229 N s/m) takes
-/// tens of seconds; that is a result, not a timeout.
-#[test]
-fn regression_slow_actuator_finishes() {
+/// The tiny actuator the property tests found both regressions below with: 10 mm bore, 2 mm
+/// rod, 1 cm3 dead volumes and additional volume, 1.5 bar supply, no dry friction, every line a
+/// 1 mm2 orifice (mu 0.2).
+fn tiny_actuator(stroke_m: f64, switch_at_m: f64) -> Params {
     use recovol_model::orifice::Orifice;
     let mut p = reference_params();
     p.cylinder.bore_m = 0.01;
     p.cylinder.rod_m = 0.002;
-    p.cylinder.stroke_m = 0.419;
+    p.cylinder.stroke_m = stroke_m;
     p.cylinder.dead_volume_work_m3 = 1e-6;
     p.cylinder.dead_volume_exhaust_m3 = 1e-6;
-    p.machine.mass_kg = 0.1;
     p.machine.dry_friction_n = 0.0;
-    p.machine.viscous_friction_n_s_m = 228.7;
     p.supply.pressure_pa = 1.5e5;
     p.recovery.precharge_pa = 1e5;
     p.recovery.volume_m3 = 1e-6;
-    p.recovery.switch_at_m = 0.303;
+    p.recovery.switch_at_m = switch_at_m;
     let line = Orifice::MuF {
         area_m2: 1e-6,
         flow_coefficient: 0.2,
@@ -494,6 +492,16 @@ fn regression_slow_actuator_finishes() {
     p.lines.supply = line;
     p.lines.exhaust = line;
     p.lines.recovery = line;
+    p
+}
+
+/// Found by the property tests: a slow actuator (1.5 bar, 1 mm2 orifices, 229 N s/m) takes
+/// tens of seconds; that is a result, not a timeout.
+#[test]
+fn regression_slow_actuator_finishes() {
+    let mut p = tiny_actuator(0.419, 0.303);
+    p.machine.mass_kg = 0.1;
+    p.machine.viscous_friction_n_s_m = 228.7;
     let r = simulate(&p, &SimOptions::default())
         .expect("finishes")
         .result;
@@ -517,30 +525,13 @@ fn regression_frictionless_start_moves_forward() {
 /// stiff in the drive phase; DOPRI5 crawled into the step budget, Rodas4 takes over.
 #[test]
 fn regression_stiff_drive_phase_finishes() {
-    use recovol_model::orifice::Orifice;
-    let mut p = reference_params();
-    p.cylinder.bore_m = 0.01;
-    p.cylinder.rod_m = 0.002;
-    p.cylinder.stroke_m = 0.38;
-    p.cylinder.dead_volume_work_m3 = 1e-6;
-    p.cylinder.dead_volume_exhaust_m3 = 1e-6;
+    let mut p = tiny_actuator(0.38, 0.272);
     p.machine.mass_kg = 246.0;
-    p.machine.dry_friction_n = 0.0;
     p.machine.viscous_friction_n_s_m = 0.0;
-    p.supply.pressure_pa = 1.5e5;
-    p.recovery.precharge_pa = 1e5;
-    p.recovery.volume_m3 = 1e-6;
-    p.recovery.switch_at_m = 0.272;
-    p.lines.supply = Orifice::MuF {
+    p.lines.supply = recovol_model::orifice::Orifice::MuF {
         area_m2: 5.98e-5,
         flow_coefficient: 0.2,
     };
-    let small = Orifice::MuF {
-        area_m2: 1e-6,
-        flow_coefficient: 0.2,
-    };
-    p.lines.exhaust = small;
-    p.lines.recovery = small;
     let s = simulate(&p, &SimOptions::default()).expect("finishes within the step budget");
     assert!(s.result.steps < p.solver.max_steps);
 }

@@ -248,7 +248,7 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::driver::testing::fixed_steps;
+    use super::super::driver::testing::errors_by_step;
     use super::super::driver::Stepper;
     use super::super::test_problems::*;
     use super::super::{integrate, Method, NoEvents, Segment, Settings, Stats};
@@ -355,12 +355,13 @@ mod tests {
         let runs = [
             (
                 "oscillator",
-                run_fixed(&Oscillator { omega: 1.0 }, &hs, 2.0),
+                errors_by_step(Dopri5::new, &Oscillator { omega: 1.0 }, &hs, 2.0),
             ),
-            ("gaussian", run_fixed(&Gaussian, &hs, 2.0)),
+            ("gaussian", errors_by_step(Dopri5::new, &Gaussian, &hs, 2.0)),
             (
                 "logistic",
-                run_fixed(
+                errors_by_step(
+                    Dopri5::new,
                     &Logistic {
                         r: 1.5,
                         k: 2.0,
@@ -383,22 +384,6 @@ mod tests {
                 assert!((p - 5.0).abs() < 0.5, "{name}: dense order {p}");
             }
         }
-    }
-
-    fn run_fixed<const N: usize, P: TestProblem<N>>(
-        p: &P,
-        hs: &[f64],
-        t_end: f64,
-    ) -> (Vec<f64>, Vec<f64>) {
-        let mut errs = vec![];
-        let mut derrs = vec![];
-        for &h in hs {
-            let n = (t_end / h).round() as usize;
-            let (y, de) = fixed_steps(&mut Dopri5::new(), p, 0.0, p.y0(), h, n, |t| p.exact(t));
-            errs.push((y - p.exact(t_end)).amax());
-            derrs.push(de);
-        }
-        (errs, derrs)
     }
 
     /// Hairer's stiffness test ends a segment on a stiff linear system once the fast mode has

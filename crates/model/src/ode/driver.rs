@@ -441,6 +441,7 @@ fn locate<const N: usize, M: Stepper<N>, E: Events<N>>(
 #[cfg(test)]
 pub(crate) mod testing {
     //! Fixed-step runs for order-of-convergence tests.
+    use super::super::test_problems::TestProblem;
     use super::*;
 
     /// Take `n` steps of size `h` from (t0, y0), ignoring the error test. Returns y(t0 + n h)
@@ -473,6 +474,25 @@ pub(crate) mod testing {
             y = *stepper.y_new();
         }
         (y, dense_err)
+    }
+
+    /// For each step size in `hs`: the error at `t_end` of fixed steps with a fresh stepper from
+    /// `new`, and the largest error of its dense output (the inputs of `observed_orders`).
+    pub(crate) fn errors_by_step<const N: usize, M: Stepper<N>, P: TestProblem<N>>(
+        new: impl Fn() -> M,
+        p: &P,
+        hs: &[f64],
+        t_end: f64,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let mut errs = vec![];
+        let mut derrs = vec![];
+        for &h in hs {
+            let n = (t_end / h).round() as usize;
+            let (y, de) = fixed_steps(&mut new(), p, 0.0, p.y0(), h, n, |t| p.exact(t));
+            errs.push((y - p.exact(t_end)).amax());
+            derrs.push(de);
+        }
+        (errs, derrs)
     }
 }
 

@@ -284,7 +284,7 @@ impl<const N: usize> Stepper<N> for Rodas4<N> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::driver::testing::fixed_steps;
+    use super::super::driver::testing::errors_by_step;
     use super::super::test_problems::*;
     use super::super::{integrate, Method, NoEvents, Settings, Stats};
     use super::*;
@@ -332,11 +332,14 @@ mod tests {
     fn order_of_convergence() {
         let hs = [0.1, 0.05, 0.025, 0.0125];
         let runs = [
-            ("cubic", run_fixed(&Cubic, &hs.map(|h| h / 2.0), 0.5)),
-            ("gaussian", run_fixed(&Gaussian, &hs, 2.0)),
+            (
+                "cubic",
+                errors_by_step(Rodas4::new, &Cubic, &hs.map(|h| h / 2.0), 0.5),
+            ),
+            ("gaussian", errors_by_step(Rodas4::new, &Gaussian, &hs, 2.0)),
             (
                 "oscillator",
-                run_fixed(&Oscillator { omega: 1.0 }, &hs, 2.0),
+                errors_by_step(Rodas4::new, &Oscillator { omega: 1.0 }, &hs, 2.0),
             ),
         ];
         for (name, (errs, derrs)) in runs {
@@ -351,22 +354,6 @@ mod tests {
                 assert!((p - 4.0).abs() < 0.5, "{name}: dense order {p}");
             }
         }
-    }
-
-    fn run_fixed<const N: usize, P: TestProblem<N>>(
-        p: &P,
-        hs: &[f64],
-        t_end: f64,
-    ) -> (Vec<f64>, Vec<f64>) {
-        let mut errs = vec![];
-        let mut derrs = vec![];
-        for &h in hs {
-            let n = (t_end / h).round() as usize;
-            let (y, de) = fixed_steps(&mut Rodas4::new(), p, 0.0, p.y0(), h, n, |t| p.exact(t));
-            errs.push((y - p.exact(t_end)).amax());
-            derrs.push(de);
-        }
-        (errs, derrs)
     }
 
     /// y' = A y with eigenvalues -1 and -1e4: Rodas4 needs few steps, Dopri5 is bound by its
