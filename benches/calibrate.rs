@@ -1,5 +1,5 @@
 //! The reference calibration: `configs/alur-1500.toml` on the paper's Table 2
-//! (`../shared/data/table2-calibration.csv`), fitting dry and viscous friction, the switching
+//! (`data/table2-calibration.csv`), fitting dry and viscous friction, the switching
 //! point and the stroke, from the plant issue's engineering estimates (60 N, 40 N s/m, 35 mm,
 //! 500 mm) as `recovol calibrate` would start on an uncalibrated config. Prints the
 //! simulations used. Target: under 2 s.
@@ -36,8 +36,7 @@ fn uncalibrated() -> Params {
 
 fn bench(c: &mut Criterion) {
     let p = uncalibrated();
-    let data_path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/table2-calibration.csv");
+    let data_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/table2-calibration.csv");
     let data = measurements::load(&data_path, p.ambient.pressure_pa).expect("Table 2 loads");
     let keys: Vec<String> = KEYS.iter().map(|k| k.to_string()).collect();
     let opts = CalibrationOptions::default();

@@ -7,7 +7,7 @@ use assert_cmd::Command;
 use serde_json::Value;
 
 const REFERENCE: &str = "configs/alur-1500.toml";
-const TABLE2: &str = "../shared/data/table2-calibration.csv";
+const TABLE2: &str = "data/table2-calibration.csv";
 const REFERENCE_FIT: &str =
     "machine.dry_friction,machine.viscous_friction,recovery.switch_at,cylinder.stroke";
 

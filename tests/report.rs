@@ -291,7 +291,7 @@ fn the_report_has_every_section() {
     let cal = &r.json["report"]["provenance"]["calibration"];
     if r.json["report"]["provenance"]["status"] == "calibrated" {
         assert!(status.starts_with("Calibrated:"), "{status}");
-        // The data the config names is found from the repository root (../shared/...):
+        // The data the config names is found from the repository root (data/...):
         // the verdict of the paper's test is then on the page.
         if !cal["data_path"].is_null() {
             assert!(doc.select(&sel("#adequacy")).next().is_some());

@@ -593,7 +593,7 @@ mod tests {
     }
 
     /// The six published rows of the paper's Table 2
-    /// (`../shared/data/table2-calibration.csv` beside the checkout): x_stop_1..3 and x_theory.
+    /// (`data/table2-calibration.csv`): x_stop_1..3 and x_theory.
     const TABLE2: [([f64; 3], f64); 6] = [
         ([0.4036, 0.3985, 0.4012], 0.3974),
         ([0.4308, 0.4213, 0.4265], 0.4225),

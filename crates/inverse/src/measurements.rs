@@ -458,14 +458,9 @@ recovery.volume [cm3],recovery.precharge [Pa],x_stop_1 [m],x_stop_2 [m],x_stop_3
     }
 
     #[test]
-    fn the_shared_table2_file_parses() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/table2-calibration.csv");
-        if !path.exists() {
-            eprintln!("skipped: {} is absent", path.display());
-            return;
-        }
-        let m = load(&path, AMB).unwrap();
+    fn the_shipped_table2_file_parses() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/table2-calibration.csv");
+        let m = load(&path, AMB).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert_eq!(m.rows.len(), 6);
         assert_eq!(m.replicates(), 3);
         assert_eq!(m.settings_keys, ["recovery.volume", "recovery.precharge"]);
