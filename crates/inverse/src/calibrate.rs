@@ -711,394 +711,45 @@ pub fn calibrate(
     }
     check_keys(base, data, keys)?;
     let bounds = bounds_of(base, keys, data)?;
-    let offset_index = keys.iter().position(|k| k == "machine.coordinate_offset");
-    let mut params = Vec::with_capacity(keys.len());
-    for (k, b) in keys.iter().zip(&bounds) {
-        let dim = key_dim(k).unwrap_or(Dim::Dimensionless);
-        if b.lo.is_nan() || b.hi.is_nan() || b.lo > b.hi {
-            return Err(CalibrationError::EmptyBounds {
-                key: k.clone(),
-                lo: format_value(b.lo, dim),
-                hi: format_value(b.hi, dim),
-            }
-            .into());
-        }
-        let relative_to = (k == "recovery.switch_at")
-            .then_some(offset_index)
-            .flatten();
-        let (lo, hi) = match relative_to {
-            // Travel from the piston's start, relative to the config's own offset.
-            Some(_) => (
-                b.lo - base.machine.coordinate_offset_m,
-                b.hi - base.machine.coordinate_offset_m,
-            ),
-            None => (b.lo, b.hi),
-        };
-        params.push(FitParam {
-            key: k.clone(),
-            lo,
-            hi,
-            relative_to,
-        });
-    }
-    let mut plant = base.clone();
-    plant.design = None;
-    plant.economics = None;
-    plant.calibration = None;
-    let problem = Problem {
-        base: plant,
-        data,
-        params,
-        means: data.rows.iter().map(Row::mean_m).collect(),
-        sim: opts.sim,
-        simulations: AtomicUsize::new(0),
-    };
-    let n = keys.len();
-    let lower: Vec<f64> = problem.params.iter().map(|p| p.lo).collect();
-    let upper: Vec<f64> = problem.params.iter().map(|p| p.hi).collect();
-
-    // Starting points: the config's values (clamped), then Halton points over the box.
-    let config_values: Vec<f64> = keys
-        .iter()
-        .map(|k| problem.base.get_si(k))
-        .collect::<Result<_, _>>()?;
-    let first: Vec<f64> = problem
-        .internal(&config_values)
-        .iter()
-        .enumerate()
-        .map(|(i, v)| v.clamp(lower[i], upper[i]))
-        .collect();
-    let mut starts = vec![first];
-    if opts.starts > 1 {
-        // Screen a Halton sample of the box (in parallel) and start from its best points:
-        // from a point where some row does not stop, the first steps mostly leap to any
-        // stopping point at all, often a poor one.
-        let pool: Vec<Vec<f64>> = (1..=opts.screen.max(opts.starts - 1))
-            .map(|s| {
-                (0..n)
-                    .map(|i| lower[i] + halton(s, PRIMES[i % PRIMES.len()]) * (upper[i] - lower[i]))
-                    .collect()
-            })
-            .collect();
-        let costs: Vec<f64> = pool
-            .par_iter()
-            .map(|u| {
-                problem
-                    .residuals(u)
-                    .map(|r| r.iter().map(|v| v * v).sum::<f64>())
-            })
-            .collect::<Result<_, _>>()?;
-        let mut order: Vec<usize> = (0..pool.len()).collect();
-        order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
-        starts.extend(order.iter().take(opts.starts - 1).map(|&i| pool[i].clone()));
-    }
-
-    // Every row's settings must be acceptable on their own (named errors before any work).
-    for row in &data.rows {
-        let mut p = problem.base.clone();
-        for (k, v) in &row.settings {
-            p.set_si(k, *v)
-                .map_err(|e| CalibrationError::BadRowSetting {
-                    line: row.line,
-                    key: k.clone(),
-                    error: e.to_string(),
-                })?;
-        }
-    }
-
-    let ls = LeastSquares::new(
-        |u: &[f64]| problem.residuals(u).map_err(Box::new),
-        lower.clone(),
-        upper.clone(),
-    )?;
-    let (ftol, xtol, gtol) = opts.tolerances;
-    let solver = TrustRegionSolver::new()
-        .with_max_iterations(opts.max_iterations)?
-        .with_tolerances(ftol, xtol, gtol)?
-        .with_fd_step(opts.fd_step)?
-        .with_fd_scheme(FdScheme::Forward);
-    let solutions: Vec<Result<lsq::Solution, LsqError>> =
-        starts.par_iter().map(|x0| solver.solve(&ls, x0)).collect();
-
-    let key_values = |u: &[f64]| -> KeyMap<f64> { KeyMap(problem.values(u)) };
-    let m = data.rows.len();
-    let stops = |sol: &lsq::Solution| sol.residuals.iter().all(|r| r.abs() < 0.5 * PENALTY_M);
-    let start_results: Vec<StartResult> = starts
-        .iter()
-        .zip(&solutions)
-        .map(|(x0, sol)| match sol {
-            Ok(s) => StartResult {
-                start: key_values(x0),
-                end: Some(key_values(&s.x)),
-                rms_m: Some((2.0 * s.cost / m as f64).sqrt()),
-                termination: Some(s.termination.reason().to_string()),
-                iterations: s.iterations,
-                all_stop: stops(s),
-                error: None,
-            },
-            Err(e) => StartResult {
-                start: key_values(x0),
-                end: None,
-                rms_m: None,
-                termination: None,
-                iterations: 0,
-                all_stop: false,
-                error: Some(e.to_string()),
-            },
-        })
-        .collect();
-
-    // The best: lowest cost (ties to the lower index).
-    let best = solutions
-        .iter()
-        .enumerate()
-        .filter_map(|(i, s)| s.as_ref().ok().map(|s| (i, s)))
-        .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
-    let Some((best_index, best)) = best else {
-        let first = match &solutions[0] {
-            Err(e) => e.to_string(),
-            Ok(_) => unreachable!("no solution means every start failed"),
-        };
-        return Err(CalibrationError::NoStartSucceeded { first }.into());
-    };
-
-    // The final point, checked row by row.
-    let final_rows = problem.evaluate(&best.x)?;
-    let mut rows = Vec::with_capacity(m);
-    for (row, e) in data.rows.iter().zip(&final_rows) {
-        match e {
-            RowEval::Stopped { x_m, holds } => rows.push(RowFit {
-                line: row.line,
-                settings: KeyMap(row.settings.clone()),
-                x_mean_m: row.mean_m(),
-                x_model_m: *x_m,
-                residual_m: x_m - row.mean_m(),
-                holds: *holds,
-            }),
-            RowEval::NotStopped { what, advice, .. } => {
-                return Err(CalibrationError::RowNotStopped {
-                    line: row.line,
-                    settings: describe_settings(row),
-                    what: what.clone(),
-                    advice: advice.clone(),
-                }
-                .into())
-            }
-        }
-    }
+    let problem = Problem::new(base, data, keys, &bounds, opts.sim)?;
+    let starts = problem.starting_points(opts)?;
+    problem.check_row_settings()?;
+    let solutions = problem.solve(&starts, opts)?;
+    let start_results = problem.start_results(&starts, &solutions);
+    let (best_index, best) = best_solution(&solutions)?;
+    let rows = problem.final_rows(&best.x)?;
+    let m = rows.len();
     let residuals_m: Vec<f64> = rows.iter().map(|r| r.residual_m).collect();
     let rms_m = (residuals_m.iter().map(|r| r * r).sum::<f64>() / m as f64).sqrt();
-
-    // Statistics in key coordinates: J_v = J_u A⁻¹ with v = A u (A = I plus the offset
-    // column of a relative switch), i.e. ∂r/∂offset|switch fixed = ∂r/∂u_offset - ∂r/∂u_travel.
-    let mut jac = best.jacobian.clone();
-    for (i, fp) in problem.params.iter().enumerate() {
-        if let Some(j) = fp.relative_to {
-            for row in jac.iter_mut() {
-                row[j] -= row[i];
-            }
-        }
-    }
-    // Columns scaled by each value's magnitude (its box width when it is 0), so that the
-    // conditioning and the near-singular verdict do not depend on the units (N against m).
-    let values = problem.values(&best.x);
-    let scale: Vec<f64> = values
-        .iter()
-        .zip(&bounds)
-        .map(|((_, v), b)| {
-            if v.abs() > 0.0 {
-                v.abs()
-            } else if b.hi > b.lo {
-                b.hi - b.lo
-            } else {
-                1.0
-            }
-        })
-        .collect();
-    for row in jac.iter_mut() {
-        for (j, c) in row.iter_mut().zip(&scale) {
-            *j *= c;
-        }
-    }
-    let cov = lsq::covariance(&jac, &best.residuals, n)?;
-    let fitted = KeyMap(values.clone());
-    let std_error = KeyMap(
-        keys.iter()
-            .enumerate()
-            .map(|(i, k)| (k.clone(), cov.std_errors.as_ref().map(|s| s[i] * scale[i])))
-            .collect(),
-    );
-    let correlation = KeyMap(
-        keys.iter()
-            .enumerate()
-            .map(|(a, ka)| {
-                (
-                    ka.clone(),
-                    KeyMap(
-                        keys.iter()
-                            .enumerate()
-                            .map(|(b, kb)| (kb.clone(), cov.correlation[a][b]))
-                            .collect(),
-                    ),
-                )
-            })
-            .collect(),
-    );
+    let stats = problem.statistics(best, &bounds)?;
     let replicates: Vec<&[f64]> = data
         .rows
         .iter()
         .map(|r| r.replicates_m.as_slice())
         .collect();
     let model: Vec<f64> = rows.iter().map(|r| r.x_model_m).collect();
-    let adequacy = adequacy_test(&replicates, &model, n, opts.alpha)?;
-
-    let reference_rms_m = KeyMap(
-        data.extra_columns
-            .iter()
-            .enumerate()
-            .filter_map(|(c, name)| {
-                let vals: Vec<f64> = data.rows.iter().map(|r| r.extra[c]).collect();
-                vals.iter().all(|v| v.is_finite()).then(|| {
-                    let ss: f64 = vals
-                        .iter()
-                        .zip(&problem.means)
-                        .map(|(v, mean)| (v - mean) * (v - mean))
-                        .sum();
-                    (name.clone(), (ss / m as f64).sqrt())
-                })
-            })
-            .collect(),
-    );
-
+    let adequacy = adequacy_test(&replicates, &model, keys.len(), opts.alpha)?;
     let at_bound: Vec<String> = keys
         .iter()
         .zip(&best.at_bound)
         .filter(|(_, b)| **b)
         .map(|(k, _)| k.clone())
         .collect();
-
-    // Distinct local minima among the starts whose rows all stop.
-    let mut minima: Vec<f64> = Vec::new();
-    let mut order: Vec<(usize, &lsq::Solution)> = solutions
-        .iter()
-        .enumerate()
-        .filter_map(|(i, s)| s.as_ref().ok().filter(|s| stops(s)).map(|s| (i, s)))
-        .collect();
-    order.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
-    for (_, s) in &order {
-        let rms = (2.0 * s.cost / m as f64).sqrt();
-        if !minima.iter().any(|r| (r - rms).abs() <= 1e-4 * r + 1e-9) {
-            minima.push(rms);
-        }
+    let levels = problem.levels(&solutions, best, &bounds);
+    let warnings = Warnings {
+        keys,
+        stats: &stats,
+        at_bound: &at_bound,
+        best,
+        opts,
+        starts: &start_results,
+        levels: &levels,
     }
-    // Starts that reach the best level at visibly different values: a valley the data do not
-    // pin down.
-    let best_rms = (2.0 * best.cost / m as f64).sqrt();
-    let level: Vec<&lsq::Solution> = order
-        .iter()
-        .map(|(_, s)| *s)
-        .filter(|s| ((2.0 * s.cost / m as f64).sqrt() - best_rms).abs() <= 1e-4 * best_rms + 1e-9)
-        .collect();
-    let mut valley = Vec::new();
-    if level.len() > 1 {
-        for (i, k) in keys.iter().enumerate() {
-            let vals: Vec<f64> = level.iter().map(|s| problem.values(&s.x)[i].1).collect();
-            let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            let box_width = bounds[i].hi - bounds[i].lo;
-            if hi - lo > 1e-2 * box_width {
-                valley.push(format!("{k} from {} to {}", short(lo, k), short(hi, k)));
-            }
-        }
-    }
-
-    let mut warnings = Vec::new();
-    if cov.near_singular {
-        let weak: Vec<&str> = keys
-            .iter()
-            .zip(&cov.identifiable)
-            .filter(|(_, ok)| !**ok)
-            .map(|(k, _)| k.as_str())
-            .collect();
-        warnings.push(format!(
-            "JᵀJ is near-singular (condition number {:.2e}): the data do not determine {} \
-             separately; their standard errors are not to be trusted. Fit fewer keys, fix one \
-             at a known value, or add rows that move them differently",
-            cov.condition_number,
-            if weak.is_empty() {
-                "every fitted key".to_string()
-            } else {
-                weak.join(", ")
-            }
-        ));
-    }
-    for a in 0..n {
-        for b in a + 1..n {
-            let r = cov.correlation[a][b];
-            if r.abs() > 0.99 {
-                warnings.push(format!(
-                    "{} and {} are correlated at {r:+.4}: the data mostly fix a combination of \
-                     the two",
-                    keys[a], keys[b]
-                ));
-            }
-        }
-    }
-    for (k, v) in &values {
-        if let Some(Some(se)) = std_error.get(k) {
-            if *se > 0.5 * v.abs() {
-                warnings.push(format!(
-                    "{k} is poorly determined: {} +- {}",
-                    short(*v, k),
-                    short(*se, k)
-                ));
-            }
-        }
-    }
-    for k in &at_bound {
-        warnings.push(format!(
-            "{k} ended on a bound of its box: the best value may lie outside it (widen \
-             [calibration] \"{k}\" if that is physically possible); its standard error \
-             describes the unconstrained linearisation only"
-        ));
-    }
-    if best.termination == Termination::MaxIterations {
-        warnings.push(format!(
-            "the best start stopped at the iteration limit ({}) before converging",
-            opts.max_iterations
-        ));
-    }
-    let failed = start_results.iter().filter(|s| s.error.is_some()).count();
-    if failed > 0 {
-        warnings.push(format!(
-            "{failed} of {} starting points failed",
-            start_results.len()
-        ));
-    }
-    if minima.len() > 1 {
-        warnings.push(format!(
-            "the starts reached {} distinct local minima (RMS {}); the best is reported",
-            minima.len(),
-            minima
-                .iter()
-                .map(|r| format!("{:.3} mm", r * 1e3))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-    }
-
-    if !valley.is_empty() {
-        warnings.push(format!(
-            "{} starts reach the best RMS with {}: the data do not pin these values down",
-            level.len(),
-            valley.join(", ")
-        ));
-    }
-
+    .collect();
     Ok(Calibration {
-        fitted,
-        std_error,
-        correlation,
+        fitted: KeyMap(stats.values.clone()),
+        std_error: stats.std_error,
+        correlation: stats.correlation,
         residuals_m,
         rms_m,
         adequacy,
@@ -1111,14 +762,512 @@ pub fn calibrate(
                 .collect(),
         ),
         at_bound,
-        condition_number: cov.condition_number,
-        near_singular: cov.near_singular,
-        reference_rms_m,
+        condition_number: stats.cov.condition_number,
+        near_singular: stats.cov.near_singular,
+        reference_rms_m: reference_rms(data, &problem.means),
         starts: start_results,
         best_start: best_index,
-        local_minima: minima.len(),
+        local_minima: levels.minima.len(),
         warnings,
     })
+}
+
+/// RMS of a residual vector over `m` rows from the solver's cost (half the sum of squares).
+fn rms_of_cost(cost: f64, m: usize) -> f64 {
+    (2.0 * cost / m as f64).sqrt()
+}
+
+/// Whether every row stops at a solution (no penalty in its residuals).
+fn all_stop(sol: &lsq::Solution) -> bool {
+    sol.residuals.iter().all(|r| r.abs() < 0.5 * PENALTY_M)
+}
+
+/// The lowest-cost solution (ties to the lower start index), or the first start's error.
+fn best_solution(
+    solutions: &[Result<lsq::Solution, LsqError>],
+) -> Result<(usize, &lsq::Solution), InverseError> {
+    let best = solutions
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| s.as_ref().ok().map(|s| (i, s)))
+        .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
+    match best {
+        Some(b) => Ok(b),
+        None => {
+            let first = solutions
+                .iter()
+                .find_map(|s| s.as_ref().err())
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            Err(CalibrationError::NoStartSucceeded { first }.into())
+        }
+    }
+}
+
+/// RMS against the means of every carried-along column with a value in every row.
+fn reference_rms(data: &Measurements, means: &[f64]) -> KeyMap<f64> {
+    let m = data.rows.len();
+    KeyMap(
+        data.extra_columns
+            .iter()
+            .enumerate()
+            .filter_map(|(c, name)| {
+                let vals: Vec<f64> = data.rows.iter().map(|r| r.extra[c]).collect();
+                vals.iter().all(|v| v.is_finite()).then(|| {
+                    let ss: f64 = vals
+                        .iter()
+                        .zip(means)
+                        .map(|(v, mean)| (v - mean) * (v - mean))
+                        .sum();
+                    (name.clone(), (ss / m as f64).sqrt())
+                })
+            })
+            .collect(),
+    )
+}
+
+/// The linearised statistics at the best point, in key coordinates.
+struct Statistics {
+    /// Fitted key -> value (machine coordinates).
+    values: Vec<(String, f64)>,
+    cov: lsq::Covariance,
+    std_error: KeyMap<Option<f64>>,
+    correlation: KeyMap<KeyMap<f64>>,
+}
+
+/// The RMS levels the starts reached.
+struct Levels {
+    /// Distinct local minima among the starts whose rows all stop, best first, m.
+    minima: Vec<f64>,
+    /// Starts at the best level.
+    at_best: usize,
+    /// Keys that differ visibly between the starts at the best level: `key from a to b`.
+    valley: Vec<String>,
+}
+
+impl<'a> Problem<'a> {
+    /// The problem of fitting `keys` within `bounds` (machine coordinates).
+    fn new(
+        base: &Params,
+        data: &'a Measurements,
+        keys: &[String],
+        bounds: &[Bounds],
+        sim: SimOptions,
+    ) -> Result<Self, InverseError> {
+        let offset_index = keys.iter().position(|k| k == "machine.coordinate_offset");
+        let mut params = Vec::with_capacity(keys.len());
+        for (k, b) in keys.iter().zip(bounds) {
+            let dim = key_dim(k).unwrap_or(Dim::Dimensionless);
+            if b.lo.is_nan() || b.hi.is_nan() || b.lo > b.hi {
+                return Err(CalibrationError::EmptyBounds {
+                    key: k.clone(),
+                    lo: format_value(b.lo, dim),
+                    hi: format_value(b.hi, dim),
+                }
+                .into());
+            }
+            let relative_to = (k == "recovery.switch_at")
+                .then_some(offset_index)
+                .flatten();
+            let (lo, hi) = match relative_to {
+                // Travel from the piston's start, relative to the config's own offset.
+                Some(_) => (
+                    b.lo - base.machine.coordinate_offset_m,
+                    b.hi - base.machine.coordinate_offset_m,
+                ),
+                None => (b.lo, b.hi),
+            };
+            params.push(FitParam {
+                key: k.clone(),
+                lo,
+                hi,
+                relative_to,
+            });
+        }
+        let mut plant = base.clone();
+        plant.design = None;
+        plant.economics = None;
+        plant.calibration = None;
+        Ok(Problem {
+            base: plant,
+            data,
+            params,
+            means: data.rows.iter().map(Row::mean_m).collect(),
+            sim,
+            simulations: AtomicUsize::new(0),
+        })
+    }
+
+    fn lower(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.lo).collect()
+    }
+
+    fn upper(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.hi).collect()
+    }
+
+    /// Starting points: the config's values (clamped into the box), then the best points of
+    /// a Halton sample of the box, screened in parallel: from a point where some row does not
+    /// stop, the first steps mostly leap to any stopping point at all, often a poor one.
+    fn starting_points(&self, opts: &CalibrationOptions) -> Result<Vec<Vec<f64>>, InverseError> {
+        let (lower, upper) = (self.lower(), self.upper());
+        let config_values: Vec<f64> = self
+            .params
+            .iter()
+            .map(|fp| self.base.get_si(&fp.key))
+            .collect::<Result<_, _>>()?;
+        let first: Vec<f64> = self
+            .internal(&config_values)
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v.clamp(lower[i], upper[i]))
+            .collect();
+        let mut starts = vec![first];
+        if opts.starts > 1 {
+            let n = self.params.len();
+            let pool: Vec<Vec<f64>> = (1..=opts.screen.max(opts.starts - 1))
+                .map(|s| {
+                    (0..n)
+                        .map(|i| {
+                            lower[i] + halton(s, PRIMES[i % PRIMES.len()]) * (upper[i] - lower[i])
+                        })
+                        .collect()
+                })
+                .collect();
+            let costs: Vec<f64> = pool
+                .par_iter()
+                .map(|u| {
+                    self.residuals(u)
+                        .map(|r| r.iter().map(|v| v * v).sum::<f64>())
+                })
+                .collect::<Result<_, _>>()?;
+            let mut order: Vec<usize> = (0..pool.len()).collect();
+            order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
+            starts.extend(order.iter().take(opts.starts - 1).map(|&i| pool[i].clone()));
+        }
+        Ok(starts)
+    }
+
+    /// Every row's settings must be acceptable on their own (named errors before any work).
+    fn check_row_settings(&self) -> Result<(), InverseError> {
+        for row in &self.data.rows {
+            let mut p = self.base.clone();
+            for (k, v) in &row.settings {
+                p.set_si(k, *v)
+                    .map_err(|e| CalibrationError::BadRowSetting {
+                        line: row.line,
+                        key: k.clone(),
+                        error: e.to_string(),
+                    })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The trust-region solver from every start, in parallel, results in start order.
+    fn solve(
+        &self,
+        starts: &[Vec<f64>],
+        opts: &CalibrationOptions,
+    ) -> Result<Vec<Result<lsq::Solution, LsqError>>, InverseError> {
+        let ls = LeastSquares::new(
+            |u: &[f64]| self.residuals(u).map_err(Box::new),
+            self.lower(),
+            self.upper(),
+        )?;
+        let (ftol, xtol, gtol) = opts.tolerances;
+        let solver = TrustRegionSolver::new()
+            .with_max_iterations(opts.max_iterations)?
+            .with_tolerances(ftol, xtol, gtol)?
+            .with_fd_step(opts.fd_step)?
+            .with_fd_scheme(FdScheme::Forward);
+        Ok(starts.par_iter().map(|x0| solver.solve(&ls, x0)).collect())
+    }
+
+    /// Where each start went, for the report.
+    fn start_results(
+        &self,
+        starts: &[Vec<f64>],
+        solutions: &[Result<lsq::Solution, LsqError>],
+    ) -> Vec<StartResult> {
+        let m = self.means.len();
+        let key_values = |u: &[f64]| KeyMap(self.values(u));
+        starts
+            .iter()
+            .zip(solutions)
+            .map(|(x0, sol)| match sol {
+                Ok(s) => StartResult {
+                    start: key_values(x0),
+                    end: Some(key_values(&s.x)),
+                    rms_m: Some(rms_of_cost(s.cost, m)),
+                    termination: Some(s.termination.reason().to_string()),
+                    iterations: s.iterations,
+                    all_stop: all_stop(s),
+                    error: None,
+                },
+                Err(e) => StartResult {
+                    start: key_values(x0),
+                    end: None,
+                    rms_m: None,
+                    termination: None,
+                    iterations: 0,
+                    all_stop: false,
+                    error: Some(e.to_string()),
+                },
+            })
+            .collect()
+    }
+
+    /// The final point, checked row by row: every row must stop there.
+    fn final_rows(&self, u: &[f64]) -> Result<Vec<RowFit>, InverseError> {
+        self.data
+            .rows
+            .iter()
+            .zip(self.evaluate(u)?)
+            .map(|(row, e)| match e {
+                RowEval::Stopped { x_m, holds } => Ok(RowFit {
+                    line: row.line,
+                    settings: KeyMap(row.settings.clone()),
+                    x_mean_m: row.mean_m(),
+                    x_model_m: x_m,
+                    residual_m: x_m - row.mean_m(),
+                    holds,
+                }),
+                RowEval::NotStopped { what, advice, .. } => Err(CalibrationError::RowNotStopped {
+                    line: row.line,
+                    settings: describe_settings(row),
+                    what,
+                    advice,
+                }
+                .into()),
+            })
+            .collect()
+    }
+
+    /// Standard errors and correlations of the keys at the best point.
+    ///
+    /// The solver's Jacobian is in internal coordinates: J_v = J_u A⁻¹ with v = A u (A = I
+    /// plus the offset column of a relative switch), i.e. ∂r/∂offset|switch fixed =
+    /// ∂r/∂u_offset - ∂r/∂u_travel. Columns are scaled by each value's magnitude (its box width
+    /// when it is 0), so that the conditioning and the near-singular verdict do not depend on
+    /// the units (N against m).
+    fn statistics(
+        &self,
+        best: &lsq::Solution,
+        bounds: &[Bounds],
+    ) -> Result<Statistics, InverseError> {
+        let mut jac = best.jacobian.clone();
+        for (i, fp) in self.params.iter().enumerate() {
+            if let Some(j) = fp.relative_to {
+                for row in jac.iter_mut() {
+                    row[j] -= row[i];
+                }
+            }
+        }
+        let values = self.values(&best.x);
+        let scale: Vec<f64> = values
+            .iter()
+            .zip(bounds)
+            .map(|((_, v), b)| {
+                if v.abs() > 0.0 {
+                    v.abs()
+                } else if b.hi > b.lo {
+                    b.hi - b.lo
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        for row in jac.iter_mut() {
+            for (j, c) in row.iter_mut().zip(&scale) {
+                *j *= c;
+            }
+        }
+        let cov = lsq::covariance(&jac, &best.residuals, self.params.len())?;
+        let keys: Vec<&String> = self.params.iter().map(|fp| &fp.key).collect();
+        let std_error = KeyMap(
+            keys.iter()
+                .enumerate()
+                .map(|(i, k)| {
+                    let se = cov.std_errors.as_ref().map(|s| s[i] * scale[i]);
+                    ((*k).clone(), se)
+                })
+                .collect(),
+        );
+        let correlation = KeyMap(
+            keys.iter()
+                .enumerate()
+                .map(|(a, ka)| {
+                    let row = keys
+                        .iter()
+                        .enumerate()
+                        .map(|(b, kb)| ((*kb).clone(), cov.correlation[a][b]))
+                        .collect();
+                    ((*ka).clone(), KeyMap(row))
+                })
+                .collect(),
+        );
+        Ok(Statistics {
+            values,
+            cov,
+            std_error,
+            correlation,
+        })
+    }
+
+    /// The distinct RMS levels the starts reached (whose rows all stop), and the keys that
+    /// differ between the starts at the best level: a valley the data do not pin down.
+    fn levels(
+        &self,
+        solutions: &[Result<lsq::Solution, LsqError>],
+        best: &lsq::Solution,
+        bounds: &[Bounds],
+    ) -> Levels {
+        let m = self.means.len();
+        let mut order: Vec<(usize, &lsq::Solution)> = solutions
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.as_ref().ok().filter(|s| all_stop(s)).map(|s| (i, s)))
+            .collect();
+        order.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
+        let mut minima: Vec<f64> = Vec::new();
+        for (_, s) in &order {
+            let rms = rms_of_cost(s.cost, m);
+            if !minima.iter().any(|r| (r - rms).abs() <= 1e-4 * r + 1e-9) {
+                minima.push(rms);
+            }
+        }
+        let best_rms = rms_of_cost(best.cost, m);
+        let level: Vec<&lsq::Solution> = order
+            .iter()
+            .map(|(_, s)| *s)
+            .filter(|s| (rms_of_cost(s.cost, m) - best_rms).abs() <= 1e-4 * best_rms + 1e-9)
+            .collect();
+        let mut valley = Vec::new();
+        if level.len() > 1 {
+            for (i, fp) in self.params.iter().enumerate() {
+                let vals: Vec<f64> = level.iter().map(|s| self.values(&s.x)[i].1).collect();
+                let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
+                let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                if hi - lo > 1e-2 * (bounds[i].hi - bounds[i].lo) {
+                    let k = &fp.key;
+                    valley.push(format!("{k} from {} to {}", short(lo, k), short(hi, k)));
+                }
+            }
+        }
+        Levels {
+            minima,
+            at_best: level.len(),
+            valley,
+        }
+    }
+}
+
+/// What the calibration warns about: non-identifiability, strong correlations, values on a
+/// bound, the iteration limit, failed starts, several minima, a valley.
+struct Warnings<'a> {
+    keys: &'a [String],
+    stats: &'a Statistics,
+    at_bound: &'a [String],
+    best: &'a lsq::Solution,
+    opts: &'a CalibrationOptions,
+    starts: &'a [StartResult],
+    levels: &'a Levels,
+}
+
+impl Warnings<'_> {
+    fn collect(&self) -> Vec<String> {
+        let mut w = self.identifiability();
+        for k in self.at_bound {
+            w.push(format!(
+                "{k} ended on a bound of its box: the best value may lie outside it (widen \
+                 [calibration] \"{k}\" if that is physically possible); its standard error \
+                 describes the unconstrained linearisation only"
+            ));
+        }
+        if self.best.termination == Termination::MaxIterations {
+            w.push(format!(
+                "the best start stopped at the iteration limit ({}) before converging",
+                self.opts.max_iterations
+            ));
+        }
+        let failed = self.starts.iter().filter(|s| s.error.is_some()).count();
+        if failed > 0 {
+            w.push(format!(
+                "{failed} of {} starting points failed",
+                self.starts.len()
+            ));
+        }
+        let minima = &self.levels.minima;
+        if minima.len() > 1 {
+            w.push(format!(
+                "the starts reached {} distinct local minima (RMS {}); the best is reported",
+                minima.len(),
+                minima
+                    .iter()
+                    .map(|r| format!("{:.3} mm", r * 1e3))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        if !self.levels.valley.is_empty() {
+            w.push(format!(
+                "{} starts reach the best RMS with {}: the data do not pin these values down",
+                self.levels.at_best,
+                self.levels.valley.join(", ")
+            ));
+        }
+        w
+    }
+
+    /// A near-singular JᵀJ, correlations beyond 0.99 and standard errors above half a value.
+    fn identifiability(&self) -> Vec<String> {
+        let (keys, cov) = (self.keys, &self.stats.cov);
+        let mut w = Vec::new();
+        if cov.near_singular {
+            let weak: Vec<&str> = keys
+                .iter()
+                .zip(&cov.identifiable)
+                .filter(|(_, ok)| !**ok)
+                .map(|(k, _)| k.as_str())
+                .collect();
+            w.push(format!(
+                "JᵀJ is near-singular (condition number {:.2e}): the data do not determine {} \
+                 separately; their standard errors are not to be trusted. Fit fewer keys, fix \
+                 one at a known value, or add rows that move them differently",
+                cov.condition_number,
+                if weak.is_empty() {
+                    "every fitted key".to_string()
+                } else {
+                    weak.join(", ")
+                }
+            ));
+        }
+        for a in 0..keys.len() {
+            for b in a + 1..keys.len() {
+                let r = cov.correlation[a][b];
+                if r.abs() > 0.99 {
+                    w.push(format!(
+                        "{} and {} are correlated at {r:+.4}: the data mostly fix a combination \
+                         of the two",
+                        keys[a], keys[b]
+                    ));
+                }
+            }
+        }
+        for (k, v) in &self.stats.values {
+            if let Some(Some(se)) = self.stats.std_error.get(k) {
+                if *se > 0.5 * v.abs() {
+                    w.push(format!(
+                        "{k} is poorly determined: {} +- {}",
+                        short(*v, k),
+                        short(*se, k)
+                    ));
+                }
+            }
+        }
+        w
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,109 @@
+//! The README's figures cannot drift from what the commands print: every fenced block that
+//! follows a line `<!-- output of: recovol ARGS -->` is the output of that command, run here
+//! from the repository root and compared line by line. A README line ending in `...` matches
+//! any output line that starts with the text before it (for the figures that vary from run to
+//! run, such as times).
+
+use std::path::PathBuf;
+
+use assert_cmd::Command;
+
+const MARKER: &str = "<!-- output of: recovol ";
+
+/// One checked block: the command's arguments and the lines the README shows.
+struct Quoted {
+    line: usize,
+    args: Vec<String>,
+    lines: Vec<String>,
+}
+
+fn quoted_blocks(readme: &str) -> Vec<Quoted> {
+    let lines: Vec<&str> = readme.lines().collect();
+    let mut out = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        let Some(rest) = l.trim().strip_prefix(MARKER) else {
+            continue;
+        };
+        let args = rest
+            .strip_suffix("-->")
+            .unwrap_or_else(|| panic!("README line {}: marker not closed", i + 1))
+            .split_whitespace()
+            .map(str::to_string)
+            .collect();
+        let fence = lines[i + 1..]
+            .iter()
+            .position(|l| l.starts_with("```"))
+            .unwrap_or_else(|| panic!("README line {}: no block after the marker", i + 1));
+        let start = i + 1 + fence + 1;
+        let len = lines[start..]
+            .iter()
+            .position(|l| l.starts_with("```"))
+            .unwrap_or_else(|| panic!("README line {}: block not closed", start));
+        let block = lines[start..start + len]
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        out.push(Quoted {
+            line: i + 1,
+            args,
+            lines: block,
+        });
+    }
+    out
+}
+
+fn matches(quoted: &str, actual: &str) -> bool {
+    match quoted.strip_suffix("...") {
+        Some(prefix) => actual.trim_end().starts_with(prefix.trim_end()),
+        None => quoted.trim_end() == actual.trim_end(),
+    }
+}
+
+#[test]
+fn every_quoted_output_is_what_the_command_prints() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let blocks = quoted_blocks(&readme);
+    assert!(
+        blocks.len() >= 2,
+        "the README quotes {} command outputs; expected the main job's and the calibration's",
+        blocks.len()
+    );
+    for q in blocks {
+        let out = Command::cargo_bin("recovol")
+            .unwrap()
+            .current_dir(&root)
+            .args(&q.args)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let actual: Vec<&str> = stdout.lines().chain(stderr.lines()).collect();
+        assert!(
+            out.status.success(),
+            "README line {}: recovol {:?} failed: {stderr}",
+            q.line,
+            q.args
+        );
+        for (k, want) in q.lines.iter().enumerate() {
+            let got = actual.get(k).copied().unwrap_or("<no line>");
+            assert!(
+                matches(want, got),
+                "README line {} (recovol {}), output line {}:\n  README: {want}\n  prints: {got}\n\
+                 (the command printed:\n{stdout}{stderr})",
+                q.line,
+                q.args.join(" "),
+                k + 1
+            );
+        }
+        assert_eq!(
+            q.lines.len(),
+            actual.len(),
+            "README line {}: the README quotes {} lines, recovol {} prints {}",
+            q.line,
+            q.lines.len(),
+            q.args.join(" "),
+            actual.len()
+        );
+    }
+}
