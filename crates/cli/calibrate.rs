@@ -6,17 +6,17 @@
 //! values of the fitted (and `--set`) keys change, each in the unit the config wrote it in,
 //! with a trailing comment saying which data and command produced it, so the config's
 //! comments (the provenance of every other value) survive. The edited text is parsed again and
-//! checked against the calibrated parameters; if the simple line editor cannot place a value
-//! (a key written as an inline table, say), the config is written by
-//! `config::to_toml_string` instead, with a warning that the comments were lost.
+//! checked against the calibrated parameters; if the editor (`config::edit_values`, on
+//! `toml_edit`: dotted keys and inline tables too) cannot place a value, the config is written
+//! by `config::to_toml_string` instead, with a warning that the comments were lost.
 
 use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use recovol_inverse::calibrate::{apply_fitted, calibrate, Calibration, CalibrationOptions};
-use recovol_model::config::{self, key_dim};
-use recovol_model::units::{self, format_value, Dim};
+use recovol_model::config::{self, key_dim, CalibrationNote, Edit, NewValue};
+use recovol_model::units::{format_value, Dim};
 use recovol_model::Params;
 
 use crate::adequacy::load_data;
@@ -225,20 +225,26 @@ fn write_config(
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("cannot read {}", args.config.display()))?;
     let fit_list = args.fit.join(",");
-    let mut edits: Vec<(String, Edit)> = Vec::new();
+    let mut edits: Vec<Edit> = Vec::new();
     for (k, v) in overrides {
-        if key_dim(k).is_some() {
-            let si = params.get_si(k)?;
-            edits.push((k.clone(), Edit::Si(si, format!("set by --set {k}={v}"))));
-        } else {
-            edits.push((
-                k.clone(),
-                Edit::Raw(v.clone(), format!("set by --set {k}={v}")),
-            ));
-        }
+        let value = match key_dim(k) {
+            Some(_) => NewValue::Si(params.get_si(k)?),
+            None => NewValue::Raw(v.clone()),
+        };
+        let note = format!("set by --set {k}={v}");
+        edits.push(Edit {
+            key: k.clone(),
+            value,
+            note,
+        });
     }
+    let note = CalibrationNote {
+        data_file: args.data.display().to_string(),
+        fit: args.fit.clone(),
+        rms_m: Some(cal.rms_m),
+    };
     for (k, v) in &cal.fitted.0 {
-        let unit = written_unit(&text, k);
+        let unit = config::written_unit(&text, k);
         let se = cal
             .std_error
             .get(k)
@@ -251,15 +257,15 @@ fn write_config(
                 _ => format!(" +- {}", with_unit(s, k, 2)),
             })
             .unwrap_or_default();
-        let note = format!(
-            "calibrated{se}: recovol calibrate --data {} --fit {fit_list} (RMS {:.2} mm)",
-            args.data.display(),
-            cal.rms_m * 1e3
-        );
-        edits.retain(|(key, _)| key != k);
-        edits.push((k.clone(), Edit::Si(*v, note)));
+        edits.retain(|e| &e.key != k);
+        edits.push(Edit {
+            key: k.clone(),
+            value: NewValue::Si(*v),
+            note: note.render(&se),
+        });
     }
-    let edited = edit_config(&text, &edits, params.ambient.pressure_pa)
+    let edited = config::edit_values(&text, &edits, params.ambient.pressure_pa)
+        .ok()
         .filter(|t| matches_params(t, &expected));
     let bytes = match edited {
         Some(t) => t,
@@ -281,35 +287,6 @@ fn write_config(
     write_atomic(out, bytes.as_bytes())
 }
 
-/// The unit a config text writes `key` in, if it writes it as a string with a unit.
-fn written_unit(text: &str, key: &str) -> Option<units::Unit> {
-    let (table, leaf) = key.rsplit_once('.')?;
-    let mut current = String::new();
-    for line in text.lines() {
-        let t = line.trim();
-        if let Some(h) = t.strip_prefix('[') {
-            current = h.split(']').next()?.trim().to_string();
-        } else if current == table {
-            let Some(rest) = t.strip_prefix(leaf) else {
-                continue;
-            };
-            let Some(rest) = rest.trim_start().strip_prefix('=') else {
-                continue;
-            };
-            let inner = rest.trim_start().strip_prefix('"')?;
-            let inner = &inner[..inner.find('"')?];
-            return units::parse_parts(inner, dim_of(key)).ok().map(|(_, u)| u);
-        }
-    }
-    None
-}
-
-/// A value to write: SI (converted to the unit already in the text), or raw TOML text.
-enum Edit {
-    Si(f64, String),
-    Raw(String, String),
-}
-
 /// Whether `text` parses to the same numeric values (to 1e-6 relative) and modes as `p`.
 fn matches_params(text: &str, p: &Params) -> bool {
     let Ok(q) = config::parse_str(text, &[]) else {
@@ -328,112 +305,4 @@ fn matches_params(text: &str, p: &Params) -> bool {
         && p.heat.is_some() == q.heat.is_some()
         && p.design.is_some() == q.design.is_some()
         && p.calibration == q.calibration
-}
-
-/// The TOML text of an SI value in the unit `old` (the value as the config wrote it) uses.
-fn render(si: f64, old: Option<&str>, dim: Dim, ambient_pa: f64) -> String {
-    if let Some(old) = old {
-        if let Some(inner) = old.strip_prefix('"').and_then(|s| s.strip_suffix('"')) {
-            if let Ok((_, unit)) = units::parse_parts(inner, dim) {
-                let base = if unit.gauge { si - ambient_pa } else { si };
-                let v = (base - unit.offset) / unit.factor;
-                let name = unit.name;
-                return if name.is_empty() {
-                    sig(v, 7)
-                } else {
-                    format!("\"{} {name}\"", sig(v, 7))
-                };
-            }
-        }
-    }
-    match dim.si_unit() {
-        "" => sig(si, 7),
-        u => format!("\"{} {u}\"", sig(si, 7)),
-    }
-}
-
-/// Edit `key = value` lines of `text`: replace the value (keeping its unit) and put `note` in
-/// a trailing comment; insert a line after the table header when the key is absent, or a new
-/// table at the end. None when a key cannot be placed this way.
-fn edit_config(text: &str, edits: &[(String, Edit)], ambient_pa: f64) -> Option<String> {
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    for (key, edit) in edits {
-        let (table, leaf) = key.rsplit_once('.')?;
-        if key.contains('"') || leaf.is_empty() {
-            return None;
-        }
-        let mut current = String::new();
-        let mut header = None;
-        let mut found = None;
-        for (i, line) in lines.iter().enumerate() {
-            let t = line.trim();
-            if t.starts_with("[[") {
-                current.clear();
-            } else if let Some(h) = t.strip_prefix('[') {
-                let name = h.split(']').next()?.trim();
-                current = name.split('.').map(str::trim).collect::<Vec<_>>().join(".");
-                if current == table {
-                    header = Some(i);
-                }
-            } else if current == table {
-                if let Some(rest) = t.strip_prefix(leaf) {
-                    if rest.trim_start().starts_with('=') {
-                        found = Some(i);
-                        break;
-                    }
-                }
-            }
-        }
-        let (value_of, note) = match edit {
-            Edit::Si(v, note) => (Some(*v), note),
-            Edit::Raw(_, note) => (None, note),
-        };
-        let dim = key_dim(key).unwrap_or(Dim::Dimensionless);
-        let raw_text = |old: Option<&str>| match edit {
-            Edit::Si(..) => render(value_of.unwrap_or(f64::NAN), old, dim, ambient_pa),
-            Edit::Raw(v, _) => {
-                let t = v.trim();
-                if t.parse::<f64>().is_ok()
-                    || matches!(t, "true" | "false")
-                    || t.starts_with('"')
-                    || t.starts_with('[')
-                {
-                    v.clone()
-                } else {
-                    format!("\"{v}\"")
-                }
-            }
-        };
-        match found {
-            Some(i) => {
-                let line = &lines[i];
-                let indent: String = line.chars().take_while(|c| c.is_whitespace()).collect();
-                let after_eq = line.split_once('=')?.1.trim_start();
-                let old = if let Some(s) = after_eq.strip_prefix('"') {
-                    let end = s.find('"')?;
-                    format!("\"{}\"", &s[..end])
-                } else {
-                    after_eq
-                        .split(|c: char| c.is_whitespace() || c == '#')
-                        .next()?
-                        .to_string()
-                };
-                lines[i] = format!("{indent}{leaf} = {}  # {note}", raw_text(Some(&old)));
-            }
-            None => {
-                let new = format!("{leaf} = {}  # {note}", raw_text(None));
-                match header {
-                    Some(h) => lines.insert(h + 1, new),
-                    None => {
-                        lines.push(String::new());
-                        lines.push(format!("[{table}]"));
-                        lines.push(new);
-                    }
-                }
-            }
-        }
-    }
-    let mut out = lines.join("\n");
-    out.push('\n');
-    Some(out)
 }

@@ -32,7 +32,7 @@ use recovol_inverse::adequacy::{adequacy_test, AdequacyReport};
 use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload, StopCoordinates};
 use recovol_inverse::measurements;
 use recovol_inverse::InverseError;
-use recovol_model::config::{key_dim, param_keys};
+use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::orifice::{anr_density, Orifice};
 use recovol_model::{simulate, ModelError, Outcome, Params, Sample, SimOptions, SimResult};
 
@@ -1154,107 +1154,6 @@ fn robustness(at_design: &Params, design: &DesignResult, payload: Payload) -> Ro
 // ------------------------------------------------------------------------------------------
 // Provenance
 
-/// One `key = value` line of the config with its comments.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConfigLine {
-    pub key: String,
-    pub text: String,
-    /// The comment lines directly above it, joined; for a key right below another (no blank
-    /// line, no comment of its own), that key's comment when it marks a source (PAPER, ...).
-    pub above: String,
-    /// `above` was taken from the key before.
-    pub inherited: bool,
-    /// The comment after the value on the same line.
-    pub trailing: String,
-}
-
-/// Split off a trailing `# comment` outside of quotes.
-fn split_comment(s: &str) -> (&str, &str) {
-    let mut quote: Option<char> = None;
-    for (i, c) in s.char_indices() {
-        match quote {
-            Some(q) if c == q => quote = None,
-            Some(_) => {}
-            None if c == '"' || c == '\'' => quote = Some(c),
-            None if c == '#' => return (s[..i].trim_end(), s[i + 1..].trim()),
-            None => {}
-        }
-    }
-    (s.trim_end(), "")
-}
-
-/// The config's `key = value` lines (full dotted keys) with the comments around them, and its
-/// opening comment block.
-pub fn config_lines(text: &str) -> (Vec<String>, Vec<ConfigLine>) {
-    let mut preamble = Vec::new();
-    let mut in_preamble = true;
-    let mut table = String::new();
-    let mut above: Vec<String> = Vec::new();
-    let mut out: Vec<ConfigLine> = Vec::new();
-    // The comment of the key just above, while no blank line or comment intervenes.
-    let mut group: Option<String> = None;
-    for line in text.lines() {
-        let t = line.trim();
-        if t.is_empty() {
-            if in_preamble && !preamble.is_empty() {
-                in_preamble = false;
-            }
-            above.clear();
-            group = None;
-            continue;
-        }
-        if let Some(c) = t.strip_prefix('#') {
-            let c = c.trim().to_string();
-            if in_preamble {
-                preamble.push(c);
-            } else {
-                above.push(c);
-            }
-            group = None;
-            continue;
-        }
-        in_preamble = false;
-        if let Some(h) = t.strip_prefix('[') {
-            let name = h.trim_start_matches('[').split(']').next().unwrap_or("");
-            table = name
-                .split('.')
-                .map(|s| s.trim().trim_matches('"'))
-                .collect::<Vec<_>>()
-                .join(".");
-            above.clear();
-            group = None;
-            continue;
-        }
-        if let Some((k, rest)) = t.split_once('=') {
-            let (value, trailing) = split_comment(rest.trim());
-            let k = k.trim().trim_matches('"');
-            let key = if table.is_empty() {
-                k.to_string()
-            } else {
-                format!("{table}.{k}")
-            };
-            let own = above.join(" ");
-            let marked = |c: &str| c.contains("PAPER") || c.contains("ENGINEERING ESTIMATE");
-            let (text_above, inherited) = match &group {
-                Some(g) if own.is_empty() && marked(g) => (g.clone(), true),
-                _ => (own.clone(), false),
-            };
-            if !own.is_empty() {
-                group = Some(own);
-            }
-            out.push(ConfigLine {
-                key,
-                text: value.to_string(),
-                above: text_above,
-                inherited,
-                trailing: trailing.to_string(),
-            });
-        }
-        above.clear();
-    }
-    (preamble, out)
-}
-
 const PLANT_TABLES: [&str; 9] = [
     "machine.",
     "cylinder.",
@@ -1267,25 +1166,6 @@ const PLANT_TABLES: [&str; 9] = [
     "solver.",
 ];
 
-/// Parsed from a note `calibrated +- SE: recovol calibrate --data FILE --fit K1,K2 (RMS X mm)`.
-fn calibration_note(note: &str) -> Option<(String, Vec<String>, Option<f64>)> {
-    let i = note.find("--data ")?;
-    let rest = &note[i + "--data ".len()..];
-    let (data, rest) = rest.split_once(" --fit ")?;
-    let fit_end = rest.find(" (").unwrap_or(rest.len());
-    let fit = rest[..fit_end]
-        .split(',')
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .collect();
-    let rms = rest
-        .find("(RMS ")
-        .and_then(|j| rest[j + 5..].split_whitespace().next())
-        .and_then(|s| s.parse::<f64>().ok())
-        .map(|mm| mm * 1e-3);
-    Some((data.trim().to_string(), fit, rms))
-}
-
 fn provenance(
     params: &Params,
     text: &str,
@@ -1293,9 +1173,13 @@ fn provenance(
     override_keys: &[String],
     alpha: f64,
 ) -> Provenance {
-    let (preamble, lines) = config_lines(text);
+    // The comments around each key, as `recovol calibrate --write-config` keeps them.
+    let Comments {
+        preamble,
+        keys: lines,
+    } = key_comments(text);
     let mut entries = Vec::new();
-    let mut notes: Option<(String, Vec<String>, Option<f64>)> = None;
+    let mut notes: Option<CalibrationNote> = None;
     let mut calibrated_keys = Vec::new();
     for l in &lines {
         if !PLANT_TABLES.iter().any(|t| l.key.starts_with(t)) {
@@ -1310,7 +1194,7 @@ fn provenance(
         {
             calibrated_keys.push(l.key.clone());
             if notes.is_none() {
-                notes = calibration_note(&l.trailing);
+                notes = CalibrationNote::parse(&l.trailing);
             }
             "calibrated"
         } else if override_keys.iter().any(|k| k == &l.key) {
@@ -1346,7 +1230,7 @@ fn provenance(
             .chain(lines.iter().map(|l| format!("{} {}", l.above, l.trailing)));
         notes = all
             .filter(|c| c.contains("recovol calibrate"))
-            .find_map(|c| calibration_note(&c));
+            .find_map(|c| CalibrationNote::parse(&c));
     }
     for k in override_keys {
         if !entries.iter().any(|e| &e.key == k) && PLANT_TABLES.iter().any(|t| k.starts_with(t)) {
@@ -1371,13 +1255,13 @@ fn provenance(
                 .collect()
         })
         .unwrap_or_default();
-    let calibration = notes.map(|(data, fit, rms)| {
-        let fit = if fit.is_empty() {
+    let calibration = notes.map(|n| {
+        let fit = if n.fit.is_empty() {
             calibrated_keys.clone()
         } else {
-            fit
+            n.fit
         };
-        calibration_check(params, &data, fit, rms, config_dir, alpha)
+        calibration_check(params, &n.data_file, fit, n.rms_m, config_dir, alpha)
     });
     Provenance {
         status: if calibrated_keys.is_empty() {
@@ -1515,30 +1399,8 @@ mod tests {
     }
 
     #[test]
-    fn config_lines_keep_comments() {
-        let text =
-            "# Machine X: the test rig\n# second\n\n[machine]\n# PAPER: m\nmass = \"34 kg\"\n\
-                    dry_friction = \"61.5 N\"  # calibrated +- 3.2 N: recovol calibrate --data \
-                    d/t 2.csv --fit machine.dry_friction,recovery.switch_at (RMS 2.10 mm)\n\
-                    [lines.supply]\narea = \"1 # 2\" # a\n";
-        let (pre, lines) = config_lines(text);
-        assert_eq!(pre, vec!["Machine X: the test rig", "second"]);
-        assert_eq!(lines[0].key, "machine.mass");
-        assert_eq!(lines[0].above, "PAPER: m");
-        assert_eq!(lines[1].text, "\"61.5 N\"");
-        assert!(lines[1].trailing.starts_with("calibrated"));
-        assert_eq!(lines[2].key, "lines.supply.area");
-        assert_eq!(lines[2].text, "\"1 # 2\"");
-        assert_eq!(lines[2].trailing, "a");
-        let (_, g) =
-            config_lines("[l]\n# PAPER: both\narea = 1\nmu = 2\n\nk = 3\n# note\nq = 1\nr = 2\n");
-        assert!(g[1].inherited && g[1].above == "PAPER: both");
-        assert!(!g[2].inherited && g[2].above.is_empty());
-        assert!(!g[4].inherited && g[4].above.is_empty());
-        let (data, fit, rms) = calibration_note(&lines[1].trailing).unwrap();
-        assert_eq!(data, "d/t 2.csv");
-        assert_eq!(fit, vec!["machine.dry_friction", "recovery.switch_at"]);
-        assert!((rms.unwrap() - 2.1e-3).abs() < 1e-12);
+    fn machine_name_is_the_opening_comment() {
+        let text = "# Machine X: the test rig\n# second\n\n[machine]\nmass = \"34 kg\"\n";
         assert_eq!(machine_name(text, "f"), "Machine X: the test rig");
         assert_eq!(machine_name("[a]\n", "f"), "f");
     }

@@ -1,0 +1,97 @@
+//! TOML config -> validated [`Params`] (SI, pressures absolute).
+//!
+//! Every physical value is either a TOML number, taken as SI, or a string with a unit
+//! (`"32 mm"`, `"630 kPa"`, `"5 barg"`; see [`crate::units`]). `[ambient]` is read first, so a
+//! gauge pressure anywhere adds the ambient pressure of the same file.
+//!
+//! The pipeline: parse the text to a `toml::Table`, apply the `--set KEY=VALUE` overrides on
+//! that tree, then walk the one key table (`keys.rs`: name, unit, range, default, advice and
+//! `Params` field of every key) section by section: a key the table does not know is an error
+//! that names the key and its line; each value is converted to SI or takes its default. Then
+//! [`Params::validate`] checks the ranges (from the same table) and the relations between
+//! keys. [`Params::set_si`] (used by calibration and design optimisation) runs the same
+//! validation, [`to_toml_string`] writes the table back, and [`edit_values`] edits a config's
+//! own text (comments kept) with `toml_edit`.
+//!
+//! Keys (defaults in brackets):
+//!
+//! ```toml
+//! [machine]     # mass, dry_friction, viscous_friction, load_force [0], coordinate_offset [0]
+//! [cylinder]    # bore, rod, stroke, dead_volume_work, dead_volume_exhaust,
+//!               # initial_pressure_exhaust [ambient], rated_pressure ["10 barg"]
+//! [supply]      # pressure, temperature [ambient temperature]
+//! [ambient]     # pressure [101325 Pa], temperature [293.15 K]       (optional; absolute only)
+//! [lines.supply], [lines.exhaust], [lines.recovery] [= lines.exhaust]
+//!               # area + flow_coefficient (mu-f form), or
+//!               # sonic_conductance + critical_ratio + exponent [0.5] (ISO 6358)
+//! [recovery]    # volume, precharge, switch_at, precharge_source ["recovered" | "supply"],
+//!               # connection ["orifice" | "paper-eq8"], valve_delay [0]
+//! [gas]         # adiabatic_index [1.4], gas_constant [287.05]       (optional)
+//! [heat]        # coefficient, wall_temperature [ambient]           (optional: absent = adiabatic)
+//! [solver]      # rtol [1e-6], atol [1e-9], max_steps [100000], linear_band [1e-3],
+//!               # max_time [1000 s]                                  (optional)
+//! [design]      # target_x, tolerance, precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi]
+//! [design.limits] # peak_pressure, peak_deceleration, stroke_time, must_hold [false] (all optional)
+//! [economics]   # cycles_per_hour, specific_energy (kWh/Nm3), energy_price (per kWh),
+//!               # currency ["EUR"], hours_per_year [6000]            (optional)
+//! [calibration] # "machine.dry_friction" = ["0 N", "400 N"], ...   (optional, order kept)
+//! ```
+//!
+//! Positions (`switch_at`, `design.target_x`, the switch bounds) are machine coordinates:
+//! `machine.coordinate_offset` + piston displacement (0 at the start, `cylinder.stroke` at the end).
+
+mod edit;
+mod error;
+mod keys;
+mod overrides;
+mod parse;
+#[cfg(test)]
+mod tests;
+mod validate;
+mod write;
+
+use std::path::Path;
+
+use toml::Table;
+
+use crate::params::Params;
+use crate::units;
+
+pub use edit::{
+    edit_values, key_comments, written_unit, CalibrationNote, Comments, Edit, KeyComment, NewValue,
+};
+pub use error::{ConfigError, OutOfRange};
+pub use keys::{key_dim, param_keys};
+pub use overrides::parse_override;
+pub use write::to_toml_string;
+
+/// Read a config file, apply `--set` overrides, parse and validate.
+pub fn load(path: &Path, overrides: &[(String, String)]) -> Result<Params, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    parse_str(&text, overrides)
+}
+
+/// Parse a config text, apply `--set` overrides (`(key, value)` pairs), validate.
+pub fn parse_str(text: &str, overrides: &[(String, String)]) -> Result<Params, ConfigError> {
+    let mut tree: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ConfigError::Syntax {
+            message: e.to_string().trim_end().to_string(),
+        })?;
+    let mut overridden = Vec::new();
+    for (k, v) in overrides {
+        overridden.push(overrides::apply_override(&mut tree, k, v)?);
+    }
+    let mut ctx = parse::Ctx {
+        tree: &tree,
+        lines: parse::line_index(text),
+        overridden,
+        ambient_pa: units::STANDARD_ATMOSPHERE_PA,
+    };
+    let params = ctx.build()?;
+    params.validate().map_err(|e| ctx.enrich(e))?;
+    Ok(params)
+}

@@ -1,0 +1,886 @@
+//! Unit tests of the config module: parsing, defaults, overrides, validation and writing.
+
+use std::path::PathBuf;
+
+use super::*;
+use crate::orifice::Orifice;
+use crate::params::{Bounds, Connection, Gas, PrechargeSource, Solver};
+use crate::units::Dim;
+
+/// A small complete config; tests change it with `--set` overrides.
+const BASE: &str = r#"
+[machine]
+mass = "34 kg"
+dry_friction = "60 N"
+viscous_friction = "40 N s/m"
+
+[cylinder]
+bore = "32 mm"
+rod = "12 mm"
+stroke = "500 mm"
+dead_volume_work = "1.71e-4 m3"
+dead_volume_exhaust = "7.56e-5 m3"
+
+[supply]
+pressure = "630 kPa"
+temperature = "293.15 K"
+
+[lines.supply]
+area = "7.85e-5 m2"
+flow_coefficient = 0.24
+
+[lines.exhaust]
+area = "7.85e-5 m2"
+flow_coefficient = 0.35
+
+[recovery]
+volume = "42 cm3"
+precharge = "400 kPa"
+switch_at = "0.20 m"
+"#;
+
+fn sets(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
+}
+
+fn ok(pairs: &[(&str, &str)]) -> Params {
+    parse_str(BASE, &sets(pairs)).unwrap_or_else(|e| panic!("{pairs:?}: {e}"))
+}
+
+fn err(pairs: &[(&str, &str)]) -> ConfigError {
+    match parse_str(BASE, &sets(pairs)) {
+        Ok(_) => panic!("{pairs:?} was accepted"),
+        Err(e) => e,
+    }
+}
+
+fn err_text(text: &str) -> ConfigError {
+    match parse_str(text, &[]) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// The message contains every fragment.
+fn says(e: &ConfigError, fragments: &[&str]) {
+    let msg = e.to_string();
+    for f in fragments {
+        assert!(msg.contains(f), "message lacks `{f}`:\n{msg}");
+    }
+}
+
+fn out_of_range_on(e: &ConfigError, key: &str) {
+    match e {
+        ConfigError::OutOfRange(o) => assert_eq!(o.key, key, "{e}"),
+        other => panic!("expected OutOfRange on {key}, got: {other}"),
+    }
+    says(e, &[key, "allowed"]);
+}
+
+fn alur_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml")
+}
+
+#[test]
+fn base_parses_with_defaults() {
+    let p = ok(&[]);
+    assert_eq!(p.ambient.pressure_pa, 101_325.0);
+    assert_eq!(p.ambient.temperature_k, 293.15);
+    assert_eq!(p.cylinder.initial_pressure_exhaust_pa, 101_325.0);
+    assert_eq!(p.cylinder.rated_pressure_pa, 1e6 + 101_325.0);
+    assert_eq!(p.machine.load_force_n, 0.0);
+    assert_eq!(p.machine.coordinate_offset_m, 0.0);
+    assert_eq!(p.lines.recovery, p.lines.exhaust);
+    assert_eq!(p.recovery.precharge_source, PrechargeSource::Recovered);
+    assert_eq!(p.recovery.connection, Connection::Orifice);
+    assert_eq!(p.recovery.valve_delay_s, 0.0);
+    assert_eq!(p.gas, Gas::default());
+    assert_eq!(p.solver, Solver::default());
+    assert!(p.heat.is_none() && p.design.is_none());
+    assert!(p.economics.is_none() && p.calibration.is_none());
+}
+
+#[test]
+fn alur_1500_reference_values() {
+    let p = load(&alur_path(), &[]).unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+    assert_eq!(p.machine.mass_kg, 34.0);
+    assert!(close(p.cylinder.bore_m, 0.032));
+    assert!(close(p.cylinder.rod_m, 0.012));
+    assert!(close(p.cylinder.stroke_m, 0.6558));
+    assert!(close(p.cylinder.dead_volume_work_m3, 1.71e-4));
+    assert!(close(p.cylinder.dead_volume_exhaust_m3, 7.56e-5));
+    assert!(close(p.recovery.volume_m3, 4.2e-5));
+    assert!(close(p.supply.pressure_pa, 630_000.0));
+    assert!(close(p.recovery.precharge_pa, 400_000.0));
+    assert_eq!(
+        p.lines.supply,
+        Orifice::MuF {
+            area_m2: 7.85e-5,
+            flow_coefficient: 0.24
+        }
+    );
+    assert_eq!(
+        p.lines.exhaust,
+        Orifice::MuF {
+            area_m2: 7.85e-5,
+            flow_coefficient: 0.35
+        }
+    );
+    assert_eq!(p.lines.recovery, p.lines.exhaust);
+    // The Table 2 stops (0.37-0.46 m) lie within the stroke.
+    let (lo, hi) = p.stroke_span();
+    assert!(lo <= 0.37 && 0.4629 <= hi);
+}
+
+#[test]
+fn alur_1500_round_trip() {
+    let p = load(&alur_path(), &[]).unwrap();
+    let text = to_toml_string(&p);
+    let q = parse_str(&text, &[]).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(p, q);
+    // Every key reads back what it set, and set_si of the same value changes nothing.
+    let mut r = p.clone();
+    for key in param_keys() {
+        match p.get_si(key) {
+            Ok(v) => {
+                r.set_si(key, v).unwrap_or_else(|e| panic!("{key}: {e}"));
+                assert_eq!(r.get_si(key).unwrap(), v, "{key}");
+            }
+            Err(ConfigError::NotApplicable { .. }) => {}
+            Err(e) => panic!("{key}: {e}"),
+        }
+    }
+    assert_eq!(p, r);
+}
+
+#[test]
+fn full_round_trip_with_every_optional_table() {
+    let text = format!(
+        "{BASE}\n{}",
+        r#"
+[ambient]
+pressure = "95 kPa"
+temperature = "15 degC"
+
+[lines.recovery]
+sonic_conductance = "0.5 dm3/(s*bar)"
+critical_ratio = 0.3
+
+[heat]
+coefficient = "20 W/(m2 K)"
+
+[solver]
+rtol = 1e-6
+max_steps = 5000
+
+[design]
+target_x = "0.40 m"
+tolerance = "2 mm"
+precharge = ["1 barg", "6 barg"]
+volume = ["20 cm3", "200 cm3"]
+switch_at = ["0.1 m", "0.3 m"]
+
+[design.limits]
+peak_pressure = "12 bar"
+peak_deceleration = "5 g"
+must_hold = true
+
+[economics]
+cycles_per_hour = 600
+specific_energy = "0.12 kWh/Nm3"
+energy_price = 0.2
+
+[calibration]
+"recovery.switch_at" = ["0.1 m", "0.3 m"]
+"machine.dry_friction" = ["0 N", "400 N"]
+machine.viscous_friction = ["0 N s/m", "200 N s/m"]
+"#
+    );
+    let p = parse_str(&text, &[]).unwrap();
+    assert_eq!(p.ambient.temperature_k, 288.15);
+    // Gauge pressures are measured from this file's ambient.
+    let d = p.design.as_ref().unwrap();
+    assert_eq!(d.precharge_pa.lo, 195_000.0);
+    assert_eq!(
+        d.limits.peak_deceleration_m_s2,
+        Some(5.0 * units::STANDARD_GRAVITY)
+    );
+    assert!(d.limits.must_hold && d.limits.stroke_time_s.is_none());
+    assert_eq!(p.cylinder.rated_pressure_pa, 1e6 + 95_000.0);
+    assert_eq!(p.heat.as_ref().unwrap().wall_temperature_k, 288.15);
+    assert_eq!(
+        p.lines.recovery,
+        Orifice::Iso6358 {
+            sonic_conductance_m3_s_pa: 5e-9,
+            critical_ratio: 0.3,
+            exponent: 0.5
+        }
+    );
+    let e = p.economics.as_ref().unwrap();
+    assert_eq!((e.currency.as_str(), e.hours_per_year), ("EUR", 6000.0));
+    assert_eq!(e.specific_energy_kwh_nm3, 0.12);
+    // Calibration keeps the order as written (quoted and dotted keys alike).
+    let keys: Vec<&str> = p
+        .calibration
+        .as_ref()
+        .unwrap()
+        .bounds
+        .iter()
+        .map(|(k, _)| k.as_str())
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "recovery.switch_at",
+            "machine.dry_friction",
+            "machine.viscous_friction"
+        ]
+    );
+    assert_eq!(parse_str(&to_toml_string(&p), &[]).unwrap(), p);
+}
+
+// ---- units and types ----
+
+#[test]
+fn wrong_unit_names_key_and_allowed_units() {
+    let e = err(&[("recovery.precharge", "400 kPx")]);
+    assert!(matches!(e, ConfigError::Unit { .. }), "{e}");
+    says(&e, &["recovery.precharge", "400 kPx", "kPa", "barg"]);
+    let e = err(&[("recovery.volume", "42 kg")]);
+    says(&e, &["recovery.volume", "cm3"]);
+}
+
+#[test]
+fn missing_unit_in_a_string() {
+    let e = err(&[("machine.mass", "\"34\"")]);
+    says(&e, &["machine.mass", "no unit", "kg"]);
+}
+
+#[test]
+fn wrong_type() {
+    let e = err(&[("machine.mass", "true")]);
+    says(&e, &["machine.mass", "boolean"]);
+    let e = err(&[("recovery.precharge_source", "3")]);
+    says(&e, &["recovery.precharge_source", "string"]);
+    let e = parse_str(BASE, &design(&[("design.limits.must_hold", "yes")])).unwrap_err();
+    says(&e, &["design.limits.must_hold", "true or false"]);
+}
+
+#[test]
+fn nan_and_inf_rejected() {
+    for v in ["nan", "inf", "-inf", "\"1e999 kg\""] {
+        let e = err(&[("machine.mass", v)]);
+        says(&e, &["machine.mass", "finite"]);
+    }
+    // Through set_si too.
+    let mut p = ok(&[]);
+    let e = p.set_si("machine.dry_friction", f64::NAN).unwrap_err();
+    out_of_range_on(&e, "machine.dry_friction");
+    assert_eq!(
+        p,
+        ok(&[]),
+        "a refused set_si leaves the params as they were"
+    );
+}
+
+// ---- missing keys ----
+
+#[test]
+fn missing_required_key() {
+    let e = err_text(&BASE.replace("mass = \"34 kg\"\n", ""));
+    assert!(matches!(e, ConfigError::MissingKey { .. }), "{e}");
+    says(&e, &["machine.mass", "kg"]);
+    let e = err_text(&BASE.replace("switch_at = \"0.20 m\"\n", ""));
+    says(&e, &["recovery.switch_at"]);
+    let e = err_text(&BASE.replace("dead_volume_exhaust = \"7.56e-5 m3\"\n", ""));
+    says(&e, &["cylinder.dead_volume_exhaust"]);
+}
+
+#[test]
+fn missing_table() {
+    let text = BASE.replace("[machine]", "[machinery]");
+    let e = err_text(&text);
+    // The misspelt table is the first complaint.
+    says(&e, &["machinery", "line 2"]);
+    let cut = BASE.find("[recovery]").unwrap();
+    let e = err_text(&BASE[..cut]);
+    assert!(matches!(e, ConfigError::MissingKey { .. }), "{e}");
+    says(&e, &["recovery", "volume"]);
+    let cut = BASE.find("[lines.exhaust]").unwrap();
+    let end = BASE.find("[recovery]").unwrap();
+    let e = err_text(&format!("{}{}", &BASE[..cut], &BASE[end..]));
+    says(&e, &["lines.exhaust", "flow_coefficient"]);
+}
+
+// ---- unknown keys ----
+
+#[test]
+fn unknown_key_names_path_and_line() {
+    let text = BASE.replace("precharge = \"400 kPa\"", "presharge = \"400 kPa\"");
+    let e = err_text(&text);
+    assert!(matches!(e, ConfigError::UnknownKey { .. }), "{e}");
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("presharge"))
+        .unwrap()
+        + 1;
+    says(
+        &e,
+        &["recovery.presharge", &format!("line {line}"), "precharge"],
+    );
+}
+
+#[test]
+fn unknown_key_in_nested_and_top_level_tables() {
+    let text = BASE.replace("flow_coefficient = 0.24", "flow_coefficent = 0.24");
+    says(&err_text(&text), &["lines.supply.flow_coefficent", "line"]);
+    let e = err_text(&format!("{BASE}\n[lines.vent]\narea = 1e-5\n"));
+    says(&e, &["lines.vent", "line"]);
+    let e = err_text(&format!("{BASE}\n[extras]\nx = 1\n"));
+    says(&e, &["`extras`", "machine", "check the spelling"]);
+    let e = err_text(&format!("{BASE}\n[design.limits]\npeak = 1\n"));
+    // [design] without its keys: either the unknown key or a missing key is reported,
+    // and the unknown one comes first.
+    says(&e, &["design.limits.peak"]);
+}
+
+#[test]
+fn unknown_key_via_override() {
+    let e = err(&[("recovery.presharge", "400kPa")]);
+    assert!(matches!(e, ConfigError::UnknownKey { .. }), "{e}");
+    says(&e, &["recovery.presharge", "--set"]);
+    let e = err(&[("nonsense.key", "1")]);
+    says(&e, &["nonsense", "--set"]);
+}
+
+// ---- sizes, signs, ranges ----
+
+#[test]
+fn sizes_must_be_positive() {
+    for (key, v) in [
+        ("machine.mass", "0"),
+        ("machine.mass", "-1 kg"),
+        ("cylinder.bore", "0 mm"),
+        ("cylinder.stroke", "-0.5 m"),
+        ("recovery.volume", "0 cm3"),
+        ("lines.supply.area", "0 mm2"),
+        ("lines.exhaust.area", "-1 mm2"),
+    ] {
+        let e = err(&[(key, v)]);
+        out_of_range_on(&e, key);
+        // Positive, with a plausibility ceiling for some keys: "> 0" or "(0, ...".
+        let msg = e.to_string();
+        assert!(
+            msg.contains(v) && (msg.contains("> 0") || msg.contains("(0, ")),
+            "{msg}"
+        );
+    }
+}
+
+#[test]
+fn zero_dead_volume_is_refused_with_advice() {
+    for key in ["cylinder.dead_volume_work", "cylinder.dead_volume_exhaust"] {
+        let e = err(&[(key, "0 cm3")]);
+        out_of_range_on(&e, key);
+        says(&e, &["vanish", "cm3"]);
+    }
+}
+
+/// Absurd sizes are refused, not simulated (found by the bad-input corpus: a 1e300 m
+/// stroke ran and "stopped").
+#[test]
+fn absurd_sizes_are_refused() {
+    for (key, v) in [
+        ("cylinder.stroke", "1e300"),
+        ("cylinder.bore", "3 m"),
+        ("machine.mass", "1e9 kg"),
+        ("recovery.volume", "20 m3"),
+        ("cylinder.dead_volume_work", "2 m3"),
+        ("machine.dry_friction", "1e7 N"),
+    ] {
+        let e = err(&[(key, v)]);
+        out_of_range_on(&e, key);
+    }
+}
+
+#[test]
+fn friction_non_negative() {
+    for key in ["machine.dry_friction", "machine.viscous_friction"] {
+        let e = err(&[(key, "-1")]);
+        out_of_range_on(&e, key);
+        says(&e, &["[0, "]);
+    }
+    ok(&[
+        ("machine.dry_friction", "0"),
+        ("machine.viscous_friction", "0"),
+    ]);
+}
+
+#[test]
+fn pressures_at_most_rated() {
+    for key in [
+        "supply.pressure",
+        "recovery.precharge",
+        "cylinder.initial_pressure_exhaust",
+    ] {
+        let e = err(&[(key, "12 barg")]);
+        out_of_range_on(&e, key);
+        says(&e, &["12 barg", "cylinder.rated_pressure", "1101325 Pa"]);
+    }
+    // Raising the rating lets them through.
+    ok(&[
+        ("cylinder.rated_pressure", "16 barg"),
+        ("supply.pressure", "12 barg"),
+    ]);
+}
+
+#[test]
+fn pressures_positive_absolute() {
+    let e = err(&[("recovery.precharge", "-2 barg")]);
+    out_of_range_on(&e, "recovery.precharge");
+    says(&e, &["-2 barg", "> 0 Pa", "absolute"]);
+    let e = err(&[("supply.pressure", "0")]);
+    out_of_range_on(&e, "supply.pressure");
+    let e = err(&[("ambient.pressure", "1 barg")]);
+    says(&e, &["ambient.pressure", "absolute"]);
+}
+
+#[test]
+fn rod_smaller_than_bore() {
+    let e = err(&[("cylinder.rod", "32 mm")]);
+    out_of_range_on(&e, "cylinder.rod");
+    says(&e, &["\"32 mm\"", "cylinder.bore = 0.032 m"]);
+    let e = err(&[("cylinder.rod", "-1 mm")]);
+    out_of_range_on(&e, "cylinder.rod");
+    ok(&[("cylinder.rod", "0")]);
+}
+
+#[test]
+fn line_coefficients() {
+    for v in ["0", "1.5", "-0.1"] {
+        let e = err(&[("lines.supply.flow_coefficient", v)]);
+        out_of_range_on(&e, "lines.supply.flow_coefficient");
+        says(&e, &["(0, 1]"]);
+    }
+    ok(&[("lines.supply.flow_coefficient", "1")]);
+    let iso = |b: &str, m: &str| {
+        let text = format!(
+                "{BASE}\n[lines.recovery]\nsonic_conductance = \"0.5 l/(s*bar)\"\ncritical_ratio = {b}\nexponent = {m}\n"
+            );
+        parse_str(&text, &[])
+    };
+    assert!(iso("0", "0.5").is_ok());
+    let e = iso("1", "0.5").unwrap_err();
+    out_of_range_on(&e, "lines.recovery.critical_ratio");
+    says(&e, &["[0, 1)"]);
+    let e = iso("0.3", "0").unwrap_err();
+    out_of_range_on(&e, "lines.recovery.exponent");
+    let e = err(&[
+        ("lines.recovery.sonic_conductance", "0 dm3/(s*bar)"),
+        ("lines.recovery.critical_ratio", "0.3"),
+    ]);
+    out_of_range_on(&e, "lines.recovery.sonic_conductance");
+}
+
+#[test]
+fn line_forms_exclusive_and_complete() {
+    let e = err(&[("lines.supply.sonic_conductance", "0.5 l/(s*bar)")]);
+    says(&e, &["lines.supply", "not both"]);
+    let e = err(&[("lines.recovery.critical_ratio", "0.3")]);
+    assert!(matches!(e, ConfigError::MissingKey { .. }), "{e}");
+    says(&e, &["lines.recovery.sonic_conductance"]);
+    let e = err_text(&BASE.replace("flow_coefficient = 0.24\n", ""));
+    says(&e, &["lines.supply.flow_coefficient"]);
+}
+
+#[test]
+fn switch_at_within_stroke_in_machine_coordinates() {
+    let e = err(&[("recovery.switch_at", "0.6 m")]);
+    out_of_range_on(&e, "recovery.switch_at");
+    says(&e, &["[0, 0.5] m"]);
+    // With an offset the stroke spans [offset, offset + stroke].
+    ok(&[
+        ("machine.coordinate_offset", "0.3 m"),
+        ("recovery.switch_at", "0.6 m"),
+    ]);
+    let e = err(&[("machine.coordinate_offset", "0.3 m")]);
+    out_of_range_on(&e, "recovery.switch_at");
+    says(&e, &["[0.3, 0.8] m"]);
+}
+
+#[test]
+fn supply_precharge_needs_supply_pressure() {
+    let e = err(&[
+        ("recovery.precharge_source", "supply"),
+        ("recovery.precharge", "700 kPa"),
+    ]);
+    out_of_range_on(&e, "recovery.precharge");
+    says(&e, &["supply.pressure", "recovered"]);
+    ok(&[("recovery.precharge_source", "supply")]);
+    ok(&[("recovery.precharge", "700 kPa")]);
+}
+
+#[test]
+fn bad_choice_strings() {
+    let e = err(&[("recovery.precharge_source", "compressor")]);
+    says(
+        &e,
+        &["recovery.precharge_source", "\"recovered\"", "\"supply\""],
+    );
+    let e = err(&[("recovery.connection", "eq8")]);
+    says(&e, &["recovery.connection", "\"paper-eq8\""]);
+    let p = ok(&[("recovery.connection", "paper-eq8")]);
+    assert_eq!(p.recovery.connection, Connection::PaperEq8);
+}
+
+#[test]
+fn temperatures_positive() {
+    for key in [
+        "supply.temperature",
+        "ambient.temperature",
+        "heat.wall_temperature",
+    ] {
+        let mut pairs = vec![(key, "-300 degC")];
+        if key.starts_with("heat") {
+            pairs.push(("heat.coefficient", "10"));
+        }
+        let e = err(&pairs);
+        out_of_range_on(&e, key);
+        says(&e, &["-300 degC", "> 0 K"]);
+    }
+}
+
+#[test]
+fn gas_constants() {
+    for v in ["1", "2", "0.9"] {
+        let e = err(&[("gas.adiabatic_index", v)]);
+        out_of_range_on(&e, "gas.adiabatic_index");
+        says(&e, &["(1, 2)"]);
+    }
+    out_of_range_on(&err(&[("gas.gas_constant", "0")]), "gas.gas_constant");
+}
+
+#[test]
+fn heat_table() {
+    let e = err(&[("heat.wall_temperature", "300 K")]);
+    says(&e, &["heat.coefficient"]);
+    let p = ok(&[("heat.coefficient", "10 W/(m2*K)")]);
+    assert_eq!(p.heat.unwrap().coefficient_w_m2_k, 10.0);
+    let e = err(&[("heat.coefficient", "-1")]);
+    out_of_range_on(&e, "heat.coefficient");
+}
+
+#[test]
+fn solver_settings() {
+    for (key, v, range) in [
+        ("solver.rtol", "0", "(0, 0.1]"),
+        ("solver.rtol", "0.2", "(0, 0.1]"),
+        ("solver.atol", "0", "> 0"),
+        ("solver.linear_band", "0.1", "(0, 0.1)"),
+        ("solver.linear_band", "0", "(0, 0.1)"),
+        ("solver.max_steps", "0", ">= 1"),
+        ("solver.max_steps", "1.5", "whole number"),
+        ("solver.max_steps", "-3", "whole number"),
+        ("solver.max_time", "0 s", "> 0"),
+    ] {
+        let e = err(&[(key, v)]);
+        out_of_range_on(&e, key);
+        says(&e, &[range]);
+    }
+    let p = ok(&[("solver.max_steps", "10"), ("solver.rtol", "0.1")]);
+    assert_eq!(p.solver.max_steps, 10);
+}
+
+// ---- design ----
+
+fn design(extra: &[(&str, &str)]) -> Vec<(String, String)> {
+    let mut v = sets(&[
+        ("design.target_x", "0.40 m"),
+        ("design.tolerance", "2 mm"),
+        ("design.precharge", r#"["1 barg", "6 barg"]"#),
+        ("design.volume", r#"["20 cm3", "200 cm3"]"#),
+        ("design.switch_at", r#"["0.1 m", "0.3 m"]"#),
+    ]);
+    v.extend(sets(extra));
+    v
+}
+
+#[test]
+fn design_checks() {
+    let p = parse_str(BASE, &design(&[])).unwrap();
+    assert_eq!(p.design.unwrap().precharge_pa.hi, 701_325.0);
+    let e = parse_str(
+        BASE,
+        &design(&[("design.volume", r#"["200 cm3", "20 cm3"]"#)]),
+    )
+    .unwrap_err();
+    says(&e, &["design.volume", "lo <= hi", "200 cm3"]);
+    let e = parse_str(
+        BASE,
+        &design(&[("design.precharge", r#"["1 barg", "12 barg"]"#)]),
+    )
+    .unwrap_err();
+    assert!(matches!(e, ConfigError::Bound { .. }), "{e}");
+    says(
+        &e,
+        &[
+            "design.precharge",
+            "upper",
+            "12 barg",
+            "cylinder.rated_pressure",
+        ],
+    );
+    let e = parse_str(
+        BASE,
+        &design(&[("design.volume", r#"["0 cm3", "20 cm3"]"#)]),
+    )
+    .unwrap_err();
+    says(&e, &["design.volume", "lower", "(0, "]);
+    let e = parse_str(
+        BASE,
+        &design(&[("design.switch_at", r#"["0.1 m", "0.7 m"]"#)]),
+    )
+    .unwrap_err();
+    says(&e, &["design.switch_at", "upper", "0.7 m", "[0, 0.5] m"]);
+    let e = parse_str(BASE, &design(&[("design.target_x", "0.6 m")])).unwrap_err();
+    out_of_range_on(&e, "design.target_x");
+    says(&e, &["[0, 0.5] m"]);
+    let e = parse_str(BASE, &design(&[("design.tolerance", "0 mm")])).unwrap_err();
+    out_of_range_on(&e, "design.tolerance");
+    let e = parse_str(BASE, &design(&[("design.volume", r#"["20 cm3"]"#)])).unwrap_err();
+    says(&e, &["design.volume", "[lo, hi]"]);
+    let e = parse_str(BASE, &design(&[("design.limits.peak_pressure", "0 Pa")])).unwrap_err();
+    out_of_range_on(&e, "design.limits.peak_pressure");
+    let e = err(&[("design.target_x", "0.4 m")]);
+    assert!(matches!(e, ConfigError::MissingKey { .. }), "{e}");
+    says(&e, &["design.tolerance"]);
+}
+
+// ---- economics ----
+
+#[test]
+fn economics() {
+    let base = [
+        ("economics.cycles_per_hour", "600"),
+        ("economics.specific_energy", "0.12 kWh/Nm3"),
+        ("economics.energy_price", "0.2"),
+    ];
+    let p = ok(&base);
+    assert_eq!(p.economics.unwrap().specific_energy_kwh_nm3, 0.12);
+    let mut v = base.to_vec();
+    v[1].1 = "0.12";
+    assert_eq!(ok(&v).economics.unwrap().specific_energy_kwh_nm3, 0.12);
+    v.push(("economics.hours_per_year", "9000"));
+    out_of_range_on(&err(&v), "economics.hours_per_year");
+    let e = err(&base[..2]);
+    says(&e, &["economics.energy_price"]);
+    let mut v = base.to_vec();
+    v.push(("economics.currency", "\"USD\""));
+    assert_eq!(ok(&v).economics.unwrap().currency, "USD");
+}
+
+// ---- calibration ----
+
+#[test]
+fn calibration_checks() {
+    let p = ok(&[(
+        "calibration.\"machine.dry_friction\"",
+        r#"["0 N", "400 N"]"#,
+    )]);
+    assert_eq!(
+        p.calibration.unwrap().bounds,
+        vec![(
+            "machine.dry_friction".to_string(),
+            Bounds { lo: 0.0, hi: 400.0 }
+        )]
+    );
+    let e = err(&[("calibration.\"machine.dry_frict\"", r#"["0 N", "400 N"]"#)]);
+    assert!(matches!(e, ConfigError::UnknownKey { .. }), "{e}");
+    says(&e, &["machine.dry_frict", "parameter key"]);
+    let e = err(&[(
+        "calibration.\"machine.dry_friction\"",
+        r#"["400 N", "0 N"]"#,
+    )]);
+    says(&e, &["machine.dry_friction", "lo <= hi"]);
+    let e = err(&[(
+        "calibration.\"machine.dry_friction\"",
+        r#"["-10 N", "400 N"]"#,
+    )]);
+    assert!(matches!(e, ConfigError::Bound { .. }), "{e}");
+    says(&e, &["machine.dry_friction", "lower", "-10 N", "[0, "]);
+    let e = err(&[("calibration.\"machine.mass\"", r#"["30 kg", "40 m"]"#)]);
+    says(&e, &["machine.mass", "40 m"]);
+    // A key that does not apply to this config (mu-f line, ISO field).
+    let e = err(&[("calibration.\"lines.supply.critical_ratio\"", "[0.1, 0.5]")]);
+    assert!(matches!(e, ConfigError::NotApplicable { .. }), "{e}");
+    says(&e, &["lines.supply.critical_ratio", "mu-f"]);
+}
+
+#[test]
+fn calibration_bounds_not_checked_against_other_keys() {
+    // Switch bounds reach past the current stroke: calibrating the stroke may move it.
+    let mut p = ok(&[
+        (
+            "calibration.\"recovery.switch_at\"",
+            r#"["0.1 m", "0.45 m"]"#,
+        ),
+        ("calibration.\"cylinder.stroke\"", r#"["0.4 m", "0.6 m"]"#),
+    ]);
+    p.set_si("cylinder.stroke", 0.42).unwrap();
+    assert_eq!(p.cylinder.stroke_m, 0.42);
+}
+
+// ---- overrides ----
+
+#[test]
+fn parse_override_splits_at_first_equals() {
+    assert_eq!(
+        parse_override("recovery.precharge=400kPa").unwrap(),
+        ("recovery.precharge".to_string(), "400kPa".to_string())
+    );
+    assert_eq!(
+        parse_override(" a.b = x=y ").unwrap(),
+        ("a.b".to_string(), "x=y".to_string())
+    );
+    says(&parse_override("novalue").unwrap_err(), &["KEY=VALUE"]);
+    says(&parse_override("=3").unwrap_err(), &["empty"]);
+    says(&parse_override("a..b=3").unwrap_err(), &["empty segment"]);
+}
+
+#[test]
+fn override_values() {
+    // A unit string, a bare number (SI), a quoted TOML string.
+    assert_eq!(
+        ok(&[("recovery.precharge", "500kPa")])
+            .recovery
+            .precharge_pa,
+        5e5
+    );
+    assert_eq!(
+        ok(&[("recovery.precharge", "500000")])
+            .recovery
+            .precharge_pa,
+        5e5
+    );
+    assert_eq!(
+        ok(&[("recovery.precharge", "\"5 bar\"")])
+            .recovery
+            .precharge_pa,
+        5e5
+    );
+    assert_eq!(ok(&[("machine.mass", "40.5")]).machine.mass_kg, 40.5);
+    // A plain word for a choice.
+    let p = ok(&[("recovery.precharge_source", "supply")]);
+    assert_eq!(p.recovery.precharge_source, PrechargeSource::Supply);
+    // A path into a missing table creates it.
+    let p = ok(&[("heat.coefficient", "15")]);
+    assert_eq!(p.heat.unwrap().coefficient_w_m2_k, 15.0);
+    let p = ok(&[
+        ("lines.recovery.area", "1e-5"),
+        ("lines.recovery.flow_coefficient", "0.5"),
+    ]);
+    assert_ne!(p.lines.recovery, p.lines.exhaust);
+    // Ambient set from the command line shifts gauge values in the file.
+    let text = BASE.replace("\"400 kPa\"", "\"3 barg\"");
+    let p = parse_str(&text, &sets(&[("ambient.pressure", "90 kPa")])).unwrap();
+    assert_eq!(p.recovery.precharge_pa, 390_000.0);
+    // Through a value that is not a table.
+    let e = err(&[("machine.mass.unit", "kg")]);
+    assert!(matches!(e, ConfigError::BadOverride { .. }), "{e}");
+    says(&e, &["machine.mass", "not a table"]);
+    // Errors on an overridden value say so.
+    let e = err(&[("recovery.precharge", "2 MPa")]);
+    says(&e, &["recovery.precharge", "from --set", "2 MPa"]);
+}
+
+#[test]
+fn syntax_error_has_a_line() {
+    let e = err_text("[machine]\nmass = = 3\n");
+    assert!(matches!(e, ConfigError::Syntax { .. }), "{e}");
+    says(&e, &["line 2"]);
+}
+
+#[test]
+fn io_error_names_the_file() {
+    let e = load(Path::new("/nonexistent/recovol.toml"), &[]).unwrap_err();
+    assert!(matches!(e, ConfigError::Io { .. }), "{e}");
+    says(&e, &["/nonexistent/recovol.toml"]);
+}
+
+#[test]
+fn a_section_that_is_not_a_table() {
+    let e = err_text(&format!("gas = 3\n{BASE}"));
+    says(&e, &["gas", "must be a table"]);
+}
+
+// ---- set_si / get_si / key_dim ----
+
+#[test]
+fn set_si_validates_and_restores() {
+    let mut p = ok(&[]);
+    p.set_si("recovery.precharge", 7e5).unwrap();
+    assert_eq!(p.get_si("recovery.precharge").unwrap(), 7e5);
+    let before = p.clone();
+    let e = p.set_si("recovery.precharge", 2e6).unwrap_err();
+    out_of_range_on(&e, "recovery.precharge");
+    says(&e, &["2000000 Pa", "cylinder.rated_pressure"]);
+    assert_eq!(p, before);
+    let e = p.set_si("cylinder.bore", 0.01).unwrap_err();
+    out_of_range_on(&e, "cylinder.rod");
+    assert_eq!(p, before);
+    let e = p.set_si("recovery.presharge", 1.0).unwrap_err();
+    assert!(matches!(e, ConfigError::UnknownParam { .. }), "{e}");
+    says(&e, &["recovery.presharge"]);
+    let e = p.set_si("machine.precharge", 1.0).unwrap_err();
+    says(&e, &["did you mean recovery.precharge"]);
+    let e = p.set_si("heat.coefficient", 1.0).unwrap_err();
+    assert!(matches!(e, ConfigError::NotApplicable { .. }), "{e}");
+    let e = p.get_si("lines.supply.sonic_conductance").unwrap_err();
+    says(&e, &["mu-f"]);
+    p.set_si("solver.max_steps", 500.0).unwrap();
+    assert_eq!(p.solver.max_steps, 500);
+    assert!(p.set_si("solver.max_steps", 2.5).is_err());
+    assert_eq!(p.solver.max_steps, 500);
+}
+
+#[test]
+fn set_si_exhaust_line_carries_the_default_recovery_line() {
+    let mut p = ok(&[]);
+    p.set_si("lines.exhaust.flow_coefficient", 0.4).unwrap();
+    assert_eq!(p.get_si("lines.recovery.flow_coefficient").unwrap(), 0.4);
+    p.set_si("lines.recovery.flow_coefficient", 0.5).unwrap();
+    p.set_si("lines.exhaust.flow_coefficient", 0.3).unwrap();
+    assert_eq!(p.get_si("lines.recovery.flow_coefficient").unwrap(), 0.5);
+    // A refused exhaust value leaves the recovery line alone too.
+    let mut q = ok(&[]);
+    let before = q.clone();
+    assert!(q.set_si("lines.exhaust.flow_coefficient", 2.0).is_err());
+    assert_eq!(q, before);
+}
+
+#[test]
+fn key_dims() {
+    assert_eq!(key_dim("recovery.volume"), Some(Dim::Volume));
+    assert_eq!(key_dim("recovery.precharge"), Some(Dim::Pressure));
+    assert_eq!(key_dim("machine.mass"), Some(Dim::Mass));
+    assert_eq!(
+        key_dim("machine.viscous_friction"),
+        Some(Dim::ViscousFriction)
+    );
+    assert_eq!(
+        key_dim("lines.recovery.sonic_conductance"),
+        Some(Dim::SonicConductance)
+    );
+    assert_eq!(key_dim("recovery.precharge_source"), None);
+    assert_eq!(key_dim("x_stop_1"), None);
+    // Every key has a dimension and a unique name.
+    let keys = param_keys();
+    for (i, k) in keys.iter().enumerate() {
+        assert!(key_dim(k).is_some());
+        assert!(!keys[..i].contains(k), "{k} twice");
+    }
+}
