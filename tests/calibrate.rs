@@ -414,3 +414,63 @@ fn reference_calibration_on_table2() {
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(names.len(), 1);
 }
+
+/// `--write-config` edits a config whose line is an inline table and whose machine uses dotted
+/// keys (the old line editor fell back to a fresh SI config there): comments and units survive.
+#[test]
+fn write_config_edits_inline_tables_and_dotted_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let supply = "[lines.supply]\n# PAPER, Table 1, piston side (line 1): area of passes 7.85e-5 m2, flow coefficient 0.24.\narea = \"7.85e-5 m2\"\nflow_coefficient = 0.24\n";
+    assert!(text.contains(supply));
+    let inline =
+        "[lines]\nsupply = { area = \"78.5 mm2\", flow_coefficient = 0.24 }  # PAPER: line 1\n";
+    // `[machine]` is the first table: its keys become top-level dotted keys.
+    let (head, rest) = text.split_once("\n[machine]\n").unwrap();
+    let (machine, tail) = rest.split_once("\n[").unwrap();
+    let dotted: String = machine
+        .lines()
+        .map(|l| match l.is_empty() || l.starts_with('#') {
+            true => format!("{l}\n"),
+            false => format!("machine.{l}\n"),
+        })
+        .collect();
+    let text = format!("{head}\n{dotted}\n[{tail}").replace(supply, inline);
+    let config = write(dir.path(), "inline.toml", &text);
+    let out_cfg = dir.path().join("out.toml");
+    let out = recovol(&[
+        "calibrate",
+        config.to_str().unwrap(),
+        "--data",
+        TABLE2,
+        "--fit",
+        "machine.dry_friction",
+        "--set",
+        "lines.supply.area=80mm2",
+        "--write-config",
+        out_cfg.to_str().unwrap(),
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("could not edit"), "{stderr}");
+    let written = std::fs::read_to_string(&out_cfg).unwrap();
+    assert!(
+        written.contains(
+            "supply = { area = \"80.00000 mm2\", flow_coefficient = 0.24 }  \
+             # set by --set lines.supply.area=80mm2"
+        ),
+        "{written}"
+    );
+    let friction = written
+        .lines()
+        .find(|l| l.starts_with("machine.dry_friction = \""))
+        .unwrap_or_else(|| panic!("{written}"));
+    assert!(
+        friction.contains(" N\"  # calibrated +- ")
+            && friction.contains("--fit machine.dry_friction (RMS"),
+        "{friction}"
+    );
+    assert!(written.contains("machine.mass = \"34 kg\""), "{written}");
+    assert!(written.contains("# PAPER: \"piston diameter"), "{written}");
+}
