@@ -1,6 +1,6 @@
 //! Validated plant parameters, SI units throughout (pressures absolute).
 //!
-//! `config.rs` turns a TOML file (with unit strings) into these values; the plant in
+//! `config/` turns a TOML file (with unit strings) into these values; the plant in
 //! `plant.rs` reads only these. Field names carry their unit so a reader never guesses.
 
 use serde::Serialize;
