@@ -334,6 +334,37 @@ fn unknown_key_names_path_and_line() {
     );
 }
 
+/// The allowed keys are listed from the key table, in the words serde used for them.
+#[test]
+fn unknown_key_lists_the_allowed_keys() {
+    let e = err_text(&format!("{BASE}\n[ambient]\npressur = 1e5\n"));
+    assert_eq!(
+        e.to_string(),
+        "unknown key `ambient.pressur` (line 32): [ambient] takes the keys `pressure` or \
+         `temperature`; check the spelling"
+    );
+    let e = err_text(&BASE.replace("volume = \"42 cm3\"", "vol = \"42 cm3\""));
+    assert_eq!(
+        e.to_string(),
+        "unknown key `recovery.vol` (line 27): [recovery] takes the keys `volume`, \
+         `precharge`, `switch_at`, `precharge_source`, `connection`, `valve_delay`; check \
+         the spelling"
+    );
+    let e = err_text(&format!("{BASE}\n[design]\nlimit = 1\n"));
+    says(
+        &e,
+        &["`target_x`, `tolerance`, `precharge`, `volume`, `switch_at`, `limits`;"],
+    );
+    let e = err_text(&format!("{BASE}\n[extras]\n"));
+    says(
+        &e,
+        &[
+            "a config has the tables `machine`, `cylinder`, `supply`, `ambient`, `lines`, \
+           `recovery`, `gas`, `heat`, `solver`, `design`, `economics`, `calibration`; check",
+        ],
+    );
+}
+
 #[test]
 fn unknown_key_in_nested_and_top_level_tables() {
     let text = BASE.replace("flow_coefficient = 0.24", "flow_coefficent = 0.24");
