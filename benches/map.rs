@@ -1,23 +1,24 @@
 //! The design map of the reference machine (`configs/alur-1500.toml`): 50 x 50 points over
-//! precharge 100..700 kPa and volume 10..200 cm3 at the config's switching point, on 1 and 2
+//! precharge 101.325 (ambient)..700 kPa and volume 10..200 cm3 at the config's switching point, on 1 and 2
 //! threads (its parallel speed-up). Target: under 1.5 s on 2 threads, speed-up >= 1.7.
 
 use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use recovol_inverse::studies::map::MapStudy;
+use recovol_inverse::studies::GridAxis;
 use recovol_model::config;
-use recovol_report::map::{compute, GridAxis, MapSpec, SwitchMode};
 
 fn bench(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/alur-1500.toml");
     let params = config::load(&path, &[]).expect("reference config loads");
-    let spec = MapSpec {
-        precharge_pa: GridAxis::new("precharge", "Pa", 100e3, 700e3, 50).unwrap(),
-        volume_m3: GridAxis::new("volume", "m3", 10e-6, 200e-6, 50).unwrap(),
-        switch: SwitchMode::Config,
-    };
-    let m = compute(&params, &spec, None).expect("the map computes");
+    let study = MapStudy::new(
+        params,
+        GridAxis::new("precharge", "Pa", 101.325e3, 700e3, 50).unwrap(),
+        GridAxis::new("volume", "m3", 10e-6, 200e-6, 50).unwrap(),
+    );
+    let m = study.run(None).expect("the map computes");
     let counts: Vec<String> = m
         .outcome_counts()
         .iter()
@@ -33,7 +34,7 @@ fn bench(c: &mut Criterion) {
             .build()
             .unwrap();
         g.bench_function(format!("50x50_{threads}_threads"), |b| {
-            b.iter(|| pool.install(|| compute(black_box(&params), &spec, None).unwrap()))
+            b.iter(|| pool.install(|| black_box(&study).run(None).unwrap()))
         });
     }
     g.finish();

@@ -138,7 +138,7 @@ fn map_fixed_and_solved_switch() {
     let (_dir, csv) = tmp("map.csv");
     let grid = [
         "--precharge",
-        "100kPa..700kPa:4",
+        "101.325kPa..700kPa:4",
         "--volume",
         "20cm3..100cm3:3",
     ];

@@ -70,7 +70,7 @@ fn csv_and_json_have_every_grid_point_in_grid_order() {
     let grid = [
         REFERENCE,
         "--precharge",
-        "100kPa..700kPa:4",
+        "160kPa..700kPa:4",
         "--volume",
         "10cm3..200cm3:3",
         "--json",
@@ -82,7 +82,7 @@ fn csv_and_json_have_every_grid_point_in_grid_order() {
     assert_eq!(header, COLUMNS);
     assert_eq!(rows.len(), 12);
     let col = |name: &str| COLUMNS.iter().position(|c| *c == name).unwrap();
-    let pre = [100e3, 300e3, 500e3, 700e3];
+    let pre = [160e3, 340e3, 520e3, 700e3];
     let vol = [10e-6, 105e-6, 200e-6];
     for (k, row) in rows.iter().enumerate() {
         let (i, j) = (k / 3, k % 3);
@@ -207,8 +207,9 @@ fn solve_switch_puts_every_reachable_point_on_the_target() {
     for p in points {
         if p["outcome"] == "stopped" {
             stopped += 1;
+            // The switch solve's documented root tolerance: |x_stop - target| <= 1e-6 m.
             let x = p["x_stop_m"].as_f64().unwrap();
-            assert!((x - 0.42).abs() < 2e-3, "x_stop {x}");
+            assert!((x - 0.42).abs() <= 1e-6, "x_stop {x}");
             let sw = p["switch_at_m"].as_f64().unwrap();
             assert!((0.005..=0.25).contains(&sw), "switch {sw}");
             assert!(p["feasible"].is_boolean());
@@ -328,4 +329,106 @@ fn bad_input_exits_2_with_a_clear_message() {
         .assert()
         .code(2)
         .stderr(predicate::str::contains("--solve-switch"));
+}
+
+/// The reference config's `[design.limits]`: 10 barg, 0.5 g, 0.7 s.
+const PEAK_PRESSURE_PA: f64 = 10e5 + 101_325.0;
+const PEAK_DECELERATION_M_S2: f64 = 0.5 * 9.80665;
+const STROKE_TIME_S: f64 = 0.7;
+
+#[test]
+fn fixed_switch_points_are_feasible_only_when_they_stop_within_every_limit() {
+    let out = map(
+        &[
+            REFERENCE,
+            "--precharge",
+            "101.325kPa..700kPa:4",
+            "--volume",
+            "20cm3..100cm3:3",
+            "--json",
+        ],
+        None,
+    );
+    ok(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let points = v["points"].as_array().unwrap();
+    let mut broken = [0usize; 3];
+    let mut stopped_but_infeasible = 0;
+    for p in points {
+        let stopped = p["outcome"] == "stopped";
+        let pressure = p["peak_pressure_exhaust_pa"].as_f64().unwrap() > PEAK_PRESSURE_PA;
+        let decel = p["peak_deceleration_m_s2"].as_f64().unwrap() > PEAK_DECELERATION_M_S2;
+        let slow = p["stroke_time_s"]
+            .as_f64()
+            .is_none_or(|t| t > STROKE_TIME_S);
+        for (n, b) in broken.iter_mut().zip([pressure, decel, slow]) {
+            *n += usize::from(b);
+        }
+        let want = stopped && !pressure && !decel && !slow;
+        assert_eq!(p["feasible"], serde_json::Value::Bool(want), "{p}");
+        stopped_but_infeasible += usize::from(stopped && !want);
+    }
+    assert!(
+        stopped_but_infeasible > 0,
+        "the grid has a stop that breaks a limit"
+    );
+    let counts: Vec<(String, u64)> = v["limits_broken"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["limit"].as_str().unwrap().to_string(),
+                c["points"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let want: Vec<(String, u64)> = ["peak_pressure", "peak_deceleration", "stroke_time"]
+        .iter()
+        .zip(broken)
+        .map(|(l, n)| (l.to_string(), n as u64))
+        .collect();
+    assert_eq!(counts, want);
+}
+
+#[test]
+fn the_summary_counts_the_points_that_break_each_limit() {
+    recovol()
+        .args([
+            "map",
+            REFERENCE,
+            "--precharge",
+            "101.325kPa",
+            "--volume",
+            "20cm3",
+        ])
+        .assert()
+        .success()
+        // 0.726 s at this point: it stops, slower than the 0.7 s limit.
+        .stdout(predicate::str::contains(
+            "feasible (stopped, every limit met): 0 of 1 points",
+        ))
+        .stdout(predicate::str::contains(
+            "points breaking a limit: 0 peak_pressure, 0 peak_deceleration, 1 stroke_time",
+        ));
+}
+
+#[test]
+fn a_precharge_below_ambient_is_refused() {
+    recovol()
+        .args([
+            "map",
+            REFERENCE,
+            "--precharge",
+            "100kPa..700kPa:4",
+            "--volume",
+            "20cm3",
+        ])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--precharge 100 kPa"))
+        .stderr(predicate::str::contains("below the ambient pressure"))
+        .stderr(predicate::str::contains(
+            "allowed 101.325 kPa to 1101.325 kPa",
+        ));
 }

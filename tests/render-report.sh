@@ -2,21 +2,26 @@
 # Build the sign-off report of the reference machine and render it to PNG with headless
 # Chromium, to look at it as a reviewer would (clipped labels, unreadable axes).
 #
-#   tests/render-report.sh [OUT_DIR]        (default: target/report)
+#   tests/render-report.sh [OUT_DIR]        (default: $CARGO_TARGET_DIR/report, else target/report)
 #
 # Writes OUT_DIR/report.html, OUT_DIR/report.json and OUT_DIR/report.png (1240 px wide, the
 # page's full height). Needs chromium (Debian: apt-get install -y chromium). Extra arguments
 # after OUT_DIR go to `recovol report` (e.g. --payload 30kg..38kg).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out="${1:-target/report}"
+target_dir="${CARGO_TARGET_DIR:-target}"
+out="${1:-$target_dir/report}"
 shift || true
 mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 
 cargo build --release --quiet
+# The binary cargo built, wherever CARGO_TARGET_DIR puts it.
+bin="$(cargo build --release --message-format=json-render-diagnostics 2>/dev/null \
+    | sed -n 's/.*"executable":"\([^"]*recovol\)".*/\1/p' | tail -n 1)"
+bin="${bin:-$target_dir/release/recovol}"
 start=$(date +%s%N)
-./target/release/recovol report configs/alur-1500.toml --out "$out/report.html" \
+"$bin" report configs/alur-1500.toml --out "$out/report.html" \
     --json "$out/report.json" "$@"
 end=$(date +%s%N)
 echo "report built in $(( (end - start) / 1000000 )) ms"

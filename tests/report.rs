@@ -222,8 +222,30 @@ fn every_design_number_equals_optimize_json() {
         (number(&e["saved_cost_per_year"]) - kwh * number(&e["energy_price_per_kwh"])).abs()
             < 1e-6 * kwh
     );
-    // The plots' stroke is the design's.
-    assert_eq!(rep["traces"]["design_matches_result"], Value::Bool(true));
+    // The plots' stroke is the design's, checked against `optimize --json` itself: it switches
+    // where and when the design does and ends at the design's stop (the plotted run is
+    // integrated at a tighter tolerance: within 1e-6 m, the switch solve's root tolerance).
+    let t = &rep["traces"];
+    let samples = t["design"].as_array().unwrap();
+    let last = samples.last().unwrap();
+    let x_stop = number(&o["x_stop_m"]);
+    assert!((number(&last["x_m"]) - x_stop).abs() <= 1e-6, "{last}");
+    assert!((number(&t["x_stop_fine_m"]) - x_stop).abs() <= 1e-6);
+    assert!((number(&last["t_s"]) - number(&o["simulate"]["t_stop_s"])).abs() <= 1e-4);
+    assert_eq!(t["t_switch_s"], o["simulate"]["t_switch_s"]);
+    assert_eq!(t["x_switch_m"], o["settings"]["switch_at_m"]);
+    let peak_e = samples
+        .iter()
+        .map(|s| number(&s["p_e_pa"]).max(number(&s["p_a_pa"])))
+        .fold(0.0, f64::max);
+    let want = number(&o["simulate"]["peak_pressure_exhaust_pa"]);
+    assert!((peak_e - want).abs() <= 2e-3 * want, "{peak_e} vs {want}");
+    // Dense enough to draw smooth curves: no step moves the table by more than 1 % of the
+    // stroke, and there are hundreds of samples.
+    assert!(samples.len() >= 300, "{} samples", samples.len());
+    for w in samples.windows(2) {
+        assert!((number(&w[1]["x_m"]) - number(&w[0]["x_m"])).abs() <= 0.01 * 0.8);
+    }
 }
 
 #[test]
@@ -270,7 +292,7 @@ fn the_report_has_every_section() {
     );
     let command = text("#command");
     assert!(
-        command.contains(" report ") && command.contains("--out"),
+        command.starts_with("recovol report ") && command.contains("--out"),
         "{command}"
     );
     // The sections' content.
@@ -291,12 +313,17 @@ fn the_report_has_every_section() {
     let cal = &r.json["report"]["provenance"]["calibration"];
     if r.json["report"]["provenance"]["status"] == "calibrated" {
         assert!(status.starts_with("Calibrated:"), "{status}");
-        // The data the config names is found from the repository root (data/...):
-        // the verdict of the paper's test is then on the page.
-        if !cal["data_path"].is_null() {
-            assert!(doc.select(&sel("#adequacy")).next().is_some());
-            assert!(cal["adequacy"]["df_adequacy"].as_u64().is_some());
-        }
+        // The data the config names ships in the repository (data/table2-calibration.csv)
+        // and is found from its root: the verdict of the paper's test is on the page. With
+        // D = 4 fitted keys on N = 6 rows: Fisher F = 5.44 > F_crit(2, 12) = 3.89, not adequate.
+        assert_eq!(cal["data_path"], "data/table2-calibration.csv");
+        let a = &cal["adequacy"];
+        assert_eq!(a["df_adequacy"], 2);
+        assert_eq!(a["df_reproducibility"], 12);
+        assert!((number(&a["fisher_f"]) - 5.443).abs() < 1e-3, "{a}");
+        assert!((number(&a["fisher_f_crit"]) - 3.885).abs() < 1e-3, "{a}");
+        assert_eq!(a["adequate"], Value::Bool(false));
+        assert_eq!(text("#adequacy"), "not adequate");
     } else {
         assert!(status.starts_with("Uncalibrated:"), "{status}");
     }
@@ -494,11 +521,33 @@ fn a_calibrated_config_shows_its_data_fit_and_verdict() {
         .expect("an adequacy verdict")
         .text()
         .collect();
-    assert!(
-        verdict == "adequate" || verdict == "not adequate",
-        "{verdict}"
-    );
     let c = &r.json["report"]["provenance"]["calibration"];
+    // The paper's F test recomputed here from the rows the report lists: the lack-of-fit
+    // variance over N - D = 5 degrees of freedom against the replicates' over N (m - 1) = 12.
+    let rows = c["rows"].as_array().unwrap();
+    let (mut ss_fit, mut ss_rep) = (0.0, 0.0);
+    for row in rows {
+        let reps: Vec<f64> = row["replicates_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(number)
+            .collect();
+        let mean = reps.iter().sum::<f64>() / reps.len() as f64;
+        ss_fit += reps.len() as f64 * (mean - number(&row["model_m"])).powi(2);
+        ss_rep += reps.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+    }
+    let f = (ss_fit / 5.0) / (ss_rep / 12.0);
+    let a = &c["adequacy"];
+    assert!((number(&a["fisher_f"]) - f).abs() <= 1e-9 * f, "{f} vs {a}");
+    // F(0.95; 5, 12) = 3.106 (tables).
+    assert!((number(&a["fisher_f_crit"]) - 3.106).abs() < 1e-3, "{a}");
+    let want = if f <= 3.106 {
+        "adequate"
+    } else {
+        "not adequate"
+    };
+    assert_eq!(verdict, want, "F = {f}");
     assert_eq!(c["rows"].as_array().unwrap().len(), 6);
     assert_eq!(c["adequacy"]["rows"], 6);
     assert_eq!(

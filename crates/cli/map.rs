@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
+use recovol_inverse::studies::map::{self, DesignMap, MapStudy};
+use recovol_inverse::studies::GridAxis;
 use recovol_model::config;
 use recovol_model::units::Dim;
-use recovol_report::map::{self, DesignMap, GridAxis, MapSpec, SwitchMode};
 
 use crate::flags::MapArgs;
 use crate::optimize::parse_number_or;
@@ -19,21 +20,24 @@ use crate::InputError;
 pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
     let overrides = parse_overrides(&args.set)?;
     let params = config::load(&args.config, &overrides)?;
-    let spec = MapSpec {
-        precharge_pa: parse_axis(&args.precharge, Dim::Pressure, "--precharge")?,
-        volume_m3: parse_axis(&args.volume, Dim::Volume, "--volume")?,
-        switch: if args.solve_switch {
-            SwitchMode::Solve {
-                target_x_m: match &args.target_x {
-                    Some(t) => Some(parse_number_or(t, Dim::Length, "--target-x")?),
-                    None => None,
-                },
-            }
+    let precharge = parse_axis(&args.precharge, Dim::Pressure, "--precharge")?;
+    let volume = parse_axis(&args.volume, Dim::Volume, "--volume")?;
+    let input = |e: recovol_inverse::InverseError| -> anyhow::Error {
+        if e.is_input_error() {
+            InputError(e.into()).into()
         } else {
-            SwitchMode::Config
-        },
+            e.into()
+        }
     };
-    let total = spec.precharge_pa.n * spec.volume_m3.n;
+    let mut study = MapStudy::new(params, precharge, volume);
+    if args.solve_switch {
+        let target = match &args.target_x {
+            Some(t) => Some(parse_number_or(t, Dim::Length, "--target-x")?),
+            None => None,
+        };
+        study = study.with_solved_switch(target).map_err(input)?;
+    }
+    let total = precharge.n * volume.n;
     let started = Instant::now();
     let bar = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new(total as u64);
@@ -52,11 +56,11 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
             b.inc(1);
         }
     };
-    let result = map::compute(&params, &spec, bar.as_ref().map(|_| &tick as map::Progress));
+    let result = study.run(bar.as_ref().map(|_| &tick as map::Progress));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let m = result.map_err(|e| InputError(e.into()))?;
+    let m = result.map_err(input)?;
     if recovol_model::cancel::requested() {
         // Ctrl-C: the points after it did not run; write nothing.
         anyhow::bail!("interrupted");
@@ -117,6 +121,27 @@ pub fn parse_axis(text: &str, dim: Dim, flag: &str) -> anyhow::Result<GridAxis> 
     GridAxis::new(flag, dim.si_unit(), lo, hi, n).map_err(|e| InputError(e.into()).into())
 }
 
+/// How many points are feasible and how many break each configured limit.
+fn limits_line(m: &DesignMap) -> String {
+    let feasible = m.points.iter().filter(|p| p.feasible == Some(true)).count();
+    if m.limits_broken.is_empty() {
+        return format!(
+            "feasible (stopped; the config sets no [design.limits]): {feasible} of {} points\n",
+            m.points.len()
+        );
+    }
+    let broken: Vec<String> = m
+        .limits_broken
+        .iter()
+        .map(|c| format!("{} {}", c.points, c.limit))
+        .collect();
+    format!(
+        "feasible (stopped, every limit met): {feasible} of {} points; points breaking a limit: {}\n",
+        m.points.len(),
+        broken.join(", ")
+    )
+}
+
 fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
     let mut out = String::new();
     let (p, v) = (&m.precharge_pa, &m.volume_m3);
@@ -146,6 +171,7 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
         .map(|(o, n)| format!("{n} {o}"))
         .collect();
     out.push_str(&format!("outcomes: {}\n", counts.join(", ")));
+    out.push_str(&limits_line(m));
     let stopped: Vec<_> = m.points.iter().filter(|p| p.outcome == "stopped").collect();
     let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
         stopped

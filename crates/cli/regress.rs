@@ -5,15 +5,16 @@
 use std::path::Path;
 use std::process::ExitCode;
 
+use recovol_inverse::studies::regress::{self, Baseline, Run, Shard, ToleranceOverrides};
 use recovol_model::units::Dim;
-use recovol_report::regress::{self, Baseline, Run, Shard, ToleranceOverrides};
+use recovol_report::regress::table;
 
 use crate::flags::{RegressArgs, RegressCommand, RegressMergeArgs, ToleranceArgs};
 use crate::optimize::parse_number_or;
 use crate::output::{to_json, write_atomic};
 use crate::InputError;
 
-fn input(e: regress::RegressError) -> anyhow::Error {
+fn input(e: recovol_inverse::InverseError) -> anyhow::Error {
     InputError(e.into()).into()
 }
 
@@ -62,7 +63,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         print!("{}", to_json(&result)?);
     } else {
         print!("{}", header(dir, baseline_path, baseline.is_some(), shard));
-        print!("{}", result.table());
+        print!("{}", table(&result));
     }
     if args.update {
         let new = Baseline::from_run(&result).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -125,7 +126,7 @@ fn merge(args: &RegressMergeArgs) -> anyhow::Result<ExitCode> {
         print!(
             "regress merge of {} shards\n{}",
             shards.len(),
-            merged.table()
+            table(&merged)
         );
     }
     if let Some(path) = &args.update_baseline {

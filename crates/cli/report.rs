@@ -143,10 +143,19 @@ fn readable(_: &std::fs::File) -> std::io::Result<()> {
     Ok(())
 }
 
-/// The command line as a shell would take it back.
+/// The command line as a shell would take it back: `recovol` and the arguments (not the
+/// path the binary was started from, which is the machine's, not the report's).
 fn command_line() -> String {
-    std::env::args_os()
-        .map(|a| shell_quote(&a.to_string_lossy()))
+    command_text(
+        std::env::args_os()
+            .skip(1)
+            .map(|a| a.to_string_lossy().into_owned()),
+    )
+}
+
+fn command_text(args: impl Iterator<Item = String>) -> String {
+    std::iter::once("recovol".to_string())
+        .chain(args.map(|a| shell_quote(&a)))
         .collect::<Vec<_>>()
         .join(" ")
 }
@@ -164,7 +173,7 @@ fn shell_quote(s: &str) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::shell_quote;
+    use super::{command_text, shell_quote};
 
     #[test]
     fn quoting() {
@@ -172,5 +181,14 @@ mod tests {
         assert_eq!(shell_quote("34 kg"), "'34 kg'");
         assert_eq!(shell_quote("it's"), r"'it'\''s'");
         assert_eq!(shell_quote(""), "''");
+    }
+
+    #[test]
+    fn the_command_starts_with_recovol() {
+        let args = ["report", "configs/a.toml", "--set", "machine.mass=34 kg"];
+        assert_eq!(
+            command_text(args.iter().map(|s| s.to_string())),
+            "recovol report configs/a.toml --set 'machine.mass=34 kg'"
+        );
     }
 }

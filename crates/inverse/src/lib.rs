@@ -7,5 +7,6 @@ pub mod design;
 pub mod error;
 pub mod lsq;
 pub mod measurements;
+pub mod studies;
 
 pub use error::InverseError;

@@ -10,6 +10,8 @@
 use std::fmt::Write as _;
 
 use recovol_inverse::design::StopCoordinates;
+use recovol_model::config::key_dim;
+use recovol_model::units::Dim;
 use recovol_model::Outcome;
 
 use crate::plots::{self, Bar, Cell, Curve, Event, HeatMap, Level, Tradeoff};
@@ -63,16 +65,35 @@ fn fmt(value: Option<f64>, scale: f64, dec: usize) -> String {
     }
 }
 
-/// A value with 6 significant digits, trailing zeros dropped (SI values in tables).
-fn sig(v: f64) -> String {
+/// A config key's SI value in the unit an engineer reads it in, 4 significant digits:
+/// `700 kPa`, `42 cm³`, `61.53 N`, `0.6558`.
+fn readable(key: &str, v: f64) -> String {
+    let (scale, unit) = match key_dim(key) {
+        Some(Dim::Pressure) => (1e-3, "kPa"),
+        Some(Dim::Volume) => (1e6, "cm³"),
+        Some(Dim::Area) => (1e6, "mm²"),
+        Some(Dim::Length) => (1e3, "mm"),
+        Some(dim) => (1.0, dim.si_unit()),
+        None => (1.0, ""),
+    };
+    let n = sig_digits(v * scale, 4);
+    if unit.is_empty() {
+        n
+    } else {
+        format!("{n} {unit}")
+    }
+}
+
+/// `v` rounded to `digits` significant digits, trailing zeros dropped.
+fn sig_digits(v: f64, digits: i32) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }
     let a = v.abs();
-    if !(1e-6..1e6).contains(&a) {
-        return format!("{v:.5e}");
+    if !(1e-4..1e7).contains(&a) {
+        return format!("{v:.*e}", (digits - 1) as usize);
     }
-    let dec = (5 - a.log10().floor() as i32).max(0) as usize;
+    let dec = (digits - 1 - a.log10().floor() as i32).max(0) as usize;
     let s = format!("{v:.dec$}");
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()
@@ -106,9 +127,12 @@ code, .mono { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-
 .legend { font-size: 13px; margin: 2px 0 4px 0; }
 .legend span.sw { display: inline-block; width: 26px; height: 0; border-top: 3px solid; vertical-align: middle; margin: 0 5px 0 14px; }
 .legend span.sw.dashed { border-top-style: dashed; border-top-width: 2px; }
+.legend span.sw.thin { border-top-width: 1px; }
 .legend span.dot { display: inline-block; width: 10px; height: 10px; border-radius: 5px; background: #c01c28; vertical-align: middle; margin: 0 5px 0 14px; }
 .summary { background: #f4f7fd; border: 1px solid #c7d3ee; padding: 8px 12px; margin: 10px 0; }
 .warn { background: #fff4e0; border: 1px solid #e0b060; padding: 6px 10px; margin: 8px 0; }
+.warn ul { margin: 4px 0 0 0; padding-left: 20px; }
+tr.beyond td { background: #fde2e2; }
 .ok { color: #176b2c; font-weight: bold; }
 .bad { color: #a4161a; font-weight: bold; }
 .figs { display: grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap: 10px 14px; }
@@ -752,6 +776,7 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         width: if dashed { 2 } else { 3 },
     };
     let base_label = "plain cylinder (no recovery)";
+    let target_label = format!("target x_stop = {:.3} m", d.target_x_m);
     let x_panel = plots::trace_panel(
         "a) Displacement",
         "x [m]",
@@ -760,7 +785,7 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
             curve(base_label, pts(base, &|p| p.x_m), plots::BASELINE, true),
         ],
         &events,
-        Some((d.target_x_m, "target")),
+        Some((d.target_x_m, &target_label)),
         t_max,
     )?;
     let v_panel = plots::trace_panel(
@@ -832,7 +857,8 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         "<div class=\"keep\"><p class=\"legend\"><span class=\"sw\" style=\"border-color:#1f4eb4\"></span>design \
          (p_W in c, p_E in d)<span class=\"sw\" style=\"border-color:#2a9d3c\"></span>design p_A (d)\
          <span class=\"sw dashed\" style=\"border-color:#808080\"></span>plain cylinder, no \
-         recovery<span class=\"dot\"></span>switch and stop</p>\n\
+         recovery<span class=\"sw thin\" style=\"border-color:#000\"></span>target x_stop (a)\
+         <span class=\"dot\"></span>switch and stop</p>\n\
          <div class=\"figs\">\n<figure>{x_panel}</figure>\n<figure>{v_panel}</figure>\n\
          <figure>{w_panel}</figure>\n<figure>{e_panel}</figure>\n</div></div>"
     );
@@ -1172,6 +1198,7 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         fmt(Some(s.extras.traces.mass_kg), 1.0, 2),
         fmt(Some(r.tolerance_m), 1e3, 1),
     );
+    robustness_warnings(o, s);
     o.push_str(
         "<table>\n<tr><th>factor</th><th>change</th><th>outcome</th><th class=\"r\">x_stop [m]</th>\
          <th class=\"r\">&#916; [mm]</th><th class=\"r\">stroke time [s]</th>\
@@ -1184,9 +1211,14 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
                 Some(false) => "no",
                 None => "&#8212;",
             };
+            let row = if p.beyond_tolerance {
+                " class=\"beyond\""
+            } else {
+                ""
+            };
             let _ = writeln!(
                 o,
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{holds}</td></tr>",
+                "<tr{row}><td>{}</td><td>{}</td><td>{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{holds}</td></tr>",
                 esc(&f.label),
                 esc(lbl),
                 outcome_text(p.outcome),
@@ -1212,6 +1244,33 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     }
     o.push_str("</section>\n");
     Ok(())
+}
+
+/// The warning box: each perturbation that carries x_stop out of the tolerance band.
+fn robustness_warnings(o: &mut String, s: &SignOff) {
+    let r = &s.extras.robustness;
+    if r.warnings.is_empty() {
+        let _ = writeln!(
+            o,
+            "<p id=\"robustness-verdict\" class=\"ok\">Every perturbation keeps x_stop within the \
+             tolerance of &#177;{} mm.</p>",
+            fmt(Some(r.tolerance_m), 1e3, 1)
+        );
+        return;
+    }
+    let _ = writeln!(
+        o,
+        "<div id=\"robustness-warning\" class=\"warn\"><b class=\"bad\">Warning: {} of the \
+         perturbations below move x_stop beyond the tolerance of &#177;{} mm</b> (rows marked \
+         in the table): the stop depends on these values more than the tolerance allows, so \
+         check them on the machine (or calibrate them) before signing off.<ul>",
+        r.warnings.len(),
+        fmt(Some(r.tolerance_m), 1e3, 1)
+    );
+    for w in &r.warnings {
+        let _ = writeln!(o, "<li>{}</li>", esc(w));
+    }
+    o.push_str("</ul></div>\n");
 }
 
 fn provenance_section(o: &mut String, s: &SignOff) {
@@ -1275,10 +1334,10 @@ fn provenance_section(o: &mut String, s: &SignOff) {
         o.push_str("<h3>Calibration</h3>\n<table class=\"kv\">\n");
         tr(
             o,
-            "Fitted keys (values in this config, SI)",
+            "Fitted keys (values in this config)",
             &[c.fitted
                 .iter()
-                .map(|(k, v)| format!("<code>{}</code> = {}", esc(k), sig(*v)))
+                .map(|(k, v)| format!("<code>{}</code> = {}", esc(k), esc(&readable(k, *v))))
                 .collect::<Vec<_>>()
                 .join("<br>")],
         );
@@ -1343,7 +1402,7 @@ fn provenance_section(o: &mut String, s: &SignOff) {
                 let settings = r
                     .settings
                     .iter()
-                    .map(|(k, v)| format!("{} = {}", esc(k), sig(*v)))
+                    .map(|(k, v)| format!("{} = {}", esc(k), esc(&readable(k, *v))))
                     .collect::<Vec<_>>()
                     .join(", ");
                 let _ = writeln!(
@@ -1358,14 +1417,14 @@ fn provenance_section(o: &mut String, s: &SignOff) {
         }
     }
     if !p.calibration_bounds.is_empty() {
-        o.push_str("<h3>[calibration] bounds in the config</h3>\n<table>\n<tr><th>key</th><th class=\"r\">lower (SI)</th><th class=\"r\">upper (SI)</th></tr>\n");
+        o.push_str("<h3>[calibration] bounds in the config</h3>\n<table>\n<tr><th>key</th><th class=\"r\">lower</th><th class=\"r\">upper</th></tr>\n");
         for (k, b) in &p.calibration_bounds {
             let _ = writeln!(
                 o,
                 "<tr><td><code>{}</code></td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
                 esc(k),
-                b[0],
-                b[1]
+                esc(&readable(k, b[0])),
+                esc(&readable(k, b[1]))
             );
         }
         o.push_str("</table>\n");
@@ -1398,11 +1457,16 @@ mod tests {
         assert!(s.contains(">192.3<"));
         assert!(num("/x", f64::NAN, 1.0, 2).contains("&#8212;"));
         assert_eq!(fmt(Some(-0.01), 1.0, 1), "0.0");
-        assert_eq!(sig(0.6557999999999999), "0.6558");
-        assert_eq!(sig(700000.0), "700000");
-        assert_eq!(sig(2.5e7), "2.50000e7");
-        assert_eq!(sig(134.5), "134.5");
-        assert_eq!(sig(0.000042), "0.000042");
+        assert_eq!(sig_digits(0.6557999999999999, 4), "0.6558");
+        assert_eq!(sig_digits(700000.0, 4), "700000");
+        assert_eq!(sig_digits(2.5e7, 4), "2.500e7");
+        assert_eq!(sig_digits(134.5, 4), "134.5");
+        assert_eq!(sig_digits(0.000042, 4), "4.200e-5");
+        assert_eq!(readable("recovery.precharge", 700000.0), "700 kPa");
+        assert_eq!(readable("recovery.volume", 0.000042), "42 cm³");
+        assert_eq!(readable("machine.dry_friction", 61.53421), "61.53 N");
+        assert_eq!(readable("recovery.switch_at", 0.1855), "185.5 mm");
+        assert_eq!(sig_digits(0.65579, 4), "0.6558");
         assert_eq!(fmt(Some(-0.06), 1.0, 1), "-0.1");
         assert_eq!(
             esc("<a href=\"x\">&'"),

@@ -7,6 +7,7 @@
 //!
 //! Every axis carries its quantity and unit in brackets (`t [s]`, `p_W abs. [kPa]`).
 
+use std::ops::Range;
 use std::sync::Once;
 
 use plotters::coord::Shift;
@@ -156,20 +157,26 @@ pub fn trace_panel(
             .y_label_formatter(&yf)
             .draw()
             .map_err(e2s)?;
+        // A reference level (the target): solid black and labelled above the line, unlike
+        // the dashed grey plain-cylinder curves.
         if let Some((y, label)) = hline {
             chart
-                .draw_series(DashedLineSeries::new(
+                .draw_series(LineSeries::new(
                     vec![(0.0, y), (t_max, y)],
-                    4,
-                    4,
-                    BLACK.mix(0.5).stroke_width(1),
+                    BLACK.stroke_width(1),
                 ))
                 .map_err(e2s)?;
+            let above = (FAMILY, TICK).into_font().color(&BLACK).pos(
+                plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Left,
+                    plotters::style::text_anchor::VPos::Bottom,
+                ),
+            );
             chart
                 .draw_series(std::iter::once(Text::new(
                     label.to_string(),
-                    (0.01 * t_max, y),
-                    (FAMILY, TICK).into_font().color(&BLACK.mix(0.7)),
+                    (0.01 * t_max, y + 0.01 * (y1 - y0)),
+                    above,
                 )))
                 .map_err(e2s)?;
         }
@@ -377,6 +384,19 @@ fn edges(v: &[f64]) -> Vec<f64> {
     e
 }
 
+/// The axis range `lo..hi` widened where a mark (radius 8 px with its halo) would otherwise
+/// stick out of the plot area of about `px` pixels: the mark stays where it is, whole.
+fn room_for_marks(lo: f64, hi: f64, marks: impl Iterator<Item = f64>, px: f64) -> Range<f64> {
+    const ROOM_PX: f64 = 10.0;
+    let per_px = (hi - lo) / (px - 2.0 * ROOM_PX);
+    let (mut a, mut b) = (lo, hi);
+    for m in marks.filter(|m| m.is_finite()) {
+        a = a.min(m - ROOM_PX * per_px);
+        b = b.max(m + ROOM_PX * per_px);
+    }
+    a..b
+}
+
 pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
     svg(h.title, (560, 470), |root| {
         let (main, bar) = root.split_horizontally(446);
@@ -417,7 +437,10 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
             .margin_right(14)
             .x_label_area_size(50)
             .y_label_area_size(70)
-            .build_cartesian_2d(ex[0]..ex[ex.len() - 1], ey[0]..ey[ey.len() - 1])
+            .build_cartesian_2d(
+                room_for_marks(ex[0], ex[ex.len() - 1], h.marks.iter().map(|m| m.0), 354.0),
+                room_for_marks(ey[0], ey[ey.len() - 1], h.marks.iter().map(|m| m.1), 370.0),
+            )
             .map_err(e2s)?;
         chart
             .configure_mesh()

@@ -29,22 +29,28 @@ use serde::Serialize;
 use sha2::{Digest, Sha256};
 
 use recovol_inverse::adequacy::{adequacy_test, AdequacyReport};
-use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload, StopCoordinates};
+use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload};
 use recovol_inverse::measurements;
+use recovol_inverse::studies::map::{MapPoint as StudyPoint, MapStudy};
+use recovol_inverse::studies::robustness::RobustnessStudy;
+use recovol_inverse::studies::traces::TracesStudy;
+use recovol_inverse::studies::tradeoff::TradeoffStudy;
+use recovol_inverse::studies::{with_settings, GridAxis};
 use recovol_inverse::InverseError;
 use recovol_model::config::{key_dim, param_keys};
-use recovol_model::orifice::{anr_density, Orifice};
-use recovol_model::{simulate, ModelError, Outcome, Params, Sample, SimOptions, SimResult};
+use recovol_model::orifice::anr_density;
+use recovol_model::{simulate, Outcome, Params, SimOptions};
 
-/// Why a report could not be made.
+pub use recovol_inverse::studies::robustness::{Factor, PayloadStop, Perturbed, Robustness};
+pub use recovol_inverse::studies::traces::Traces;
+pub use recovol_inverse::studies::tradeoff::{Pareto, ParetoPoint};
+
+/// Why a report could not be made: the report crate's one error type.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    /// The optimisation (or setting up its problem) failed.
+    /// A study (the optimisation, a map, the traces) failed, or setting one up did.
     #[error(transparent)]
-    Inverse(Box<InverseError>),
-    /// A simulation of the chosen design failed.
-    #[error("simulating the chosen design: {0}")]
-    Model(Box<ModelError>),
+    Inverse(#[from] Box<InverseError>),
     /// Drawing a plot failed.
     #[error("drawing {what}: {message}")]
     Plot { what: String, message: String },
@@ -55,13 +61,7 @@ pub enum ReportError {
 
 impl From<InverseError> for ReportError {
     fn from(e: InverseError) -> Self {
-        ReportError::Inverse(Box::new(e))
-    }
-}
-
-impl From<ModelError> for ReportError {
-    fn from(e: ModelError) -> Self {
-        ReportError::Model(Box::new(e))
+        Box::new(e).into()
     }
 }
 
@@ -70,9 +70,8 @@ impl ReportError {
     pub fn is_input_error(&self) -> bool {
         match self {
             ReportError::Inverse(e) => e.is_input_error(),
-            ReportError::Model(e) if matches!(**e, ModelError::Config(_)) => true,
             ReportError::BadInput(_) => true,
-            ReportError::Model(_) | ReportError::Plot { .. } => false,
+            ReportError::Plot { .. } => false,
         }
     }
 }
@@ -237,29 +236,6 @@ pub struct Economics {
     pub saved_cost_per_year: f64,
 }
 
-/// The strokes drawn in the Figure 2 style plots.
-#[derive(Clone, Debug, Serialize)]
-pub struct Traces {
-    /// The payload the traces are at, kg (the nominal one).
-    pub mass_kg: f64,
-    pub design: Vec<Sample>,
-    /// Whether re-simulating the design with its trajectory gave exactly `simulate` of the
-    /// design result (it must: the same deterministic computation).
-    pub design_matches_result: bool,
-    /// The plain cylinder (no recovery) up to x_stop (or its end of stroke).
-    pub baseline: Vec<Sample>,
-    pub baseline_outcome: Outcome,
-    /// When the plain cylinder reaches x_stop, s, and its velocity there, m/s.
-    pub baseline_t_at_x_stop_s: Option<f64>,
-    pub baseline_v_at_x_stop_m_s: Option<f64>,
-    /// Supply air the plain cylinder has drawn by then, kg.
-    pub baseline_air_at_x_stop_kg: Option<f64>,
-    pub t_switch_s: Option<f64>,
-    pub x_switch_m: f64,
-    pub t_stop_s: Option<f64>,
-    pub x_stop_m: Option<f64>,
-}
-
 /// The design map over the `[design]` box.
 #[derive(Clone, Debug, Serialize)]
 pub struct DesignMap {
@@ -279,7 +255,8 @@ pub struct MapPoint {
     pub x_stop_m: Option<f64>,
     /// With the switching point solved for the target (None: out of reach).
     pub solved_switch_at_m: Option<f64>,
-    /// Air per stroke there, kg (NaN when out of reach).
+    /// Air per stroke there, kg (the optimiser's figure: at the nearest end of the switch
+    /// bounds when out of reach; NaN when the evaluation failed).
     pub solved_air_kg: f64,
     /// Every limit and the payload tolerance met there.
     pub solved_feasible: bool,
@@ -287,74 +264,6 @@ pub struct MapPoint {
     /// meets every limit but the stroke time.
     pub solved_stroke_time_s: Option<f64>,
     pub solved_other_limits_met: bool,
-}
-
-/// The least air for each stroke time.
-#[derive(Clone, Debug, Serialize)]
-pub struct Pareto {
-    /// The stroke-time limits swept, s, ascending, and the optimum under each; then the chosen
-    /// design under the configured limit and, if that limit binds, the design without one.
-    pub points: Vec<ParetoPoint>,
-    /// The design without any stroke-time limit (the right end of the front).
-    pub free_stroke_time_s: Option<f64>,
-    /// The fastest stroke seen on the design map that meets the other limits, s.
-    pub fastest_on_map_s: Option<f64>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct ParetoPoint {
-    /// The stroke-time limit the optimum was found under (null: none).
-    pub stroke_time_limit_s: Option<f64>,
-    /// Null when no design meets that limit (then `error` says why).
-    pub stroke_time_s: Option<f64>,
-    pub air_kg: Option<f64>,
-    pub free_air_nl: Option<f64>,
-    pub savings: Option<f64>,
-    pub precharge_pa: Option<f64>,
-    pub volume_m3: Option<f64>,
-    pub switch_at_m: Option<f64>,
-    pub error: Option<String>,
-}
-
-/// x_stop under the chosen settings when the plant differs from the config.
-#[derive(Clone, Debug, Serialize)]
-pub struct Robustness {
-    pub x_stop_nominal_m: Option<f64>,
-    pub target_x_m: f64,
-    pub tolerance_m: f64,
-    pub factors: Vec<Factor>,
-    /// x_stop at each payload point of the design result (a range only).
-    pub payload: Vec<PayloadStop>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct PayloadStop {
-    pub mass_kg: f64,
-    pub x_stop_m: f64,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct Factor {
-    /// What varies (`machine.dry_friction`, ...).
-    pub name: String,
-    pub label: String,
-    /// e.g. "-20 %", "+20 %".
-    pub low_label: String,
-    pub high_label: String,
-    pub low: Perturbed,
-    pub high: Perturbed,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct Perturbed {
-    /// The perturbed value (of the first key it changes), SI.
-    pub value: f64,
-    pub outcome: Option<Outcome>,
-    pub x_stop_m: Option<f64>,
-    pub t_stop_s: Option<f64>,
-    pub peak_deceleration_m_s2: Option<f64>,
-    pub holds: Option<bool>,
-    pub error: Option<String>,
 }
 
 /// Where the plant's values come from.
@@ -503,35 +412,25 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
 
     let lap = Instant::now();
     let nominal_mass = nominal_mass(&design, inputs.payload);
-    let at_design = with_settings(params, &design, nominal_mass);
-    let traces = traces(&at_design, &design)?;
+    let mut at_nominal = params.clone();
+    at_nominal.machine.mass_kg = nominal_mass;
+    let at_design = with_settings(&at_nominal, &design.settings);
+    let traces = TracesStudy::new(at_design.clone(), &design).run()?;
     timing.traces_s = lap.elapsed().as_secs_f64();
 
     let lap = Instant::now();
-    let map = design_map(
-        &optimizer,
-        &problem,
-        params,
-        &design,
-        nominal_mass,
-        opts.map_points,
-    );
+    let map = design_map(&optimizer, &problem, &at_nominal, &design, opts.map_points)?;
     timing.map_s = lap.elapsed().as_secs_f64();
 
     let lap = Instant::now();
-    let pareto = pareto(
-        &optimizer,
-        params,
-        &problem,
-        inputs.payload,
-        &design,
-        &map,
-        opts,
-    );
+    let pareto = TradeoffStudy::new(&optimizer, params, &problem, inputs.payload, &design)
+        .with_points(opts.pareto_points)?
+        .with_fastest_stroke(map.fastest_stroke_s())
+        .run();
     timing.pareto_s = lap.elapsed().as_secs_f64();
 
     let lap = Instant::now();
-    let robustness = robustness(&at_design, &design, inputs.payload);
+    let robustness = RobustnessStudy::new(&at_design, &design, inputs.payload).run();
     timing.robustness_s = lap.elapsed().as_secs_f64();
 
     let lap = Instant::now();
@@ -620,13 +519,81 @@ fn nominal_mass(design: &DesignResult, payload: Payload) -> f64 {
         .unwrap_or(nominal)
 }
 
-fn with_settings(params: &Params, design: &DesignResult, mass_kg: f64) -> Params {
-    let mut p = params.clone();
-    p.recovery.precharge_pa = design.settings.precharge_pa;
-    p.recovery.volume_m3 = design.settings.volume_m3;
-    p.recovery.switch_at_m = design.settings.switch_at_m;
-    p.machine.mass_kg = mass_kg;
-    p
+/// The report's two maps over the `[design]` box at the nominal payload, both by
+/// [`MapStudy`]: x_stop at the design's switching point, and the switch solved per point for
+/// the problem's target by the report's optimiser.
+fn design_map(
+    optimizer: &Optimizer,
+    problem: &DesignProblem,
+    at_nominal: &Params,
+    design: &DesignResult,
+    n: usize,
+) -> Result<DesignMap, ReportError> {
+    let d = problem.design();
+    let pa = GridAxis::spanning(
+        "design.precharge",
+        "Pa",
+        d.precharge_pa.lo,
+        d.precharge_pa.hi,
+        n,
+    )?;
+    let va = GridAxis::spanning("design.volume", "m3", d.volume_m3.lo, d.volume_m3.hi, n)?;
+    let names = ("design.precharge", "design.volume");
+    let at_switch = with_settings(at_nominal, &design.settings);
+    let fixed = MapStudy::new(at_switch, pa, va)
+        .with_axis_names(names.0, names.1)
+        .run(None)?;
+    let solved = MapStudy::new(at_nominal.clone(), pa, va)
+        .with_axis_names(names.0, names.1)
+        .with_problem(problem.clone())
+        .with_optimizer(optimizer.clone())
+        .run(None)?;
+    let points = fixed
+        .rows()
+        .iter()
+        .zip(solved.rows())
+        .map(|(f, s)| f.iter().zip(s).map(|(f, s)| map_point(f, s)).collect())
+        .collect();
+    Ok(DesignMap {
+        switch_at_m: design.settings.switch_at_m,
+        mass_kg: at_nominal.machine.mass_kg,
+        precharge_pa: pa.values(),
+        volume_m3: va.values(),
+        points,
+    })
+}
+
+/// One cell of the report's maps from the fixed-switch and the solved-switch point.
+fn map_point(fixed: &StudyPoint, solved: &StudyPoint) -> MapPoint {
+    let outcome = match fixed.outcome.as_str() {
+        "stopped" => Some(Outcome::Stopped),
+        "end_of_stroke" => Some(Outcome::EndOfStroke),
+        "no_motion" => Some(Outcome::NoMotion),
+        _ => None,
+    };
+    let e = solved.evaluated.as_ref();
+    let stopped = solved.outcome == "stopped";
+    MapPoint {
+        outcome,
+        x_stop_m: fixed.x_stop_m,
+        solved_switch_at_m: e.and_then(|e| e.switch_at_m),
+        solved_air_kg: e.map_or(f64::NAN, |e| e.air_kg),
+        solved_feasible: e.is_some_and(|e| e.feasible),
+        solved_stroke_time_s: solved.stroke_time_s,
+        solved_other_limits_met: stopped && solved.broken.iter().all(|&l| l == "stroke_time"),
+    }
+}
+
+impl DesignMap {
+    /// The fastest stroke on the solved map that meets every limit but the stroke time, s.
+    pub fn fastest_stroke_s(&self) -> Option<f64> {
+        self.points
+            .iter()
+            .flatten()
+            .filter(|m| m.solved_other_limits_met)
+            .filter_map(|m| m.solved_stroke_time_s)
+            .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))))
+    }
 }
 
 fn air(params: &Params, design: &DesignResult) -> Air {
@@ -667,487 +634,6 @@ fn air(params: &Params, design: &DesignResult) -> Air {
         total_nl,
         baseline_nl,
         economics,
-    }
-}
-
-fn with_trajectory() -> SimOptions {
-    SimOptions {
-        trajectory: true,
-        ..SimOptions::default()
-    }
-}
-
-fn traces(at_design: &Params, design: &DesignResult) -> Result<Traces, ReportError> {
-    let stroke = simulate(at_design, &with_trajectory())?;
-    let matches = stroke.result == design.simulate;
-    if !matches {
-        tracing::warn!("the design re-simulated with its trajectory differs from the result");
-    }
-    // The plain cylinder: the valves never switch, so lines 1 and 2 stay open and the exhaust
-    // vents throughout.
-    let base = simulate(
-        at_design,
-        &SimOptions {
-            plain_cylinder: true,
-            ..with_trajectory()
-        },
-    )?;
-    let x_stop = design.simulate.x_stop_m;
-    let mut baseline = base.trajectory;
-    let mut reach = (None, None, None);
-    if let Some(xs) = x_stop {
-        if let Some(k) = baseline.iter().position(|s| s.x_m >= xs) {
-            if k > 0 {
-                let (a, b) = (baseline[k - 1], baseline[k]);
-                let f = if b.x_m > a.x_m {
-                    (xs - a.x_m) / (b.x_m - a.x_m)
-                } else {
-                    1.0
-                };
-                let cut = lerp_sample(&a, &b, f);
-                baseline.truncate(k);
-                baseline.push(cut);
-                reach = (Some(cut.t_s), Some(cut.v_m_s), Some(cut.supply_air_kg));
-            }
-        }
-    }
-    Ok(Traces {
-        mass_kg: at_design.machine.mass_kg,
-        design: stroke.trajectory,
-        design_matches_result: matches,
-        baseline,
-        baseline_outcome: base.result.outcome,
-        baseline_t_at_x_stop_s: reach.0,
-        baseline_v_at_x_stop_m_s: reach.1,
-        baseline_air_at_x_stop_kg: reach.2,
-        t_switch_s: design.simulate.t_switch_s,
-        x_switch_m: design.settings.switch_at_m,
-        t_stop_s: design.simulate.t_stop_s,
-        x_stop_m: x_stop,
-    })
-}
-
-fn lerp_sample(a: &Sample, b: &Sample, f: f64) -> Sample {
-    let l = |x: f64, y: f64| x + (y - x) * f;
-    Sample {
-        t_s: l(a.t_s, b.t_s),
-        x_m: l(a.x_m, b.x_m),
-        v_m_s: l(a.v_m_s, b.v_m_s),
-        a_m_s2: l(a.a_m_s2, b.a_m_s2),
-        p_w_pa: l(a.p_w_pa, b.p_w_pa),
-        p_e_pa: l(a.p_e_pa, b.p_e_pa),
-        p_a_pa: l(a.p_a_pa, b.p_a_pa),
-        t_w_k: l(a.t_w_k, b.t_w_k),
-        t_e_k: l(a.t_e_k, b.t_e_k),
-        t_a_k: l(a.t_a_k, b.t_a_k),
-        supply_air_kg: l(a.supply_air_kg, b.supply_air_kg),
-    }
-}
-
-fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    if hi <= lo {
-        return vec![lo];
-    }
-    (0..n)
-        .map(|i| {
-            if i + 1 == n {
-                hi
-            } else {
-                lo + (hi - lo) * i as f64 / (n - 1) as f64
-            }
-        })
-        .collect()
-}
-
-/// Whether a stroke meets every configured limit except the stroke time.
-fn other_limits_met(params: &Params, r: &SimResult) -> bool {
-    let Some(d) = &params.design else {
-        return true;
-    };
-    let l = &d.limits;
-    r.outcome == Outcome::Stopped
-        && l.peak_pressure_pa
-            .is_none_or(|lim| r.peak_pressure_exhaust_pa <= lim)
-        && l.peak_deceleration_m_s2
-            .is_none_or(|lim| r.peak_deceleration_m_s2 <= lim)
-        && (!l.must_hold || r.holds == Some(true))
-}
-
-fn design_map(
-    optimizer: &Optimizer,
-    problem: &DesignProblem,
-    params: &Params,
-    design: &DesignResult,
-    mass_kg: f64,
-    n: usize,
-) -> DesignMap {
-    let d = problem.design();
-    let ps = axis(d.precharge_pa.lo, d.precharge_pa.hi, n);
-    let vs = axis(d.volume_m3.lo, d.volume_m3.hi, n);
-    let cells: Vec<(usize, usize)> = (0..ps.len())
-        .flat_map(|i| (0..vs.len()).map(move |j| (i, j)))
-        .collect();
-    let at = |p: f64, v: f64, x: f64| {
-        let mut q = params.clone();
-        q.recovery.precharge_pa = p;
-        q.recovery.volume_m3 = v;
-        q.recovery.switch_at_m = x;
-        q.machine.mass_kg = mass_kg;
-        q
-    };
-    let computed: Vec<MapPoint> = cells
-        .par_iter()
-        .map(|&(i, j)| {
-            let (p, v) = (ps[i], vs[j]);
-            let fixed = simulate(
-                &at(p, v, design.settings.switch_at_m),
-                &SimOptions::default(),
-            )
-            .ok()
-            .map(|s| s.result);
-            let e = optimizer.evaluate(problem, p, v);
-            let solved = e
-                .switch_at_m
-                .and_then(|x| simulate(&at(p, v, x), &SimOptions::default()).ok())
-                .map(|s| s.result);
-            MapPoint {
-                outcome: fixed.as_ref().map(|r| r.outcome),
-                x_stop_m: fixed.as_ref().and_then(|r| r.x_stop_m),
-                solved_switch_at_m: e.switch_at_m,
-                solved_air_kg: e.air_kg,
-                solved_feasible: e.feasible,
-                solved_stroke_time_s: solved.as_ref().and_then(|r| r.t_stop_s),
-                solved_other_limits_met: solved
-                    .as_ref()
-                    .is_some_and(|r| other_limits_met(params, r)),
-            }
-        })
-        .collect();
-    let mut it = computed.into_iter();
-    let points = (0..ps.len())
-        .map(|_| it.by_ref().take(vs.len()).collect())
-        .collect();
-    DesignMap {
-        switch_at_m: design.settings.switch_at_m,
-        mass_kg,
-        precharge_pa: ps,
-        volume_m3: vs,
-        points,
-    }
-}
-
-/// The worst stroke time of a design result (over its payloads when the limit is set).
-fn stroke_time_of(r: &DesignResult) -> Option<f64> {
-    r.limits
-        .iter()
-        .find(|l| l.name == "stroke_time")
-        .map(|l| l.value)
-        .or(r.simulate.t_stop_s)
-}
-
-fn pareto(
-    optimizer: &Optimizer,
-    params: &Params,
-    problem: &DesignProblem,
-    payload: Payload,
-    design: &DesignResult,
-    map: &DesignMap,
-    opts: &ReportOptions,
-) -> Pareto {
-    let base_design = problem.design().clone();
-    let solve = |limit: Option<f64>| -> Result<DesignResult, ReportError> {
-        let mut d = base_design.clone();
-        d.limits.stroke_time_s = limit;
-        let mut p = params.clone();
-        p.design = Some(d);
-        Ok(optimizer.optimize(&DesignProblem::new(p, payload)?)?)
-    };
-    // The right end: the design that ignores the stroke time (the chosen one, unless the
-    // stroke-time limit binds).
-    let binds = design.binding.iter().any(|b| b.name == "stroke_time");
-    let mut free_result = None;
-    let free = if base_design.limits.stroke_time_s.is_none() || !binds {
-        stroke_time_of(design)
-    } else {
-        free_result = solve(None).ok();
-        free_result.as_ref().and_then(stroke_time_of)
-    };
-    let fastest = map
-        .points
-        .iter()
-        .flatten()
-        .filter(|m| m.solved_other_limits_met)
-        .filter_map(|m| m.solved_stroke_time_s)
-        .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
-    let Some(t_free) = free else {
-        return Pareto {
-            points: Vec::new(),
-            free_stroke_time_s: None,
-            fastest_on_map_s: fastest,
-        };
-    };
-    // From the fastest stroke seen on the map to the free design's stroke time, which is not
-    // re-solved: the chosen design (or, if the stroke-time limit binds, the free one) is that
-    // end of the front.
-    let t_lo = fastest.map_or(0.8 * t_free, |t| t).min(0.98 * t_free);
-    let mut limits = axis(t_lo, t_free, opts.pareto_points);
-    limits.pop();
-    let solved: Vec<(f64, Result<DesignResult, ReportError>)> = limits
-        .par_iter()
-        .map(|&limit| (limit, solve(Some(limit))))
-        .collect();
-    let mut points: Vec<ParetoPoint> = solved
-        .into_iter()
-        .map(|(limit, r)| pareto_point(limit, r))
-        .collect();
-    let chosen_limit = base_design.limits.stroke_time_s.unwrap_or(f64::INFINITY);
-    points.push(pareto_point(chosen_limit, Ok(design.clone())));
-    if let Some(r) = free_result {
-        points.push(pareto_point(f64::INFINITY, Ok(r)));
-    }
-    Pareto {
-        points,
-        free_stroke_time_s: Some(t_free),
-        fastest_on_map_s: fastest,
-    }
-}
-
-fn pareto_point(limit: f64, r: Result<DesignResult, ReportError>) -> ParetoPoint {
-    match r {
-        Ok(r) => ParetoPoint {
-            stroke_time_limit_s: limit.is_finite().then_some(limit),
-            stroke_time_s: stroke_time_of(&r),
-            air_kg: Some(r.supply_air_kg + r.precharge_air_kg),
-            free_air_nl: Some(r.free_air_nl),
-            savings: Some(r.savings),
-            precharge_pa: Some(r.settings.precharge_pa),
-            volume_m3: Some(r.settings.volume_m3),
-            switch_at_m: Some(r.settings.switch_at_m),
-            error: None,
-        },
-        Err(e) => ParetoPoint {
-            stroke_time_limit_s: limit.is_finite().then_some(limit),
-            stroke_time_s: None,
-            air_kg: None,
-            free_air_nl: None,
-            savings: None,
-            precharge_pa: None,
-            volume_m3: None,
-            switch_at_m: None,
-            error: Some(e.to_string()),
-        },
-    }
-}
-
-/// Scale the flow capacity of a line: mu (at most 1) or the sonic conductance.
-fn scale_line(o: &mut Orifice, f: f64) {
-    match o {
-        Orifice::MuF {
-            flow_coefficient, ..
-        } => *flow_coefficient = (*flow_coefficient * f).min(1.0),
-        Orifice::Iso6358 {
-            sonic_conductance_m3_s_pa,
-            ..
-        } => *sonic_conductance_m3_s_pa *= f,
-    }
-}
-
-fn line_capacity(o: &Orifice) -> f64 {
-    match *o {
-        Orifice::MuF {
-            flow_coefficient, ..
-        } => flow_coefficient,
-        Orifice::Iso6358 {
-            sonic_conductance_m3_s_pa,
-            ..
-        } => sonic_conductance_m3_s_pa,
-    }
-}
-
-fn perturbed(p: &Params, value: f64) -> Perturbed {
-    match simulate(p, &SimOptions::default()) {
-        Ok(s) => Perturbed {
-            value,
-            outcome: Some(s.result.outcome),
-            x_stop_m: s.result.x_stop_m,
-            t_stop_s: s.result.t_stop_s,
-            peak_deceleration_m_s2: Some(s.result.peak_deceleration_m_s2),
-            holds: s.result.holds,
-            error: None,
-        },
-        Err(e) => Perturbed {
-            value,
-            outcome: None,
-            x_stop_m: None,
-            t_stop_s: None,
-            peak_deceleration_m_s2: None,
-            holds: None,
-            error: Some(e.to_string()),
-        },
-    }
-}
-
-type Change = Box<dyn Fn(&mut Params, f64) -> f64 + Sync>;
-
-fn robustness(at_design: &Params, design: &DesignResult, payload: Payload) -> Robustness {
-    let mut specs: Vec<(String, String, f64, Change)> = Vec::new();
-    let (mass_lo, mass_hi, mass_label) = match payload {
-        Payload::Range { lo, hi } => (
-            lo,
-            hi,
-            format!("payload {lo} kg .. {hi} kg (the design range)"),
-        ),
-        Payload::Single(m) => (
-            0.9 * m,
-            1.1 * m,
-            "payload +/-10 % (no range given)".to_string(),
-        ),
-    };
-    specs.push((
-        "machine.mass".into(),
-        mass_label,
-        f64::NAN,
-        Box::new(move |p, s| {
-            p.machine.mass_kg = if s < 0.0 { mass_lo } else { mass_hi };
-            p.machine.mass_kg
-        }),
-    ));
-    specs.push((
-        "machine.dry_friction".into(),
-        "dry friction P0 +/-20 %".into(),
-        0.2,
-        Box::new(|p, f| {
-            p.machine.dry_friction_n *= f;
-            p.machine.dry_friction_n
-        }),
-    ));
-    specs.push((
-        "machine.viscous_friction".into(),
-        "viscous friction k_v +/-20 %".into(),
-        0.2,
-        Box::new(|p, f| {
-            p.machine.viscous_friction_n_s_m *= f;
-            p.machine.viscous_friction_n_s_m
-        }),
-    ));
-    specs.push((
-        "lines.supply".into(),
-        "line 1 (supply) flow coefficient +/-10 %".into(),
-        0.1,
-        Box::new(|p, f| {
-            scale_line(&mut p.lines.supply, f);
-            line_capacity(&p.lines.supply)
-        }),
-    ));
-    if at_design.lines.recovery == at_design.lines.exhaust {
-        specs.push((
-            "lines.exhaust+lines.recovery".into(),
-            "rod-side port (lines 2 and 3) flow coefficient +/-10 %".into(),
-            0.1,
-            Box::new(|p, f| {
-                scale_line(&mut p.lines.exhaust, f);
-                scale_line(&mut p.lines.recovery, f);
-                line_capacity(&p.lines.exhaust)
-            }),
-        ));
-    } else {
-        specs.push((
-            "lines.exhaust".into(),
-            "line 2 (exhaust) flow coefficient +/-10 %".into(),
-            0.1,
-            Box::new(|p, f| {
-                scale_line(&mut p.lines.exhaust, f);
-                line_capacity(&p.lines.exhaust)
-            }),
-        ));
-        specs.push((
-            "lines.recovery".into(),
-            "line 3 (recovery) flow coefficient +/-10 %".into(),
-            0.1,
-            Box::new(|p, f| {
-                scale_line(&mut p.lines.recovery, f);
-                line_capacity(&p.lines.recovery)
-            }),
-        ));
-    }
-    specs.push((
-        "lines.*".into(),
-        "all flow coefficients together +/-10 %".into(),
-        0.1,
-        Box::new(|p, f| {
-            scale_line(&mut p.lines.supply, f);
-            scale_line(&mut p.lines.exhaust, f);
-            scale_line(&mut p.lines.recovery, f);
-            line_capacity(&p.lines.supply)
-        }),
-    ));
-    let jobs: Vec<(usize, bool)> = (0..specs.len())
-        .flat_map(|i| [(i, false), (i, true)])
-        .collect();
-    let results: Vec<Perturbed> = jobs
-        .par_iter()
-        .map(|&(i, high)| {
-            let (_, _, rel, change) = &specs[i];
-            let mut p = at_design.clone();
-            let arg = if rel.is_nan() {
-                if high {
-                    1.0
-                } else {
-                    -1.0
-                }
-            } else if high {
-                1.0 + rel
-            } else {
-                1.0 - rel
-            };
-            let value = change(&mut p, arg);
-            perturbed(&p, value)
-        })
-        .collect();
-    let mut it = results.into_iter();
-    let factors = specs
-        .iter()
-        .map(|(name, label, rel, _)| {
-            #[allow(clippy::expect_used)] // invariant: `results` holds two entries per spec
-            let low = it.next().expect("two results per factor");
-            #[allow(clippy::expect_used)] // invariant: as above
-            let high = it.next().expect("two results per factor");
-            let (low_label, high_label) = if rel.is_nan() {
-                (format!("{mass_lo:.2} kg"), format!("{mass_hi:.2} kg"))
-            } else {
-                (
-                    format!("-{:.0} %", rel * 100.0),
-                    format!("+{:.0} %", rel * 100.0),
-                )
-            };
-            Factor {
-                name: name.clone(),
-                label: label.clone(),
-                low_label,
-                high_label,
-                low,
-                high,
-            }
-        })
-        .collect();
-    let payload_stops = match &design.x_stop_m {
-        StopCoordinates::Each(xs) => design
-            .payloads_kg
-            .iter()
-            .zip(xs)
-            .map(|(&m, &x)| PayloadStop {
-                mass_kg: m,
-                x_stop_m: x,
-            })
-            .collect(),
-        StopCoordinates::One(_) => Vec::new(),
-    };
-    Robustness {
-        x_stop_nominal_m: design.simulate.x_stop_m,
-        target_x_m: design.target_x_m,
-        tolerance_m: design.tolerance_m,
-        factors,
-        payload: payload_stops,
     }
 }
 
@@ -1541,14 +1027,5 @@ mod tests {
         assert!((rms.unwrap() - 2.1e-3).abs() < 1e-12);
         assert_eq!(machine_name(text, "f"), "Machine X: the test rig");
         assert_eq!(machine_name("[a]\n", "f"), "f");
-    }
-
-    #[test]
-    fn axis_ends_exact() {
-        let a = axis(0.1, 0.7, 4);
-        assert_eq!(a.len(), 4);
-        assert_eq!(a[0], 0.1);
-        assert_eq!(a[3], 0.7);
-        assert_eq!(axis(1.0, 1.0, 5), vec![1.0]);
     }
 }

@@ -1,0 +1,458 @@
+//! The design map: one simulated stroke at every point of a grid over the precharge p_PB and
+//! the additional volume V_A, everything else as the plant has it (`recovol map`, and both
+//! maps of the sign-off report).
+//!
+//! * The switching point is the plant's `recovery.switch_at` at every point, or, with a
+//!   design problem ([`MapStudy::with_solved_switch`], [`MapStudy::with_problem`]), the one
+//!   that stops the table at the problem's target, solved per point as the optimiser does
+//!   ([`Optimizer::evaluate`]); a point where no switching point within `design.switch_at`
+//!   reaches the target is `unreachable`.
+//! * `feasible`: the stroke stops and breaks no `[design.limits]`; with a solved switch, also
+//!   the optimiser's own verdict (the target and the payload tolerance met).
+//! * Points run in parallel (rayon, on the current thread pool) and come back in grid order:
+//!   precharge-major, row `k = i_precharge * n_volume + i_volume`, both axes ascending. Each
+//!   point is independent and deterministic, so the map is the same whatever the thread count.
+//! * A point whose simulation fails (a step budget exceeded, ...) is recorded with outcome
+//!   `error` and the message; it does not abort the map.
+//! * Progress: an optional callback gets `(done, total)` after each point (from any thread).
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use recovol_model::params::Limits;
+use recovol_model::units::{format_value, Dim};
+use recovol_model::{simulate, Outcome, Params, SimOptions, SimResult};
+
+use super::grid::{broken_limits, with_settings, GridAxis, LIMIT_NAMES};
+use crate::design::{DesignProblem, Evaluated, Optimizer, Payload, Settings};
+use crate::error::InverseError;
+
+/// One grid point: CSV row and JSON object. SI units; empty (CSV) or null (JSON) where a
+/// field does not apply.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MapPoint {
+    /// Index along the precharge axis (0-based).
+    pub i_precharge: usize,
+    /// Index along the volume axis (0-based).
+    pub i_volume: usize,
+    pub precharge_pa: f64,
+    pub volume_m3: f64,
+    /// The switching point simulated (machine coordinates); empty when solving found none.
+    pub switch_at_m: Option<f64>,
+    /// `stopped`, `end_of_stroke`, `no_motion`, `unreachable` (no switching point reaches the
+    /// target; solve mode only) or `error` (the simulation failed: see `error`).
+    pub outcome: String,
+    /// Whether static friction holds the table at the stop (stopped only).
+    pub holds: Option<bool>,
+    /// Stop coordinate, machine coordinates (stopped only).
+    pub x_stop_m: Option<f64>,
+    /// Time from the start to the stop, s (stopped only).
+    pub stroke_time_s: Option<f64>,
+    /// Velocity at the stroke end (end_of_stroke only).
+    pub impact_velocity_m_s: Option<f64>,
+    pub supply_air_kg: Option<f64>,
+    pub precharge_air_kg: Option<f64>,
+    /// Supply plus precharge air, kg.
+    pub air_kg: Option<f64>,
+    /// Supply plus precharge air in normal litres (ISO 8778).
+    pub free_air_nl: Option<f64>,
+    /// 1 - air / the throttled baseline's (stopped only).
+    pub savings: Option<f64>,
+    /// Highest pressure in the exhaust cavity and the additional volume, Pa absolute.
+    pub peak_pressure_exhaust_pa: Option<f64>,
+    /// Highest pressure in the working cavity, Pa absolute.
+    pub peak_pressure_work_pa: Option<f64>,
+    /// Highest deceleration magnitude, m/s^2.
+    pub peak_deceleration_m_s2: Option<f64>,
+    /// The stroke stops and meets every `[design.limits]` (solve mode: and the optimiser
+    /// finds the point feasible); empty when the simulation failed.
+    pub feasible: Option<bool>,
+    /// The failure's message (outcome `error` only).
+    pub error: Option<String>,
+    /// The limits the stroke breaks (counted in [`DesignMap::limits_broken`]).
+    #[serde(skip)]
+    pub broken: Vec<&'static str>,
+    /// Solve mode: the optimiser's evaluation of the point.
+    #[serde(skip)]
+    pub evaluated: Option<Evaluated>,
+}
+
+/// Column names of the CSV, in order (the fields of [`MapPoint`]).
+pub const CSV_COLUMNS: [&str; 20] = [
+    "i_precharge",
+    "i_volume",
+    "precharge_pa",
+    "volume_m3",
+    "switch_at_m",
+    "outcome",
+    "holds",
+    "x_stop_m",
+    "stroke_time_s",
+    "impact_velocity_m_s",
+    "supply_air_kg",
+    "precharge_air_kg",
+    "air_kg",
+    "free_air_nl",
+    "savings",
+    "peak_pressure_exhaust_pa",
+    "peak_pressure_work_pa",
+    "peak_deceleration_m_s2",
+    "feasible",
+    "error",
+];
+
+/// How many points break one limit.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LimitCount {
+    /// `peak_pressure`, `peak_deceleration`, `stroke_time` or `must_hold`.
+    pub limit: &'static str,
+    pub points: usize,
+}
+
+/// The whole map (`recovol map --json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DesignMap {
+    /// `config` (the config's recovery.switch_at everywhere) or `solved` (per point, for the target).
+    pub switch_mode: &'static str,
+    /// The config's recovery.switch_at (config mode: the switch simulated at every point), m.
+    pub config_switch_at_m: f64,
+    /// The target the switch was solved for (solved mode only), m.
+    pub target_x_m: Option<f64>,
+    /// The moving mass simulated, kg.
+    pub mass_kg: f64,
+    pub precharge_pa: GridAxis,
+    pub volume_m3: GridAxis,
+    /// `precharge-major`: row k = i_precharge * volume.n + i_volume.
+    pub order: &'static str,
+    /// Each configured limit and how many points break it (a point may break several).
+    pub limits_broken: Vec<LimitCount>,
+    pub points: Vec<MapPoint>,
+}
+
+impl DesignMap {
+    /// The points as CSV (header row of [`CSV_COLUMNS`], one row per point in grid order).
+    pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        if self.points.is_empty() {
+            w.write_record(CSV_COLUMNS)?;
+        }
+        for p in &self.points {
+            w.serialize(p)?;
+        }
+        w.into_inner().map_err(|e| e.into_error().into())
+    }
+
+    /// How many points had each outcome, in a fixed order (outcomes with no point left out).
+    pub fn outcome_counts(&self) -> Vec<(&'static str, usize)> {
+        [
+            "stopped",
+            "end_of_stroke",
+            "no_motion",
+            "unreachable",
+            "error",
+        ]
+        .into_iter()
+        .map(|o| (o, self.points.iter().filter(|p| p.outcome == o).count()))
+        .filter(|&(_, n)| n > 0)
+        .collect()
+    }
+
+    /// `points[i][j]` at precharge `i`, volume `j`.
+    pub fn rows(&self) -> Vec<&[MapPoint]> {
+        self.points.chunks(self.volume_m3.n.max(1)).collect()
+    }
+}
+
+/// A progress callback: `(done, total)` after each point, from any worker thread.
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+/// The map of a plant over a (p_PB, V_A) grid.
+#[derive(Clone, Debug)]
+pub struct MapStudy {
+    params: Params,
+    precharge: GridAxis,
+    volume: GridAxis,
+    /// Solve the switch per point for this problem's target (None: the plant's switch).
+    solve: Option<Box<DesignProblem>>,
+    optimizer: Optimizer,
+    /// How the axes are named in messages (the `recovol map` flags by default).
+    names: [&'static str; 2],
+}
+
+impl MapStudy {
+    /// The map of `params` (its mass, its switching point) over `precharge` x `volume`.
+    pub fn new(params: Params, precharge: GridAxis, volume: GridAxis) -> Self {
+        MapStudy {
+            params,
+            precharge,
+            volume,
+            solve: None,
+            optimizer: Optimizer::default(),
+            names: ["--precharge", "--volume"],
+        }
+    }
+
+    /// Solve the switch per point for `target_x_m` (None: the config's `design.target_x`),
+    /// at the plant's mass, within the config's `[design]`.
+    pub fn with_solved_switch(self, target_x_m: Option<f64>) -> Result<Self, InverseError> {
+        let mass = self.params.machine.mass_kg;
+        let mut problem = DesignProblem::new(self.params.clone(), Payload::Single(mass))
+            .map_err(|e| InverseError::BadInput(format!("--solve-switch: {e}")))?;
+        if let Some(t) = target_x_m {
+            problem = problem.with_target(t)?;
+        }
+        Ok(self.with_problem(problem))
+    }
+
+    /// Solve the switch per point as the optimiser does for `problem` (its payloads, target
+    /// and limits); the strokes recorded are the plant's, at its mass.
+    pub fn with_problem(mut self, problem: DesignProblem) -> Self {
+        self.solve = Some(Box::new(problem));
+        self
+    }
+
+    /// The optimiser whose switch solve (root tolerance, ...) the solve mode uses.
+    pub fn with_optimizer(mut self, optimizer: Optimizer) -> Self {
+        self.optimizer = optimizer;
+        self
+    }
+
+    /// How messages name the two axes (default `--precharge`, `--volume`).
+    pub fn with_axis_names(mut self, precharge: &'static str, volume: &'static str) -> Self {
+        self.names = [precharge, volume];
+        self
+    }
+
+    /// Compute the map, in parallel, in grid order.
+    pub fn run(&self, progress: Option<Progress<'_>>) -> Result<DesignMap, InverseError> {
+        self.check_grid()?;
+        let pre = self.precharge.values();
+        let vol = self.volume.values();
+        let total = pre.len() * vol.len();
+        let done = AtomicUsize::new(0);
+        let points: Vec<MapPoint> = (0..total)
+            .into_par_iter()
+            .map(|k| {
+                let (i, j) = (k / vol.len(), k % vol.len());
+                let point = self.point(i, j, pre[i], vol[j]);
+                let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                if let Some(cb) = progress {
+                    cb(n, total);
+                }
+                point
+            })
+            .collect();
+        let limits = self.limits();
+        let limits_broken = LIMIT_NAMES
+            .into_iter()
+            .filter(|&l| configured(&limits, l))
+            .map(|limit| LimitCount {
+                limit,
+                points: points.iter().filter(|p| p.broken.contains(&limit)).count(),
+            })
+            .collect();
+        Ok(DesignMap {
+            switch_mode: if self.solve.is_some() {
+                "solved"
+            } else {
+                "config"
+            },
+            config_switch_at_m: self.params.recovery.switch_at_m,
+            target_x_m: self.solve.as_ref().map(|p| p.design().target_x_m),
+            mass_kg: self.params.machine.mass_kg,
+            precharge_pa: self.precharge,
+            volume_m3: self.volume,
+            order: "precharge-major",
+            limits_broken,
+            points,
+        })
+    }
+
+    /// The limits checked: the problem's, else the config's `[design.limits]`, else none.
+    fn limits(&self) -> Limits {
+        match (&self.solve, &self.params.design) {
+            (Some(p), _) => p.design().limits.clone(),
+            (None, Some(d)) => d.limits.clone(),
+            (None, None) => Limits::default(),
+        }
+    }
+
+    /// Both ends of both axes are valid plant settings (the plant's ranges are intervals, so
+    /// every point between is too), and the precharge is not below the ambient pressure.
+    fn check_grid(&self) -> Result<(), InverseError> {
+        let ambient = self.params.ambient.pressure_pa;
+        if self.precharge.lo < ambient {
+            let rated = self.params.cylinder.rated_pressure_pa;
+            return Err(InverseError::BadInput(format!(
+                "{} {} kPa (recovery.precharge) is below the ambient pressure: the precharge is \
+                 absolute, allowed {} kPa to {} kPa (ambient.pressure to cylinder.rated_pressure)",
+                self.names[0],
+                self.precharge.lo / 1e3,
+                ambient / 1e3,
+                rated / 1e3
+            )));
+        }
+        for (key, axis, name, dim) in [
+            (
+                "recovery.precharge",
+                self.precharge,
+                self.names[0],
+                Dim::Pressure,
+            ),
+            ("recovery.volume", self.volume, self.names[1], Dim::Volume),
+        ] {
+            for v in [axis.lo, axis.hi] {
+                let mut p = self.params.clone();
+                p.set_si(key, v).map_err(|e| {
+                    InverseError::BadInput(format!(
+                        "{name}: the grid point {key} = {} is not a valid setting: {e}",
+                        format_value(v, dim)
+                    ))
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    fn point(&self, i: usize, j: usize, pre: f64, vol: f64) -> MapPoint {
+        let Some(problem) = &self.solve else {
+            return self.stroke(i, j, pre, vol, self.params.recovery.switch_at_m, None);
+        };
+        let e = self.optimizer.evaluate(problem, pre, vol);
+        match e.switch_at_m {
+            Some(x_sp) => self.stroke(i, j, pre, vol, x_sp, Some(e)),
+            None => MapPoint {
+                outcome: "unreachable".into(),
+                feasible: Some(false),
+                evaluated: Some(e),
+                ..empty(i, j, pre, vol, None)
+            },
+        }
+    }
+
+    /// Simulate one point at switching point `x_sp`.
+    fn stroke(
+        &self,
+        i: usize,
+        j: usize,
+        pre: f64,
+        vol: f64,
+        x_sp: f64,
+        evaluated: Option<Evaluated>,
+    ) -> MapPoint {
+        let settings = Settings {
+            precharge_pa: pre,
+            volume_m3: vol,
+            switch_at_m: x_sp,
+        };
+        let base = MapPoint {
+            evaluated,
+            ..empty(i, j, pre, vol, Some(x_sp))
+        };
+        match simulate(
+            &with_settings(&self.params, &settings),
+            &SimOptions::default(),
+        ) {
+            Ok(s) => from_result(base, &s.result, &self.limits()),
+            Err(e) => MapPoint {
+                outcome: "error".into(),
+                error: Some(e.to_string()),
+                ..base
+            },
+        }
+    }
+}
+
+/// Whether `limit` (a [`LIMIT_NAMES`] entry) is configured.
+fn configured(l: &Limits, limit: &str) -> bool {
+    match limit {
+        "peak_pressure" => l.peak_pressure_pa.is_some(),
+        "peak_deceleration" => l.peak_deceleration_m_s2.is_some(),
+        "stroke_time" => l.stroke_time_s.is_some(),
+        _ => l.must_hold,
+    }
+}
+
+fn empty(i: usize, j: usize, pre: f64, vol: f64, switch_at_m: Option<f64>) -> MapPoint {
+    MapPoint {
+        i_precharge: i,
+        i_volume: j,
+        precharge_pa: pre,
+        volume_m3: vol,
+        switch_at_m,
+        outcome: String::new(),
+        holds: None,
+        x_stop_m: None,
+        stroke_time_s: None,
+        impact_velocity_m_s: None,
+        supply_air_kg: None,
+        precharge_air_kg: None,
+        air_kg: None,
+        free_air_nl: None,
+        savings: None,
+        peak_pressure_exhaust_pa: None,
+        peak_pressure_work_pa: None,
+        peak_deceleration_m_s2: None,
+        feasible: None,
+        error: None,
+        broken: Vec::new(),
+        evaluated: None,
+    }
+}
+
+fn from_result(base: MapPoint, r: &SimResult, limits: &Limits) -> MapPoint {
+    let outcome = match r.outcome {
+        Outcome::Stopped => "stopped",
+        Outcome::EndOfStroke => "end_of_stroke",
+        Outcome::NoMotion => "no_motion",
+    };
+    let broken = broken_limits(limits, r);
+    let optimiser_ok = base.evaluated.as_ref().is_none_or(|e| e.feasible);
+    MapPoint {
+        outcome: outcome.into(),
+        holds: r.holds,
+        x_stop_m: r.x_stop_m,
+        stroke_time_s: if r.outcome == Outcome::Stopped {
+            r.t_stop_s
+        } else {
+            None
+        },
+        impact_velocity_m_s: r.impact_velocity_m_s,
+        supply_air_kg: Some(r.supply_air_kg),
+        precharge_air_kg: Some(r.precharge_air_kg),
+        air_kg: Some(r.supply_air_kg + r.precharge_air_kg),
+        free_air_nl: Some(r.free_air_nl),
+        savings: r.savings,
+        peak_pressure_exhaust_pa: Some(r.peak_pressure_exhaust_pa),
+        peak_pressure_work_pa: Some(r.peak_pressure_work_pa),
+        peak_deceleration_m_s2: Some(r.peak_deceleration_m_s2),
+        feasible: Some(r.outcome == Outcome::Stopped && broken.is_empty() && optimiser_ok),
+        broken,
+        ..base
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_header_matches_the_documented_columns() {
+        let m = DesignMap {
+            switch_mode: "config",
+            config_switch_at_m: 0.035,
+            target_x_m: None,
+            mass_kg: 34.0,
+            precharge_pa: GridAxis::new("p", "Pa", 1e5, 1e5, 1).unwrap(),
+            volume_m3: GridAxis::new("v", "m3", 1e-5, 1e-5, 1).unwrap(),
+            order: "precharge-major",
+            limits_broken: Vec::new(),
+            points: vec![empty(0, 0, 1e5, 1e-5, Some(0.035))],
+        };
+        let text = String::from_utf8(m.to_csv().unwrap()).unwrap();
+        let header = text.lines().next().unwrap();
+        assert_eq!(header, CSV_COLUMNS.join(","));
+    }
+}

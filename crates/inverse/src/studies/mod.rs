@@ -1,0 +1,17 @@
+//! Studies around a design: each is a value holding its inputs (`with_*` setters validate) and
+//! a `run` that computes it. The report crate only formats what they return.
+//!
+//! * [`map`]: one stroke per point of a (p_PB, V_A) grid (`recovol map`, the report's maps);
+//! * [`tradeoff`]: the least air for each stroke-time limit (the report's Pareto front);
+//! * [`robustness`]: x_stop when the plant differs from the config;
+//! * [`traces`]: the design's stroke and the plain cylinder's, sampled for plotting;
+//! * [`regress`]: every config of a folder optimised and compared with a baseline.
+
+pub mod grid;
+pub mod map;
+pub mod regress;
+pub mod robustness;
+pub mod traces;
+pub mod tradeoff;
+
+pub use grid::{broken_limits, with_settings, GridAxis, MAX_POINTS_PER_AXIS};
