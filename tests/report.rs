@@ -618,3 +618,44 @@ fn bad_input_exits_2_and_writes_nothing() {
         .collect();
     assert_eq!(names, vec![std::ffi::OsString::from("report.html")]);
 }
+
+#[test]
+fn robustness_warns_when_a_perturbation_leaves_the_tolerance() {
+    let r = reference();
+    let rob = &r.json["report"]["robustness"];
+    let target = number(&r.optimize["target_x_m"]);
+    let tol = number(&r.optimize["tolerance_m"]);
+    let mut beyond = 0;
+    for f in rob["factors"].as_array().unwrap() {
+        for end in ["low", "high"] {
+            let p = &f[end];
+            let out = p["x_stop_m"]
+                .as_f64()
+                .is_none_or(|x| (x - target).abs() > tol);
+            assert_eq!(p["beyond_tolerance"], Value::Bool(out), "{f}");
+            beyond += usize::from(out);
+        }
+    }
+    // +/-20 % dry friction moves the reference stop by tens of mm against +/-2 mm.
+    let friction = rob["factors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["name"] == "machine.dry_friction")
+        .unwrap();
+    assert_eq!(friction["low"]["beyond_tolerance"], Value::Bool(true));
+    assert_eq!(rob["warnings"].as_array().unwrap().len(), beyond);
+    let doc = Html::parse_document(&r.html);
+    let warning: String = doc
+        .select(&sel("section#robustness #robustness-warning"))
+        .next()
+        .expect("a visible warning")
+        .text()
+        .collect();
+    assert!(warning.contains("beyond the tolerance"), "{warning}");
+    assert!(warning.contains("dry friction"), "{warning}");
+    assert_eq!(
+        doc.select(&sel("section#robustness tr.beyond")).count(),
+        beyond
+    );
+}
