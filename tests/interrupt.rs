@@ -70,7 +70,7 @@ fn ctrl_c_during_map_writes_no_csv() {
             "map",
             "configs/alur-1500.toml",
             "--precharge",
-            "100kPa..700kPa:200",
+            "101.325kPa..700kPa:200",
             "--volume",
             "10cm3..400cm3:200",
             "--csv",
