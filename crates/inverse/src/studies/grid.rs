@@ -165,4 +165,30 @@ mod tests {
             .unwrap_err()
             .is_input_error());
     }
+
+    /// Each limit set just below or just above the reference stroke's value: broken exactly
+    /// when below.
+    #[test]
+    fn broken_limits_follow_the_stroke() {
+        use recovol_model::{simulate, testing::reference_params, SimOptions};
+        let r = simulate(&reference_params(), &SimOptions::default())
+            .unwrap()
+            .result;
+        assert_eq!(r.outcome, Outcome::Stopped);
+        let t = r.t_stop_s.unwrap();
+        let at = |f: f64, hold: bool| Limits {
+            peak_pressure_pa: Some(r.peak_pressure_exhaust_pa * f),
+            peak_deceleration_m_s2: Some(r.peak_deceleration_m_s2 * f),
+            stroke_time_s: Some(t * f),
+            must_hold: hold,
+        };
+        assert!(broken_limits(&at(1.001, false), &r).is_empty());
+        assert_eq!(
+            broken_limits(&at(0.999, false), &r),
+            vec!["peak_pressure", "peak_deceleration", "stroke_time"]
+        );
+        let held = r.holds == Some(true);
+        assert_eq!(broken_limits(&at(1.001, true), &r).is_empty(), held);
+        assert!(broken_limits(&Limits::default(), &r).is_empty());
+    }
 }

@@ -455,4 +455,53 @@ mod tests {
         let header = text.lines().next().unwrap();
         assert_eq!(header, CSV_COLUMNS.join(","));
     }
+
+    fn axis(lo: f64, hi: f64, n: usize) -> GridAxis {
+        GridAxis::new("a", "SI", lo, hi, n).unwrap()
+    }
+
+    #[test]
+    fn a_precharge_below_ambient_is_bad_input() {
+        let p = recovol_model::testing::reference_params();
+        let below = p.ambient.pressure_pa - 1.0;
+        let e = MapStudy::new(p, axis(below, 5e5, 2), axis(4e-5, 4e-5, 1))
+            .run(None)
+            .unwrap_err();
+        assert!(e.is_input_error());
+        assert!(e.to_string().starts_with("--precharge 101.324 kPa"), "{e}");
+    }
+
+    /// A fixed-switch point is feasible exactly when it stops and breaks no limit; the
+    /// counts add up per limit.
+    #[test]
+    fn fixed_switch_feasibility_and_counts() {
+        let mut p = recovol_model::testing::reference_params();
+        let r = simulate(&p, &SimOptions::default()).unwrap().result;
+        let b = |lo, hi| recovol_model::params::Bounds { lo, hi };
+        p.design = Some(recovol_model::params::Design {
+            target_x_m: 0.4,
+            tolerance_m: 2e-3,
+            precharge_pa: b(1.2e5, 7e5),
+            volume_m3: b(1e-5, 4e-4),
+            switch_at_m: b(5e-3, 0.25),
+            limits: Limits {
+                stroke_time_s: Some(r.t_stop_s.unwrap() * 0.999),
+                ..Limits::default()
+            },
+        });
+        let (pre, vol) = (p.recovery.precharge_pa, p.recovery.volume_m3);
+        let m = MapStudy::new(p, axis(pre, pre, 1), axis(vol, vol, 1))
+            .run(None)
+            .unwrap();
+        let pt = &m.points[0];
+        assert_eq!((pt.outcome.as_str(), pt.feasible), ("stopped", Some(false)));
+        assert_eq!(pt.x_stop_m, r.x_stop_m);
+        assert_eq!(
+            m.limits_broken,
+            vec![LimitCount {
+                limit: "stroke_time",
+                points: 1
+            }]
+        );
+    }
 }
