@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{SMatrix, SVector};
 use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
-use recovol_model::ode::{integrate, Method, NoEvents, Settings, Stats, System};
+use recovol_model::ode::{Method, Problem, Settings, Solver, Stats, System};
 use recovol_model::testing::reference_params;
 use recovol_model::{config, simulate, SimOptions};
 
@@ -52,18 +52,8 @@ fn step_size_collapse_is_an_error() {
     for method in [Method::Dopri5, Method::Rodas4] {
         let mut stats = Stats::default();
         let res = quick("chattering", || {
-            integrate(
-                method,
-                &Chatter,
-                &NoEvents,
-                0.0,
-                SVector::from([0.0]),
-                10.0,
-                &settings,
-                None,
-                &mut stats,
-                |_, _| {},
-            )
+            let problem = Problem::new(&Chatter, 0.0, SVector::from([0.0]), 10.0)?;
+            Solver::new(method, settings)?.solve(&problem, &mut stats, |_, _| {})
         });
         let msg = res.err().map(|e| e.to_string()).unwrap_or_default();
         assert!(

@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::error::ModelError;
-use crate::ode::{self, Method, OdeError, Segment, Settings, Stats, MAX_EVENTS};
+use crate::ode::{Method, OdeError, Problem, Segment, Settings, Solver, Stats, MAX_EVENTS};
 use crate::orifice::anr_density;
 use crate::params::{Connection, Params, PrechargeSource};
 use crate::plant::*;
@@ -295,19 +295,15 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         let (peaks0, samples0) = (peaks, trajectory.len());
         let mut run =
             |method: Method, settings: &Settings, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
-                let mode_ref = &mode;
-                ode::integrate(
-                    method,
-                    &mode,
-                    &mode,
-                    t,
-                    y,
-                    params.solver.max_time_s,
-                    settings,
-                    h,
-                    &mut stats,
-                    |ts, ys| record(mode_ref, ts, ys, peaks, traj),
-                )
+                let problem = Problem::new(&mode, t, y, params.solver.max_time_s)?;
+                let problem = match h {
+                    Some(h) => problem.with_h0(h)?,
+                    None => problem,
+                }
+                .with_events(&mode);
+                Solver::new(method, *settings)?.solve(&problem, &mut stats, |ts, ys| {
+                    record(&mode, ts, ys, peaks, traj)
+                })
             };
         tracing::trace!(t, ?phase, ?motion, ?method, "segment");
         let seg: Segment<N> = match leash {

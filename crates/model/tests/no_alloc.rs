@@ -1,12 +1,12 @@
 //! The integrator's hot path does not allocate: a counting global allocator (this test binary
-//! only) sees no allocation on the integrating thread during `integrate`, however many steps,
+//! only) sees no allocation on the integrating thread during `Solver::solve`, however many steps,
 //! nor during a whole `simulate` of the reference stroke without a trajectory.
 
 use std::alloc::{GlobalAlloc, Layout, System as SysAlloc};
 use std::cell::Cell;
 
 use nalgebra::{Matrix2, Vector2};
-use recovol_model::ode::{integrate, Events, Method, Settings, Stats, System, MAX_EVENTS};
+use recovol_model::ode::{Events, Method, Problem, Settings, Solver, Stats, System, MAX_EVENTS};
 use recovol_model::testing::reference_params;
 use recovol_model::{simulate, MethodChoice, Outcome, SimOptions};
 
@@ -82,19 +82,13 @@ fn ode_integrate_does_not_allocate() {
             let mut stats = Stats::default();
             let mut observed = 0usize;
             let before = allocations();
-            let seg = integrate(
-                method,
-                &Oscillator,
-                &ev,
-                0.0,
-                Vector2::new(1.0, 0.0),
-                t_end,
-                &settings,
-                None,
-                &mut stats,
-                |_, _| observed += 1,
-            )
-            .unwrap();
+            let problem = Problem::new(&Oscillator, 0.0, Vector2::new(1.0, 0.0), t_end)
+                .unwrap()
+                .with_events(&ev);
+            let seg = Solver::new(method, settings)
+                .unwrap()
+                .solve(&problem, &mut stats, |_, _| observed += 1)
+                .unwrap();
             let during = allocations() - before;
             assert_eq!(seg.event, Some(1));
             assert!(stats.steps > 100, "{stats:?}");
@@ -106,18 +100,9 @@ fn ode_integrate_does_not_allocate() {
             // The error path does not allocate either.
             let tight = Settings::new(1e-10, 1e-12, 50, f64::INFINITY).unwrap();
             let before = allocations();
-            let e = integrate(
-                method,
-                &Oscillator,
-                &ev,
-                0.0,
-                Vector2::new(1.0, 0.0),
-                t_end,
-                &tight,
-                None,
-                &mut stats,
-                |_, _| {},
-            );
+            let e = Solver::new(method, tight)
+                .unwrap()
+                .solve(&problem, &mut stats, |_, _| {});
             assert!(e.is_err());
             assert_eq!(allocations() - before, 0);
         }

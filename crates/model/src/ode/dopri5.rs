@@ -248,10 +248,9 @@ impl<const N: usize> Stepper<N> for Dopri5<N> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::driver::testing::errors_by_step;
     use super::super::driver::Stepper;
     use super::super::test_problems::*;
-    use super::super::{integrate, Method, NoEvents, Segment, Settings, Stats};
+    use super::super::{Method, Problem, Segment, Settings, Solver, Stats};
     use super::*;
 
     #[test]
@@ -309,83 +308,6 @@ mod tests {
         assert_eq!(st.dense(0.0), y0);
     }
 
-    #[test]
-    fn exponential_decay_meets_tolerance() {
-        let sys = ExpDecay { lambda: 1.0 };
-        for rtol in [1e-4, 1e-7, 1e-10] {
-            let s = Settings::new(rtol, rtol * 1e-3, 100_000, f64::INFINITY).unwrap();
-            let mut stats = Stats::default();
-            let seg = integrate(
-                Method::Dopri5,
-                &sys,
-                &NoEvents,
-                0.0,
-                sys.y0(),
-                5.0,
-                &s,
-                None,
-                &mut stats,
-                |_, _| {},
-            )
-            .unwrap();
-            assert_eq!(seg.t, 5.0);
-            let rel = ((seg.y - sys.exact(5.0)).amax()) / sys.exact(5.0).amax();
-            assert!(rel < 30.0 * rtol, "rtol {rtol}: relative error {rel}");
-            assert_eq!(stats.jac_evals, 0);
-            assert_eq!(stats.lu_decomps, 0);
-            // FSAL: 6 evaluations per step attempt, + start + hinit.
-            assert_eq!(stats.rhs_evals, 6 * (stats.steps + stats.rejected) + 2);
-        }
-    }
-
-    #[test]
-    fn harmonic_oscillator_energy_and_phase() {
-        let (steps, err, max_drift) = oscillator_run(Method::Dopri5);
-        assert!(err < 1e-7, "error {err}");
-        assert!(max_drift < 1e-8, "energy drift {max_drift}");
-        println!("dopri5 oscillator: {steps} steps, err {err:.2e}, drift {max_drift:.2e}");
-    }
-
-    /// Observed orders with fixed steps: 5 at the step ends, and 5 for the dense output too:
-    /// Shampine's interpolant is of order 4, i.e. its local error is O(h^5), the same as the
-    /// propagated global error.
-    #[test]
-    fn order_of_convergence() {
-        let hs = [0.1, 0.05, 0.025, 0.0125];
-        let runs = [
-            (
-                "oscillator",
-                errors_by_step(Dopri5::new, &Oscillator { omega: 1.0 }, &hs, 2.0),
-            ),
-            ("gaussian", errors_by_step(Dopri5::new, &Gaussian, &hs, 2.0)),
-            (
-                "logistic",
-                errors_by_step(
-                    Dopri5::new,
-                    &Logistic {
-                        r: 1.5,
-                        k: 2.0,
-                        y0: 0.1,
-                    },
-                    &hs,
-                    1.0,
-                ),
-            ),
-        ];
-        for (name, (errs, derrs)) in runs {
-            let orders = observed_orders(&errs);
-            let dorders = observed_orders(&derrs);
-            println!("dopri5 {name}: errors {errs:?} orders {orders:.2?}");
-            println!("dopri5 {name}: dense errors {derrs:?} orders {dorders:.2?}");
-            for p in orders {
-                assert!((p - 5.0).abs() < 0.5, "{name}: order {p}");
-            }
-            for p in dorders {
-                assert!((p - 5.0).abs() < 0.5, "{name}: dense order {p}");
-            }
-        }
-    }
-
     /// Hairer's stiffness test ends a segment on a stiff linear system once the fast mode has
     /// decayed and the steps sit at the stability boundary, and never on non-stiff problems.
     #[test]
@@ -396,19 +318,11 @@ mod tests {
                 ..Settings::new(1e-6, 1e-9, 100_000, f64::INFINITY).unwrap()
             };
             let mut stats = Stats::default();
-            let seg = integrate(
-                Method::Dopri5,
-                sys,
-                &NoEvents,
-                0.0,
-                y0,
-                t_end,
-                &s,
-                None,
-                &mut stats,
-                |_, _| {},
-            )
-            .unwrap();
+            let problem = Problem::new(sys, 0.0, y0, t_end).unwrap();
+            let seg = Solver::new(Method::Dopri5, s)
+                .unwrap()
+                .solve(&problem, &mut stats, |_, _| {})
+                .unwrap();
             (seg, stats)
         }
         let stiff = StiffLinear {

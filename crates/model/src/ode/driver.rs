@@ -4,7 +4,7 @@
 use nalgebra::SVector;
 
 use super::roots::find_crossing;
-use super::{Events, OdeError, Quantity, Segment, Settings, Stats, System, MAX_EVENTS};
+use super::{Events, OdeError, Problem, Quantity, Segment, Settings, Stats, System, MAX_EVENTS};
 
 /// A non-finite value met while computing: what and which component.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -198,18 +198,14 @@ const SHRINK_NONFINITE: f64 = 0.25;
 /// Step reduction after a singular Rosenbrock matrix.
 const SHRINK_SINGULAR: f64 = 0.5;
 
-/// The adaptive loop (see `integrate` for the contract). Comparisons are written `!(x <= y)`
-/// on purpose: a NaN must take the failing branch.
-#[allow(clippy::too_many_arguments, clippy::neg_cmp_op_on_partial_ord)]
+/// The adaptive loop (see [`Solver::solve`](super::Solver::solve) for the contract); the
+/// problem and the settings were validated when they were built. Comparisons are written
+/// `!(x <= y)` on purpose: a NaN must take the failing branch.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub(crate) fn run<const N: usize, M, S, E, O>(
     stepper: &mut M,
-    sys: &S,
-    events: &E,
-    t0: f64,
-    y0: SVector<f64, N>,
-    t_end: f64,
+    problem: &Problem<'_, N, S, E>,
     settings: &Settings,
-    h0: Option<f64>,
     stats: &mut Stats,
     mut observer: O,
 ) -> Result<Segment<N>, OdeError>
@@ -219,26 +215,8 @@ where
     E: Events<N>,
     O: FnMut(f64, &SVector<f64, N>),
 {
-    settings.validate()?;
-    if let Some(h) = h0 {
-        if !(h.is_finite() && h > 0.0) {
-            return Err(OdeError::InvalidSetting {
-                name: "h0",
-                value: h,
-                requirement: "must be positive and finite",
-            });
-        }
-    }
-    if !(t0.is_finite() && t_end.is_finite() && t_end >= t0) {
-        return Err(OdeError::InvalidInterval { t0, t_end });
-    }
-    if let Some(i) = first_nonfinite(&y0) {
-        return Err(OdeError::NonFinite {
-            quantity: Quantity::State,
-            index: i,
-            t: t0,
-        });
-    }
+    let (sys, events) = (problem.sys, problem.events);
+    let (t0, y0, t_end, h0) = (problem.t0, problem.y0, problem.t_end, problem.h0);
     let span = t_end - t0;
     let h_max = settings.h_max.min(span);
     if span == 0.0 {
@@ -441,7 +419,10 @@ fn locate<const N: usize, M: Stepper<N>, E: Events<N>>(
 #[cfg(test)]
 pub(crate) mod testing {
     //! Fixed-step runs for order-of-convergence tests.
+    use super::super::dopri5::Dopri5;
+    use super::super::rodas4::Rodas4;
     use super::super::test_problems::TestProblem;
+    use super::super::Method;
     use super::*;
 
     /// Take `n` steps of size `h` from (t0, y0), ignoring the error test. Returns y(t0 + n h)
@@ -494,449 +475,17 @@ pub(crate) mod testing {
         }
         (errs, derrs)
     }
-}
 
-#[cfg(test)]
-mod tests {
-    use nalgebra::{Vector1, Vector2};
-
-    use super::super::test_problems::*;
-    use super::super::{
-        integrate, Events, Method, NoEvents, OdeError, Quantity, Segment, Settings, Stats,
-    };
-
-    const METHODS: [Method; 2] = [Method::Rodas4, Method::Dopri5];
-
-    fn settings(rtol: f64) -> Settings {
-        Settings::new(rtol, rtol * 1e-3, 100_000, f64::INFINITY).unwrap()
-    }
-
-    /// x'' = -a from v0: the stop (v = 0) at t = v0/a, x = v0²/(2a), and a level crossing of x.
-    #[test]
-    fn constant_deceleration_events() {
-        let p = ConstDecel { a: 3.0, v0: 2.0 };
-        let t_stop = p.v0 / p.a;
-        let x_stop = p.v0 * p.v0 / (2.0 * p.a);
-        let level = 0.4;
-        let t_level = (p.v0 - (p.v0 * p.v0 - 2.0 * p.a * level).sqrt()) / p.a;
-        for method in METHODS {
-            for h_max in [f64::INFINITY, 0.01] {
-                let s = Settings::new(1e-8, 1e-11, 100_000, h_max).unwrap();
-                // The stop alone.
-                let ev = event1(|y: &Vector2<f64>| -y[1]);
-                let mut stats = Stats::default();
-                let mut observed = 0;
-                let mut t_seen = 0.0;
-                let seg = integrate(
-                    method,
-                    &p,
-                    &ev,
-                    0.0,
-                    p.y0(),
-                    10.0,
-                    &s,
-                    None,
-                    &mut stats,
-                    |t, _| {
-                        observed += 1;
-                        t_seen = t;
-                    },
-                )
-                .unwrap();
-                assert_eq!(seg.event, Some(0));
-                assert!(
-                    (seg.t - t_stop).abs() <= 1e-10 * t_stop,
-                    "{method:?}: t {}",
-                    seg.t
-                );
-                assert!(
-                    (seg.y[0] - x_stop).abs() <= 1e-10 * x_stop,
-                    "x {}",
-                    seg.y[0]
-                );
-                assert!(seg.y[1].abs() <= 1e-10 * p.v0, "v {}", seg.y[1]);
-                assert!(seg.h_next > 0.0 && seg.h_next <= h_max);
-                // The event step itself is not observed.
-                assert_eq!(observed, stats.steps - 1);
-                assert!(t_seen < seg.t);
-
-                // Both events: the level comes first.
-                let ev = FnEvents {
-                    n: 2,
-                    f: move |_t: f64, y: &Vector2<f64>| [-y[1], y[0] - level, 0.0, 0.0],
-                };
-                let seg = integrate(
-                    method,
-                    &p,
-                    &ev,
-                    0.0,
-                    p.y0(),
-                    10.0,
-                    &s,
-                    Some(1.0), // one step spanning both crossings (with h_max = inf)
-                    &mut Stats::default(),
-                    |_, _| {},
-                )
-                .unwrap();
-                assert_eq!(seg.event, Some(1), "{method:?}");
-                assert!(
-                    (seg.t - t_level).abs() <= 1e-10 * t_level,
-                    "t {} vs {t_level}",
-                    seg.t
-                );
-                assert!((seg.y[0] - level).abs() <= 1e-10 * level);
-                assert!(seg.y[0] - level >= -1e-15);
-            }
-        }
-    }
-
-    /// A crossing on a curved solution is found on the dense output, to the accuracy of the
-    /// solution, and moves smoothly with a parameter (never snapped to a step end).
-    #[test]
-    fn event_on_dense_output_is_accurate_and_smooth() {
-        let level = 0.3;
-        let stop = |method: Method, omega: f64| {
-            let p = Oscillator { omega };
-            let ev = event1(move |y: &Vector2<f64>| level - y[0]);
-            integrate(
-                method,
-                &p,
-                &ev,
-                0.0,
-                p.y0(),
-                10.0,
-                &settings(1e-9),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            )
-            .unwrap()
-        };
-        for method in METHODS {
-            let omega = 1.7;
-            let seg = stop(method, omega);
-            let t_exact = level.acos() / omega;
-            assert_eq!(seg.event, Some(0));
-            assert!(
-                (seg.t - t_exact).abs() < 1e-7,
-                "{method:?}: {} vs {t_exact}",
-                seg.t
-            );
-            assert!((seg.y[0] - level).abs() < 1e-7);
-            // On the dense output the crossing is located to rounding: g(t*) >= 0, and
-            // |g(t*)| <= |g'| * 1e-12 s (g' = -v).
-            assert!(level - seg.y[0] >= 0.0);
-            assert!(
-                (level - seg.y[0]).abs() <= 1e-12 * seg.y[1].abs(),
-                "{}",
-                level - seg.y[0]
-            );
-            // d t_stop / d omega by central differences against -acos(level)/omega².
-            let d = 1e-5;
-            let fd = (stop(method, omega + d).t - stop(method, omega - d).t) / (2.0 * d);
-            let exact = -level.acos() / (omega * omega);
-            assert!(
-                (fd - exact).abs() < 1e-3 * exact.abs(),
-                "{method:?}: {fd} vs {exact}"
-            );
-        }
-    }
-
-    /// g starts at exactly 0 and goes negative: no event until it comes back up through 0.
-    #[test]
-    fn event_starting_at_zero_going_negative_does_not_fire() {
-        fn run<E: Events<2>>(method: Method, ev: &E, t_end: f64) -> Segment<2> {
-            let p = Oscillator { omega: 1.0 };
-            let y0 = Vector2::new(0.0, -1.0); // x = -sin t
-            integrate(
-                method,
-                &p,
-                ev,
-                0.0,
-                y0,
-                t_end,
-                &settings(1e-9),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            )
-            .unwrap()
-        }
-        let up = event1(|y: &Vector2<f64>| y[0]);
-        let down = event1(|y: &Vector2<f64>| -y[0]);
-        for method in METHODS {
-            let seg = run(method, &up, 3.0);
-            assert_eq!(seg.event, None, "{method:?}");
-            assert_eq!(seg.t, 3.0);
-            let seg = run(method, &up, 4.0);
-            assert_eq!(seg.event, Some(0));
-            assert!((seg.t - std::f64::consts::PI).abs() < 1e-7, "{}", seg.t);
-            // g = -x starts at 0 going up: not a crossing from below either; next one at 2π.
-            let seg = run(method, &down, 5.0);
-            assert_eq!(seg.event, None);
-            let seg = run(method, &down, 7.0);
-            assert_eq!(seg.event, Some(0));
-            assert!(
-                (seg.t - 2.0 * std::f64::consts::PI).abs() < 1e-7,
-                "{}",
-                seg.t
-            );
-        }
-    }
-
-    /// Two segments restarted with h_next give the same result as one.
-    #[test]
-    fn restart_with_h_next() {
-        let p = Oscillator { omega: 1.0 };
-        for method in METHODS {
-            let s = settings(1e-8);
-            let mut stats = Stats::default();
-            let one = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                p.y0(),
-                6.0,
-                &s,
-                None,
-                &mut stats,
-                |_, _| {},
-            )
-            .unwrap();
-            let mut stats2 = Stats::default();
-            let a = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                p.y0(),
-                3.0,
-                &s,
-                None,
-                &mut stats2,
-                |_, _| {},
-            )
-            .unwrap();
-            let steps_a = stats2.steps;
-            let b = integrate(
-                method,
-                &p,
-                &NoEvents,
-                a.t,
-                a.y,
-                6.0,
-                &s,
-                Some(a.h_next),
-                &mut stats2,
-                |_, _| {},
-            )
-            .unwrap();
-            assert_eq!(b.t, 6.0);
-            assert!((b.y - one.y).amax() < 1e-6, "{method:?}");
-            assert!((b.y - p.exact(6.0)).amax() < 1e-6);
-            // Stats accumulate; the restart does not start from a tiny step.
-            assert!(stats2.steps > steps_a);
-            assert!(stats2.steps <= stats.steps + 5, "{stats2:?} vs {stats:?}");
-        }
-    }
-
-    #[test]
-    fn trivial_and_invalid_intervals() {
-        let p = ExpDecay { lambda: 1.0 };
-        for method in METHODS {
-            let seg = integrate(
-                method,
-                &p,
-                &NoEvents,
-                1.0,
-                p.y0(),
-                1.0,
-                &settings(1e-6),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            )
-            .unwrap();
-            assert_eq!((seg.t, seg.y, seg.event), (1.0, p.y0(), None));
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                1.0,
-                p.y0(),
-                0.0,
-                &settings(1e-6),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            );
-            assert!(matches!(e, Err(OdeError::InvalidInterval { .. })));
-            let bad = Settings {
-                rtol: -1.0,
-                ..Settings::default()
-            };
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                p.y0(),
-                1.0,
-                &bad,
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            );
-            assert!(matches!(
-                e,
-                Err(OdeError::InvalidSetting { name: "rtol", .. })
-            ));
-        }
-    }
-
-    #[test]
-    fn step_budget_is_an_error() {
-        let p = Oscillator { omega: 1.0 };
-        let s = Settings::new(1e-8, 1e-11, 10, f64::INFINITY).unwrap();
-        for method in METHODS {
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                p.y0(),
-                1000.0,
-                &s,
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            )
-            .unwrap_err();
-            match e {
-                OdeError::StepBudget { steps, t, t_end } => {
-                    assert_eq!(steps, 10);
-                    assert!(t > 0.0 && t < 1000.0);
-                    assert_eq!(t_end, 1000.0);
-                }
-                other => panic!("{other:?}"),
-            }
-            let msg = e.to_string();
-            assert!(
-                msg.contains("solver.max_steps") && msg.contains("solver.rtol"),
-                "{msg}"
-            );
-        }
-    }
-
-    #[test]
-    fn non_finite_values_are_errors() {
-        for method in METHODS {
-            // NaN from t = 0.5 on: reported there, naming the component.
-            let p = NanAfter { t_bad: 0.5 };
-            let mut stats = Stats::default();
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                Vector1::new(1.0),
-                1.0,
-                &settings(1e-6),
-                None,
-                &mut stats,
-                |_, _| {},
-            )
-            .unwrap_err();
-            match e {
-                OdeError::NonFinite {
-                    quantity: Quantity::Rhs,
-                    index: 0,
-                    t,
-                } => {
-                    assert!(t <= 0.5 && t > 0.49, "{method:?}: t = {t}")
-                }
-                other => panic!("{method:?}: {other:?}"),
-            }
-            assert!(stats.steps + stats.rejected < 1000, "{stats:?}");
-            let msg = e.to_string();
-            assert!(msg.contains("component 0") && msg.contains("t = "), "{msg}");
-            // NaN right at the start.
-            let p = NanAfter { t_bad: -1.0 };
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                Vector1::new(1.0),
-                1.0,
-                &settings(1e-6),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            );
-            assert!(
-                matches!(
-                    e,
-                    Err(OdeError::NonFinite {
-                        quantity: Quantity::Rhs,
-                        index: 0,
-                        t: 0.0
-                    })
-                ),
-                "{e:?}"
-            );
-            // A non-finite initial state.
-            let p = ExpDecay { lambda: 1.0 };
-            let e = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                Vector1::new(f64::INFINITY),
-                1.0,
-                &settings(1e-6),
-                None,
-                &mut Stats::default(),
-                |_, _| {},
-            );
-            assert!(
-                matches!(
-                    e,
-                    Err(OdeError::NonFinite {
-                        quantity: Quantity::State,
-                        index: 0,
-                        ..
-                    })
-                ),
-                "{e:?}"
-            );
-        }
-    }
-
-    #[test]
-    fn observer_sees_every_accepted_step_end() {
-        let p = ExpDecay { lambda: 2.0 };
-        for method in METHODS {
-            let mut ts = vec![];
-            let mut stats = Stats::default();
-            let seg = integrate(
-                method,
-                &p,
-                &NoEvents,
-                0.0,
-                p.y0(),
-                3.0,
-                &settings(1e-7),
-                None,
-                &mut stats,
-                |t, y| ts.push((t, y[0])),
-            )
-            .unwrap();
-            assert_eq!(ts.len(), stats.steps);
-            assert_eq!(ts.last().unwrap().0, 3.0);
-            assert_eq!(ts.last().unwrap().1, seg.y[0]);
-            assert!(ts.windows(2).all(|w| w[0].0 < w[1].0));
+    /// [`errors_by_step`] for `method`, with a fresh stepper per step size.
+    pub(crate) fn errors_by_method<const N: usize, P: TestProblem<N>>(
+        method: Method,
+        p: &P,
+        hs: &[f64],
+        t_end: f64,
+    ) -> (Vec<f64>, Vec<f64>) {
+        match method {
+            Method::Dopri5 => errors_by_step(Dopri5::new, p, hs, t_end),
+            Method::Rodas4 => errors_by_step(Rodas4::new, p, hs, t_end),
         }
     }
 }

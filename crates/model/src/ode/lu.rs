@@ -215,42 +215,26 @@ mod tests {
         assert!((a * xp - b).norm() < 1e-12);
     }
 
+    /// A 13 x 13 system (the size of the pneumatic model with its quadratures), diagonally
+    /// dominant with entries of both signs: solved to a residual at round-off.
+    #[test]
+    fn solves_a_13_state_system() {
+        let a = SMatrix::<f64, 13, 13>::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 11) as f64 - 5.0 + if i == j { 40.0 } else { 0.0 }
+        });
+        let x = SVector::<f64, 13>::from_fn(|i, _| 1.0 - 0.3 * i as f64);
+        let mut b = a * x;
+        let mut lu = Lu::identity();
+        assert!(lu.factor(&a));
+        lu.solve_mut(&mut b);
+        assert!((b - x).amax() < 1e-13, "{b} vs {x}");
+    }
+
     #[test]
     fn reports_singular_and_nan() {
         let mut lu = Lu::<2>::identity();
         assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 2.0, 4.0)));
         assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, f64::NAN, 0.0, 1.0)));
         assert!(lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 3.0, 4.0)));
-    }
-}
-
-#[cfg(test)]
-mod perf {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn lu_13_timing() {
-        let mut a = SMatrix::<f64, 13, 13>::zeros();
-        for i in 0..13 {
-            for j in 0..13 {
-                a[(i, j)] = ((i * 7 + j * 3) % 11) as f64 - 5.0 + if i == j { 40.0 } else { 0.0 };
-            }
-        }
-        let mut lu = Lu::identity();
-        let n = 100_000;
-        let t0 = std::time::Instant::now();
-        for k in 0..n {
-            a[(0, 0)] += 1e-9 * k as f64;
-            assert!(lu.factor(std::hint::black_box(&a)));
-        }
-        let dt = t0.elapsed().as_secs_f64() / n as f64;
-        let t0 = std::time::Instant::now();
-        for k in 0..n {
-            let mut b = SVector::<f64, 13>::repeat(1.0 + k as f64);
-            lu.solve_mut(std::hint::black_box(&mut b));
-            std::hint::black_box(b);
-        }
-        let ds = t0.elapsed().as_secs_f64() / n as f64;
-        println!("13x13 LU {:.3} us, solve {:.3} us", dt * 1e6, ds * 1e6);
     }
 }

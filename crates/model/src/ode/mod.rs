@@ -1,7 +1,8 @@
 //! The integrator: our own, because no Rust ODE crate locates events on its dense output
 //! without allocating. (Interface pinned here; methods in submodules.)
 //!
-//! Two methods share one adaptive driver ([`integrate`]):
+//! A [`Problem`] (system, events, span, initial state) is a value, and so is a [`Solver`] (a
+//! method and its validated [`Settings`]); the two methods share one adaptive driver:
 //!
 //! * [`Method::Dopri5`]: Dormand–Prince 5(4), FSAL, Hairer's PI step control, Shampine's
 //!   4th-order dense output (`dopri5.rs`);
@@ -70,6 +71,8 @@ mod rodas4;
 mod roots;
 #[cfg(test)]
 mod test_problems;
+#[cfg(test)]
+mod tests;
 
 /// Most event functions one segment watches.
 pub const MAX_EVENTS: usize = 4;
@@ -137,7 +140,7 @@ pub enum Method {
     Dopri5,
 }
 
-/// Integrator settings. Build with [`Settings::new`] (which validates); [`integrate`] validates
+/// Integrator settings. Build with [`Settings::new`] (which validates); [`Solver::new`] validates
 /// again, so a struct literal with bad values is reported, not silently used.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
@@ -146,7 +149,7 @@ pub struct Settings {
     /// Absolute tolerance, applied to every component (> 0). The error norm is Hairer's:
     /// RMS over i of err_i / (atol + rtol * max(|y_i|, |y_new_i|)).
     pub atol: f64,
-    /// Most steps (accepted + rejected) one call of [`integrate`] may take (>= 1).
+    /// Most steps (accepted + rejected) one [`Solver::solve`] may take (>= 1).
     pub max_steps: usize,
     /// Largest step size (> 0; may be infinite).
     pub h_max: f64,
@@ -244,7 +247,7 @@ pub struct Stats {
     pub lu_decomps: usize,
 }
 
-/// Where one call of [`integrate`] stopped.
+/// Where one [`Solver::solve`] stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment<const N: usize> {
     /// Stop time: `t_end`, or the located event time.
@@ -253,7 +256,7 @@ pub struct Segment<const N: usize> {
     pub y: SVector<f64, N>,
     /// The event that stopped the segment (index into the `Events` slots), if any.
     pub event: Option<usize>,
-    /// A good first step for the next segment (pass it as `h0`).
+    /// A good first step for the next segment (pass it to [`Problem::with_h0`]).
     pub h_next: f64,
     /// The segment ended early because it became stiff (see [`Settings::stop_if_stiff`]).
     pub stiff: bool,
@@ -328,107 +331,136 @@ pub enum OdeError {
     SingularMatrix { t: f64 },
 }
 
-/// Integrate `sys` from `(t0, y0)` to `t_end` or to the first event of `events`, whichever comes
-/// first.
-///
-/// * `h0`: first step size (e.g. the previous segment's [`Segment::h_next`]); `None` falls back
-///   to `settings.h_init`, then to Hairer's starting-step heuristic.
-/// * `stats`: counters, added to (not reset).
-/// * `observer(t, y)`: called after every accepted step, at its end, including the last step
-///   that lands on `t_end`; not for the step in which an event fires (the event point is
-///   returned instead, for the caller to handle), and not at `t0`.
-///
-/// Event i fires in a step from t_a to t_b when g_i(t_a) < 0 and g_i(t_b) >= 0 (so a g that
-/// starts at exactly 0 and goes negative does not fire). The crossing is located on the dense
-/// output by a bracketing (Anderson–Björck) root finder to about machine precision in t (well
-/// within 1e-12 s); if several events fire in one step the earliest is reported. The returned
-/// time is the bracket end where g_i >= 0, so a restart from it does not fire again.
-#[allow(clippy::too_many_arguments)]
-pub fn integrate<const N: usize, S, E, O>(
-    method: Method,
-    sys: &S,
-    events: &E,
+/// An initial value problem for one segment: the system, the events that may end it early,
+/// and the span from `(t0, y0)` to `t_end`. Build with [`Problem::new`] (which validates), then
+/// [`Problem::with_events`] and [`Problem::with_h0`].
+pub struct Problem<'a, const N: usize, S, E = NoEvents> {
+    sys: &'a S,
+    events: &'a E,
     t0: f64,
     y0: SVector<f64, N>,
     t_end: f64,
-    settings: &Settings,
     h0: Option<f64>,
-    stats: &mut Stats,
-    observer: O,
-) -> Result<Segment<N>, OdeError>
-where
-    S: System<N>,
-    E: Events<N>,
-    O: FnMut(f64, &SVector<f64, N>),
-{
-    match method {
-        Method::Dopri5 => driver::run(
-            &mut dopri5::Dopri5::new(),
+}
+
+impl<'a, const N: usize, S: System<N>> Problem<'a, N, S> {
+    /// `sys` from `(t0, y0)` to `t_end`, without events. Both times must be finite with
+    /// `t_end >= t0` (the integrator only steps forward), and `y0` finite.
+    pub fn new(sys: &'a S, t0: f64, y0: SVector<f64, N>, t_end: f64) -> Result<Self, OdeError> {
+        #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN must fail
+        if !(t0.is_finite() && t_end.is_finite() && t_end >= t0) {
+            return Err(OdeError::InvalidInterval { t0, t_end });
+        }
+        if let Some(index) = driver::first_nonfinite(&y0) {
+            let quantity = Quantity::State;
+            return Err(OdeError::NonFinite {
+                quantity,
+                index,
+                t: t0,
+            });
+        }
+        let (events, h0) = (&NoEvents, None);
+        Ok(Problem {
             sys,
             events,
             t0,
             y0,
             t_end,
-            settings,
             h0,
-            stats,
-            observer,
-        ),
-        Method::Rodas4 => driver::run(
-            &mut rodas4::Rodas4::new(),
-            sys,
-            events,
-            t0,
-            y0,
-            t_end,
-            settings,
-            h0,
-            stats,
-            observer,
-        ),
+        })
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn settings_validation() {
-        assert!(Settings::new(1e-6, 1e-9, 10, f64::INFINITY).is_ok());
-        assert!(Settings::new(1e-6, 1e-9, 10, 0.1)
-            .unwrap()
-            .with_h_init(1e-3)
-            .is_ok());
-        for (s, name) in [
-            (Settings::new(0.0, 1e-9, 10, 1.0), "rtol"),
-            (Settings::new(f64::NAN, 1e-9, 10, 1.0), "rtol"),
-            (Settings::new(2.0, 1e-9, 10, 1.0), "rtol"),
-            (Settings::new(1e-6, 0.0, 10, 1.0), "atol"),
-            (Settings::new(1e-6, f64::INFINITY, 10, 1.0), "atol"),
-            (Settings::new(1e-6, 1e-9, 0, 1.0), "max_steps"),
-            (Settings::new(1e-6, 1e-9, 10, 0.0), "h_max"),
-            (Settings::new(1e-6, 1e-9, 10, f64::NAN), "h_max"),
-            (Settings::default().with_h_init(-1.0), "h_init"),
-        ] {
-            match s {
-                Err(OdeError::InvalidSetting { name: n, .. }) => assert_eq!(n, name),
-                other => panic!("expected an invalid {name}, got {other:?}"),
-            }
+impl<'a, const N: usize, S: System<N>, E: Events<N>> Problem<'a, N, S, E> {
+    /// The same problem, ended early by the first event of `events`.
+    pub fn with_events<F: Events<N>>(self, events: &'a F) -> Problem<'a, N, S, F> {
+        let Problem {
+            sys,
+            t0,
+            y0,
+            t_end,
+            h0,
+            ..
+        } = self;
+        Problem {
+            sys,
+            events,
+            t0,
+            y0,
+            t_end,
+            h0,
         }
-        let msg = Settings::new(1e-6, -1.0, 10, 1.0).unwrap_err().to_string();
-        assert!(msg.contains("solver.atol"), "{msg}");
     }
 
-    #[test]
-    fn method_names_in_config() {
-        #[derive(serde::Deserialize)]
-        struct W {
-            m: Method,
+    /// The same problem with a first step size `h0` (> 0, finite; e.g. the previous segment's
+    /// [`Segment::h_next`]). Without one the solver falls back to [`Settings::h_init`], then
+    /// to Hairer's starting-step heuristic.
+    pub fn with_h0(mut self, h0: f64) -> Result<Self, OdeError> {
+        if !(h0.is_finite() && h0 > 0.0) {
+            let requirement = "must be positive and finite";
+            return Err(OdeError::InvalidSetting {
+                name: "h0",
+                value: h0,
+                requirement,
+            });
         }
-        let w: W = toml::from_str("m = \"rodas4\"").unwrap();
-        assert_eq!(w.m, Method::Rodas4);
-        let w: W = toml::from_str("m = \"dopri5\"").unwrap();
-        assert_eq!(w.m, Method::Dopri5);
+        self.h0 = Some(h0);
+        Ok(self)
+    }
+}
+
+/// A solver: a method with its validated settings. One value solves any number of problems.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solver {
+    method: Method,
+    settings: Settings,
+}
+
+impl Solver {
+    /// `method` with `settings`, validated (a struct literal with bad values is reported here).
+    pub fn new(method: Method, settings: Settings) -> Result<Self, OdeError> {
+        settings.validate()?;
+        Ok(Solver { method, settings })
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Integrate `problem` to its `t_end` or to its first event, whichever comes first.
+    ///
+    /// * `stats`: counters, added to (not reset).
+    /// * `observer(t, y)`: called after every accepted step, at its end, including the last
+    ///   step that lands on `t_end`; not for the step in which an event fires (the event point
+    ///   is returned instead, for the caller to handle), and not at `t0`.
+    ///
+    /// Event i fires in a step from t_a to t_b when g_i(t_a) < 0 and g_i(t_b) >= 0 (so a g that
+    /// starts at exactly 0 and goes negative does not fire). The crossing is located on the
+    /// dense output by a bracketing (Anderson–Björck) root finder to about machine precision in
+    /// t (well within 1e-12 s); if several events fire in one step the earliest is reported.
+    /// The returned time is the bracket end where g_i >= 0, so a restart from it does not fire
+    /// again.
+    pub fn solve<const N: usize, S, E, O>(
+        &self,
+        problem: &Problem<'_, N, S, E>,
+        stats: &mut Stats,
+        observer: O,
+    ) -> Result<Segment<N>, OdeError>
+    where
+        S: System<N>,
+        E: Events<N>,
+        O: FnMut(f64, &SVector<f64, N>),
+    {
+        let s = &self.settings;
+        match self.method {
+            Method::Dopri5 => driver::run(&mut dopri5::Dopri5::new(), problem, s, stats, observer),
+            Method::Rodas4 => driver::run(&mut rodas4::Rodas4::new(), problem, s, stats, observer),
+        }
     }
 }

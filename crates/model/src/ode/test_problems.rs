@@ -245,28 +245,71 @@ impl System<1> for NanAfter {
     }
 }
 
+/// A 13-state stiff nonlinear chain: y_i' = λ_i (y_{i-1} - y_i) - y_i² / 2, driven by
+/// y_{-1} = sin 3t, with rates λ_i log-spaced from 1 to 1e4 (no closed-form solution).
+pub(crate) struct Chain {
+    pub lambda: [f64; CHAIN],
+}
+
+/// States of [`Chain`]: the size of the pneumatic model with its quadratures.
+pub(crate) const CHAIN: usize = 13;
+
+impl Chain {
+    pub(crate) fn log_spaced() -> Self {
+        let mut lambda = [0.0; CHAIN];
+        for (i, l) in lambda.iter_mut().enumerate() {
+            *l = 10f64.powf(4.0 * i as f64 / (CHAIN - 1) as f64);
+        }
+        Chain { lambda }
+    }
+
+    pub(crate) fn y0() -> SVector<f64, CHAIN> {
+        SVector::repeat(0.5)
+    }
+}
+
+impl System<CHAIN> for Chain {
+    fn rhs(&self, t: f64, y: &SVector<f64, CHAIN>) -> SVector<f64, CHAIN> {
+        let mut f = SVector::zeros();
+        for i in 0..CHAIN {
+            let prev = if i == 0 { (3.0 * t).sin() } else { y[i - 1] };
+            f[i] = self.lambda[i] * (prev - y[i]) - 0.5 * y[i] * y[i];
+        }
+        f
+    }
+    fn jacobian(&self, _t: f64, y: &SVector<f64, CHAIN>) -> SMatrix<f64, CHAIN, CHAIN> {
+        let mut j = SMatrix::zeros();
+        for i in 0..CHAIN {
+            j[(i, i)] = -self.lambda[i] - y[i];
+            if i > 0 {
+                j[(i, i - 1)] = self.lambda[i];
+            }
+        }
+        j
+    }
+    fn dfdt(&self, t: f64, _y: &SVector<f64, CHAIN>) -> SVector<f64, CHAIN> {
+        let mut d = SVector::zeros();
+        d[0] = self.lambda[0] * 3.0 * (3.0 * t).cos();
+        d
+    }
+}
+
 /// The oscillator over 20 s at rtol 1e-9 with `method`: (steps, error at the end, largest
-/// relative energy drift). Shared by each method's tests.
+/// relative energy drift).
 pub(crate) fn oscillator_run(method: super::Method) -> (usize, f64, f64) {
-    use super::{integrate, NoEvents, Settings, Stats};
+    use super::{Problem, Settings, Solver, Stats};
     let sys = Oscillator { omega: 2.0 };
     let s = Settings::new(1e-9, 1e-12, 100_000, f64::INFINITY).unwrap();
     let mut stats = Stats::default();
     let mut max_drift: f64 = 0.0;
     let e0 = sys.energy(&sys.y0());
     let t_end = 20.0;
-    let seg = integrate(
-        method,
-        &sys,
-        &NoEvents,
-        0.0,
-        sys.y0(),
-        t_end,
-        &s,
-        None,
-        &mut stats,
-        |_, y| max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0),
-    )
-    .unwrap();
+    let problem = Problem::new(&sys, 0.0, sys.y0(), t_end).unwrap();
+    let seg = Solver::new(method, s)
+        .unwrap()
+        .solve(&problem, &mut stats, |_, y| {
+            max_drift = max_drift.max((sys.energy(y) - e0).abs() / e0)
+        })
+        .unwrap();
     ((stats.steps), (seg.y - sys.exact(t_end)).amax(), max_drift)
 }
