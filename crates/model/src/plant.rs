@@ -134,31 +134,50 @@ pub struct Derived {
 /// components.
 #[derive(Clone, Debug)]
 pub struct Plant<const N: usize = FULL> {
-    pub fp: f64,
-    pub fr: f64,
-    pub bore: f64,
-    pub x01: f64,
-    pub x02: f64,
-    pub stroke: f64,
-    pub mass: f64,
-    pub p0: f64,
-    pub kv: f64,
-    pub f_load: f64,
-    pub p_b: f64,
-    pub t_b: f64,
-    pub p_m: f64,
-    pub t_m: f64,
-    pub k: f64,
-    pub r: f64,
-    pub cp: f64,
-    pub v_a: f64,
+    /// Piston area F_P, m^2.
+    pub piston_area_m2: f64,
+    /// Rod-side annulus area F_R, m^2.
+    pub rod_side_area_m2: f64,
+    /// Bore D, m.
+    pub bore_m: f64,
+    /// Dead volume of the working cavity as a length x_01 = V_01 / F_P, m.
+    pub dead_length_work_m: f64,
+    /// Dead volume of the exhaust cavity as a length x_02 = V_02 / F_R, m.
+    pub dead_length_exhaust_m: f64,
+    /// Stroke s, m.
+    pub stroke_m: f64,
+    /// Moving mass m, kg.
+    pub mass_kg: f64,
+    /// Dry (Coulomb) friction force P_0, N (a force, not a pressure).
+    pub dry_friction_n: f64,
+    /// Viscous friction coefficient k_v, N s/m.
+    pub viscous_friction_n_s_per_m: f64,
+    /// External load force P_load, N (positive against the stroke).
+    pub load_force_n: f64,
+    /// Ambient pressure p_B, Pa.
+    pub ambient_pressure_pa: f64,
+    /// Ambient temperature T_B, K.
+    pub ambient_temperature_k: f64,
+    /// Supply pressure p_M, Pa.
+    pub supply_pressure_pa: f64,
+    /// Supply temperature T_M, K.
+    pub supply_temperature_k: f64,
+    /// Adiabatic index k (dimensionless).
+    pub adiabatic_index: f64,
+    /// Specific gas constant R, J/(kg K).
+    pub gas_constant_j_kg_k: f64,
+    /// Specific heat at constant pressure c_p = k R / (k - 1), J/(kg K).
+    pub cp_j_kg_k: f64,
+    /// Additional volume V_A, m^3.
+    pub volume_a_m3: f64,
     pub line1: PreparedOrifice,
     pub line2: PreparedOrifice,
     pub line3: PreparedOrifice,
-    /// Heat transfer coefficient and wall temperature, when wall heat exchange is on.
-    pub heat: Option<(f64, f64)>,
-    /// Wall area of the additional volume (sphere of the same volume), m^2.
-    pub area_a: f64,
+    /// Heat transfer coefficient h, W/(m^2 K), and wall temperature T_wall, K, when wall heat
+    /// exchange is on.
+    pub wall_heat: Option<(f64, f64)>,
+    /// Wall area of the additional volume A_A (sphere of the same volume), m^2.
+    pub wall_area_a_m2: f64,
     pub connection: Connection,
     /// Physical value of one unit of each scaled state component.
     pub scale: State<N>,
@@ -202,32 +221,32 @@ impl<const N: usize> Plant<N> {
         }
         let scale = State::<N>::from_fn(|i, _| scale[i]);
         Plant {
-            fp,
-            fr,
-            bore: cyl.bore_m,
-            x01,
-            x02,
-            stroke: cyl.stroke_m,
-            mass: p.machine.mass_kg,
-            p0: p.machine.dry_friction_n,
-            kv: p.machine.viscous_friction_n_s_m,
-            f_load: p.machine.load_force_n,
-            p_b: p.ambient.pressure_pa,
-            t_b,
-            p_m,
-            t_m: p.supply.temperature_k,
-            k,
-            r,
-            cp: k * r / (k - 1.0),
-            v_a,
+            piston_area_m2: fp,
+            rod_side_area_m2: fr,
+            bore_m: cyl.bore_m,
+            dead_length_work_m: x01,
+            dead_length_exhaust_m: x02,
+            stroke_m: cyl.stroke_m,
+            mass_kg: p.machine.mass_kg,
+            dry_friction_n: p.machine.dry_friction_n,
+            viscous_friction_n_s_per_m: p.machine.viscous_friction_n_s_m,
+            load_force_n: p.machine.load_force_n,
+            ambient_pressure_pa: p.ambient.pressure_pa,
+            ambient_temperature_k: t_b,
+            supply_pressure_pa: p_m,
+            supply_temperature_k: p.supply.temperature_k,
+            adiabatic_index: k,
+            gas_constant_j_kg_k: r,
+            cp_j_kg_k: k * r / (k - 1.0),
+            volume_a_m3: v_a,
             line1: p.lines.supply.prepare(&p.gas, band),
             line2: p.lines.exhaust.prepare(&p.gas, band),
             line3: p.lines.recovery.prepare(&p.gas, band),
-            heat: p
+            wall_heat: p
                 .heat
                 .as_ref()
                 .map(|h| (h.coefficient_w_m2_k, h.wall_temperature_k)),
-            area_a: (36.0 * std::f64::consts::PI).cbrt() * v_a.powf(2.0 / 3.0),
+            wall_area_a_m2: (36.0 * std::f64::consts::PI).cbrt() * v_a.powf(2.0 / 3.0),
             connection: p.recovery.connection,
             scale,
             inv_scale: scale.map(|s| 1.0 / s),
@@ -236,23 +255,24 @@ impl<const N: usize> Plant<N> {
     }
 
     /// Force resolution, N: pressure forces balance only to round-off (1e-9 of the supply
-    /// force), so at rest a net force within `p0 + force_eps()` does not move the table, and a
-    /// breakaway is a crossing of that level (for p0 = 0 too, where the start is balanced).
+    /// force), so at rest a net force within `dry_friction_n + force_eps()` does not move the
+    /// table, and a breakaway is a crossing of that level (for P_0 = 0 too, where the start is
+    /// balanced).
     #[inline]
     pub fn force_eps(&self) -> f64 {
-        1e-9 * self.p_m * self.fp
+        1e-9 * self.supply_pressure_pa * self.piston_area_m2
     }
 
     /// Working cavity volume V_W(x), m^3.
     #[inline]
     pub fn vol_w(&self, x: f64) -> f64 {
-        self.fp * (self.x01 + x)
+        self.piston_area_m2 * (self.dead_length_work_m + x)
     }
 
     /// Exhaust cavity volume V_E(x), m^3.
     #[inline]
     pub fn vol_e(&self, x: f64) -> f64 {
-        self.fr * (self.stroke + self.x02 - x)
+        self.rod_side_area_m2 * (self.stroke_m + self.dead_length_exhaust_m - x)
     }
 
     /// The physical state from the scaled one.
@@ -270,27 +290,31 @@ impl<const N: usize> Plant<N> {
     /// The physical state at the start of a stroke (MODEL.md "The stroke, as events", 1).
     pub fn initial_state(&self, p: &Params) -> State<N> {
         let mut z = State::<N>::zeros();
-        let p_w = self.p_b;
+        let p_w = self.ambient_pressure_pa;
         let p_e = p.cylinder.initial_pressure_exhaust_pa;
         let p_a = p.recovery.precharge_pa;
         z[PW] = p_w;
-        z[MW] = p_w * self.vol_w(0.0) / (self.r * self.t_b);
+        z[MW] = p_w * self.vol_w(0.0) / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
         z[PE] = p_e;
-        z[ME] = p_e * self.vol_e(0.0) / (self.r * self.t_b);
+        z[ME] = p_e * self.vol_e(0.0) / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
         z[PA] = p_a;
-        z[MA] = p_a * self.v_a / (self.r * self.t_b);
+        z[MA] = p_a * self.volume_a_m3 / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
         z
     }
 
     /// Net pressure force on the piston (positive forward), N, and its gradient.
     #[inline]
     fn net_force(&self, p_w: f64, p_e: f64) -> f64 {
-        p_w * self.fp - p_e * self.fr - self.p_b * (self.fp - self.fr) - self.f_load
+        p_w * self.piston_area_m2
+            - p_e * self.rod_side_area_m2
+            - self.ambient_pressure_pa * (self.piston_area_m2 - self.rod_side_area_m2)
+            - self.load_force_n
     }
 
     /// Total internal energy of the gas in W, E and A, J (U = p V / (k - 1)).
     pub fn internal_energy(&self, z: &State<N>) -> f64 {
-        (z[PW] * self.vol_w(z[X]) + z[PE] * self.vol_e(z[X]) + z[PA] * self.v_a) / (self.k - 1.0)
+        (z[PW] * self.vol_w(z[X]) + z[PE] * self.vol_e(z[X]) + z[PA] * self.volume_a_m3)
+            / (self.adiabatic_index - 1.0)
     }
 }
 
@@ -311,9 +335,9 @@ impl<const N: usize> Mode<'_, N> {
         match (self.phase, self.eq8) {
             (Phase::Brake, Some(e)) => {
                 let pl = self.plant;
-                let vt = pl.vol_e(z[X]) + pl.v_a;
-                let p = (e.c / vt).powf(pl.k);
-                (p, pl.k * p * pl.fr / vt)
+                let vt = pl.vol_e(z[X]) + pl.volume_a_m3;
+                let p = (e.c / vt).powf(pl.adiabatic_index);
+                (p, pl.adiabatic_index * p * pl.rod_side_area_m2 / vt)
             }
             _ => (z[PE], 0.0),
         }
@@ -326,7 +350,7 @@ impl<const N: usize> Mode<'_, N> {
         let (p_e, _) = self.exhaust_pressure(z);
         let (p_a, t_e, t_a) = match (self.phase, self.eq8) {
             (Phase::Brake, Some(e)) => {
-                let ex = (pl.k - 1.0) / pl.k;
+                let ex = (pl.adiabatic_index - 1.0) / pl.adiabatic_index;
                 (
                     p_e,
                     e.t_e_sp * (p_e / e.p_e_sp).powf(ex),
@@ -335,15 +359,19 @@ impl<const N: usize> Mode<'_, N> {
             }
             _ => (
                 z[PA],
-                z[PE] * pl.vol_e(x) / (z[ME] * pl.r),
-                z[PA] * pl.v_a / (z[MA] * pl.r),
+                z[PE] * pl.vol_e(x) / (z[ME] * pl.gas_constant_j_kg_k),
+                z[PA] * pl.volume_a_m3 / (z[MA] * pl.gas_constant_j_kg_k),
             ),
         };
         let f = pl.net_force(z[PW], p_e);
         let a = match self.motion {
             Motion::Stick => 0.0,
-            Motion::Forward => (f - pl.p0 - pl.kv * z[V]) / pl.mass,
-            Motion::Backward => (f + pl.p0 - pl.kv * z[V]) / pl.mass,
+            Motion::Forward => {
+                (f - pl.dry_friction_n - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg
+            }
+            Motion::Backward => {
+                (f + pl.dry_friction_n - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg
+            }
         };
         Derived {
             x_m: x,
@@ -352,7 +380,7 @@ impl<const N: usize> Mode<'_, N> {
             p_w_pa: z[PW],
             p_e_pa: p_e,
             p_a_pa: p_a,
-            t_w_k: z[PW] * pl.vol_w(x) / (z[MW] * pl.r),
+            t_w_k: z[PW] * pl.vol_w(x) / (z[MW] * pl.gas_constant_j_kg_k),
             t_e_k: t_e,
             t_a_k: t_a,
             net_pressure_force_n: f,
@@ -367,7 +395,7 @@ impl<const N: usize> Mode<'_, N> {
         let quad = N == FULL;
         let jac = jac_out.is_some();
         let pl = self.plant;
-        let (k, r) = (pl.k, pl.r);
+        let (k, r) = (pl.adiabatic_index, pl.gas_constant_j_kg_k);
         let x = z[X];
         let v = z[V];
         let mut dz = State::<N>::zeros();
@@ -380,15 +408,15 @@ impl<const N: usize> Mode<'_, N> {
         let (pa, ma) = (z[PA], z[MA]);
         let tw = pw * vw / (mw * r);
         let te = pe * ve / (me * r);
-        let ta = pa * pl.v_a / (ma * r);
+        let ta = pa * pl.volume_a_m3 / (ma * r);
         let mut g_tw = Grad::zeros();
         let mut g_te = Grad::zeros();
         let mut g_ta = Grad::zeros();
         if jac {
-            g_tw[X] = tw * pl.fp / vw;
+            g_tw[X] = tw * pl.piston_area_m2 / vw;
             g_tw[PW] = tw / pw;
             g_tw[MW] = -tw / mw;
-            g_te[X] = -te * pl.fr / ve;
+            g_te[X] = -te * pl.rod_side_area_m2 / ve;
             g_te[PE] = te / pe;
             g_te[ME] = -te / me;
             g_ta[PA] = ta / pa;
@@ -404,14 +432,16 @@ impl<const N: usize> Mode<'_, N> {
         let (g1, tup1, gg1, gtup1) = if brake {
             zero
         } else {
-            let f = pl.line1.flow(pl.p_m, pl.t_m, pw, tw);
+            let f = pl
+                .line1
+                .flow(pl.supply_pressure_pa, pl.supply_temperature_k, pw, tw);
             let gg = if jac {
                 f.dg_dp2 * unit(PW) + f.dg_dt2 * g_tw
             } else {
                 Grad::zeros()
             };
             if f.g >= 0.0 {
-                (f, pl.t_m, gg, Grad::zeros())
+                (f, pl.supply_temperature_k, gg, Grad::zeros())
             } else {
                 (f, tw, gg, g_tw)
             }
@@ -419,7 +449,9 @@ impl<const N: usize> Mode<'_, N> {
         let (g2, tup2, gg2, gtup2) = if brake {
             zero
         } else {
-            let f = pl.line2.flow(pe, te, pl.p_b, pl.t_b);
+            let f = pl
+                .line2
+                .flow(pe, te, pl.ambient_pressure_pa, pl.ambient_temperature_k);
             let gg = if jac {
                 f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te
             } else {
@@ -428,7 +460,7 @@ impl<const N: usize> Mode<'_, N> {
             if f.g >= 0.0 {
                 (f, te, gg, g_te)
             } else {
-                (f, pl.t_b, gg, Grad::zeros())
+                (f, pl.ambient_temperature_k, gg, Grad::zeros())
             }
         };
         let (g3, tup3, gg3, gtup3) = if !brake || eq8 {
@@ -471,20 +503,21 @@ impl<const N: usize> Mode<'_, N> {
         // Wall heat exchange: q = h A (T_wall - T), per chamber.
         let (mut qw, mut qe, mut qa) = (0.0, 0.0, 0.0);
         let (mut gqw, mut gqe, mut gqa) = (Grad::zeros(), Grad::zeros(), Grad::zeros());
-        if let Some((h, t_wall)) = pl.heat {
-            let pi_d = std::f64::consts::PI * pl.bore;
-            let aw = 2.0 * pl.fp + pi_d * (pl.x01 + x);
-            let ae = 2.0 * pl.fr + pi_d * (pl.stroke + pl.x02 - x);
+        if let Some((h, t_wall)) = pl.wall_heat {
+            let pi_d = std::f64::consts::PI * pl.bore_m;
+            let aw = 2.0 * pl.piston_area_m2 + pi_d * (pl.dead_length_work_m + x);
+            let ae =
+                2.0 * pl.rod_side_area_m2 + pi_d * (pl.stroke_m + pl.dead_length_exhaust_m - x);
             qw = h * aw * (t_wall - tw);
             qe = h * ae * (t_wall - te);
             if !eq8 {
-                qa = h * pl.area_a * (t_wall - ta);
+                qa = h * pl.wall_area_a_m2 * (t_wall - ta);
             }
             if jac {
                 gqw = -h * aw * g_tw + h * pi_d * (t_wall - tw) * unit(X);
                 gqe = -h * ae * g_te - h * pi_d * (t_wall - te) * unit(X);
                 if !eq8 {
-                    gqa = -h * pl.area_a * g_ta;
+                    gqa = -h * pl.wall_area_a_m2 * g_ta;
                 }
             }
         }
@@ -495,16 +528,16 @@ impl<const N: usize> Mode<'_, N> {
         };
 
         // Working cavity W: dp = (k R e + (k-1) q - k p dV/dt) / V.
-        let num_w = k * r * e1 + (k - 1.0) * qw - k * pw * pl.fp * v_eff;
+        let num_w = k * r * e1 + (k - 1.0) * qw - k * pw * pl.piston_area_m2 * v_eff;
         dz[PW] = num_w / vw;
         dz[MW] = g1;
         // Exhaust cavity E and additional volume A (frozen under eq 8: closed form instead).
-        let num_e = k * r * (-e2 - e3) + (k - 1.0) * qe + k * pe * pl.fr * v_eff;
+        let num_e = k * r * (-e2 - e3) + (k - 1.0) * qe + k * pe * pl.rod_side_area_m2 * v_eff;
         let num_a = k * r * e3 + (k - 1.0) * qa;
         if !eq8 {
             dz[PE] = num_e / ve;
             dz[ME] = -g2 - g3;
-            dz[PA] = num_a / pl.v_a;
+            dz[PA] = num_a / pl.volume_a_m3;
             dz[MA] = g3;
         }
 
@@ -518,16 +551,17 @@ impl<const N: usize> Mode<'_, N> {
         };
         dz[X] = dx;
         if self.motion != Motion::Stick {
-            dz[V] = (f - fric_sign * pl.p0 - pl.kv * v) / pl.mass;
+            dz[V] = (f - fric_sign * pl.dry_friction_n - pl.viscous_friction_n_s_per_m * v)
+                / pl.mass_kg;
         }
 
         // Quadratures.
         if quad {
-            let fric = fric_sign * pl.p0 + pl.kv * v_eff;
+            let fric = fric_sign * pl.dry_friction_n + pl.viscous_friction_n_s_per_m * v_eff;
             dz[MSUP] = g1;
             dz[WFR] = fric * v_eff;
-            dz[H1] = pl.cp * e1;
-            dz[H2] = pl.cp * e2;
+            dz[H1] = pl.cp_j_kg_k * e1;
+            dz[H2] = pl.cp_j_kg_k * e2;
             dz[QH] = qw + qe + qa;
             dz[M2] = g2;
         }
@@ -545,44 +579,45 @@ impl<const N: usize> Mode<'_, N> {
             };
             // W
             let mut gnw = k * r * ge1 + (k - 1.0) * gqw;
-            gnw[PW] -= k * pl.fp * v_eff;
-            gnw[V] -= k * pw * pl.fp * mv;
+            gnw[PW] -= k * pl.piston_area_m2 * v_eff;
+            gnw[V] -= k * pw * pl.piston_area_m2 * mv;
             let mut gdpw = gnw / vw;
-            gdpw[X] -= num_w / (vw * vw) * pl.fp;
+            gdpw[X] -= num_w / (vw * vw) * pl.piston_area_m2;
             set_row(j, PW, &gdpw);
             set_row(j, MW, &gg1);
             if !eq8 {
                 // E: d(1/V_E)/dx = +F_R / V_E^2.
                 let mut gne = -k * r * (ge2 + ge3) + (k - 1.0) * gqe;
-                gne[PE] += k * pl.fr * v_eff;
-                gne[V] += k * pe * pl.fr * mv;
+                gne[PE] += k * pl.rod_side_area_m2 * v_eff;
+                gne[V] += k * pe * pl.rod_side_area_m2 * mv;
                 let mut gdpe = gne / ve;
-                gdpe[X] += num_e / (ve * ve) * pl.fr;
+                gdpe[X] += num_e / (ve * ve) * pl.rod_side_area_m2;
                 set_row(j, PE, &gdpe);
                 set_row(j, ME, &(-gg2 - gg3));
                 let gna = k * r * ge3 + (k - 1.0) * gqa;
-                set_row(j, PA, &(gna / pl.v_a));
+                set_row(j, PA, &(gna / pl.volume_a_m3));
                 set_row(j, MA, &gg3);
             }
             if self.motion != Motion::Stick {
                 j[(X, V)] = 1.0;
                 let mut gf = Grad::zeros();
-                gf[PW] = pl.fp;
+                gf[PW] = pl.piston_area_m2;
                 if eq8 {
-                    gf[X] = -pl.fr * dpe_dx;
+                    gf[X] = -pl.rod_side_area_m2 * dpe_dx;
                 } else {
-                    gf[PE] = -pl.fr;
+                    gf[PE] = -pl.rod_side_area_m2;
                 }
-                gf[V] = -pl.kv;
-                set_row(j, V, &(gf / pl.mass));
+                gf[V] = -pl.viscous_friction_n_s_per_m;
+                set_row(j, V, &(gf / pl.mass_kg));
                 if quad {
-                    j[(WFR, V)] = fric_sign * pl.p0 + 2.0 * pl.kv * v;
+                    j[(WFR, V)] =
+                        fric_sign * pl.dry_friction_n + 2.0 * pl.viscous_friction_n_s_per_m * v;
                 }
             }
             if quad {
                 set_row(j, MSUP, &gg1);
-                set_row(j, H1, &(pl.cp * ge1));
-                set_row(j, H2, &(pl.cp * ge2));
+                set_row(j, H1, &(pl.cp_j_kg_k * ge1));
+                set_row(j, H2, &(pl.cp_j_kg_k * ge2));
                 set_row(j, QH, &(gqw + gqe + gqa));
                 set_row(j, M2, &gg2);
             }
@@ -594,13 +629,13 @@ impl<const N: usize> Mode<'_, N> {
     fn event_value(&self, kind: EventKind, t: f64, z: &State<N>) -> f64 {
         let pl = self.plant;
         match kind {
-            EventKind::SwitchAt(xs) => (z[X] - xs) / pl.stroke,
+            EventKind::SwitchAt(xs) => (z[X] - xs) / pl.stroke_m,
             EventKind::SwitchTime(ts) => t - ts,
             EventKind::StopForward => -z[V],
             EventKind::StopBackward => z[V],
             EventKind::Creep(v_rest) => v_rest - z[V],
-            EventKind::EndOfStroke => (z[X] - pl.stroke) / pl.stroke,
-            EventKind::StartReached => -z[X] / pl.stroke,
+            EventKind::EndOfStroke => (z[X] - pl.stroke_m) / pl.stroke_m,
+            EventKind::StartReached => -z[X] / pl.stroke_m,
             EventKind::BreakawayForward | EventKind::BreakawayBackward => {
                 let (pe, _) = self.exhaust_pressure(z);
                 let f = pl.net_force(z[PW], pe);
@@ -609,7 +644,8 @@ impl<const N: usize> Mode<'_, N> {
                 } else {
                     -1.0
                 };
-                (s * f - pl.p0 - pl.force_eps()) / (pl.p_m * pl.fp)
+                (s * f - pl.dry_friction_n - pl.force_eps())
+                    / (pl.supply_pressure_pa * pl.piston_area_m2)
             }
         }
     }

@@ -225,9 +225,10 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
 
     // The largest force the supply can ever produce: if it cannot beat static friction the
     // table never moves (and integrating towards that equilibrium would take forever).
-    let max_force = (plant.p_m - plant.p_b) * plant.fp - plant.f_load;
+    let max_force = (plant.supply_pressure_pa - plant.ambient_pressure_pa) * plant.piston_area_m2
+        - plant.load_force_n;
     let mut outcome = None;
-    if motion == Motion::Stick && max_force <= plant.p0 {
+    if motion == Motion::Stick && max_force <= plant.dry_friction_n {
         outcome = Some(Outcome::NoMotion);
     }
     // Supply air drawn so far: W gains mass through line 1 only.
@@ -413,34 +414,43 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
     if outcome == Outcome::NoMotion && segments == 0 {
         record(&final_mode, t, &y, &mut peaks, &mut trajectory);
     }
-    let holds = (outcome == Outcome::Stopped).then(|| d.net_pressure_force_n.abs() <= plant.p0);
+    let holds =
+        (outcome == Outcome::Stopped).then(|| d.net_pressure_force_n.abs() <= plant.dry_friction_n);
 
-    let r = plant.r;
+    let r = plant.gas_constant_j_kg_k;
     let supply_air_kg = supply_air(&z);
     let precharge_air_kg = match params.recovery.precharge_source {
-        PrechargeSource::Supply if params.recovery.precharge_pa > plant.p_b => {
-            (params.recovery.precharge_pa - plant.p_b) * plant.v_a / (r * plant.t_b)
+        PrechargeSource::Supply if params.recovery.precharge_pa > plant.ambient_pressure_pa => {
+            (params.recovery.precharge_pa - plant.ambient_pressure_pa) * plant.volume_a_m3
+                / (r * plant.ambient_temperature_k)
         }
         _ => 0.0,
     };
     let drawn = supply_air_kg + precharge_air_kg;
     let stopped = outcome == Outcome::Stopped;
-    let baseline = stopped
-        .then(|| (plant.p_m * plant.vol_w(z[X]) - plant.p_b * plant.vol_w(0.0)) / (r * plant.t_b));
+    let baseline = stopped.then(|| {
+        (plant.supply_pressure_pa * plant.vol_w(z[X])
+            - plant.ambient_pressure_pa * plant.vol_w(0.0))
+            / (r * plant.ambient_temperature_k)
+    });
 
     // Balances (MODEL.md "Chambers"; energy per the first law over W + E + A), from the
     // quadratures, which only the full plant carries.
     let balances = (N == FULL).then(|| {
-        let ke = |z: &State<N>| 0.5 * plant.mass * z[V] * z[V];
+        let ke = |z: &State<N>| 0.5 * plant.mass_kg * z[V] * z[V];
         let gas_mass = z[MW] + z[ME] + z[MA];
         let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
         let energy_residual = if eq8.is_some() {
             f64::NAN
         } else {
             let de = ke(&z) + plant.internal_energy(&z) - ke(&z0) - plant.internal_energy(&z0);
-            let boundary =
-                z[H1] - z[H2] - z[WFR] - (plant.p_b * (plant.fp - plant.fr) + plant.f_load) * z[X]
-                    + z[QH];
+            let boundary = z[H1]
+                - z[H2]
+                - z[WFR]
+                - (plant.ambient_pressure_pa * (plant.piston_area_m2 - plant.rod_side_area_m2)
+                    + plant.load_force_n)
+                    * z[X]
+                + z[QH];
             de - boundary
         };
         Balances {
@@ -515,8 +525,11 @@ fn sizes_are_sane(p: &Params) -> bool {
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
 /// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
 fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
-    let f = p_w * plant.fp - p_e * plant.fr - plant.p_b * (plant.fp - plant.fr) - plant.f_load;
-    let hold = plant.p0 + plant.force_eps();
+    let f = p_w * plant.piston_area_m2
+        - p_e * plant.rod_side_area_m2
+        - plant.ambient_pressure_pa * (plant.piston_area_m2 - plant.rod_side_area_m2)
+        - plant.load_force_n;
+    let hold = plant.dry_friction_n + plant.force_eps();
     if f > hold {
         Motion::Forward
     } else if f < -hold && x > 0.0 {
@@ -531,14 +544,14 @@ fn switch_state<const N: usize>(plant: &Plant<N>, z: &State<N>) -> Option<Eq8> {
     if plant.connection != Connection::PaperEq8 {
         return None;
     }
-    let inv_k = 1.0 / plant.k;
+    let inv_k = 1.0 / plant.adiabatic_index;
     let ve = plant.vol_e(z[X]);
     Some(Eq8 {
-        c: ve * z[PE].powf(inv_k) + plant.v_a * z[PA].powf(inv_k),
+        c: ve * z[PE].powf(inv_k) + plant.volume_a_m3 * z[PA].powf(inv_k),
         p_e_sp: z[PE],
-        t_e_sp: z[PE] * ve / (z[ME] * plant.r),
+        t_e_sp: z[PE] * ve / (z[ME] * plant.gas_constant_j_kg_k),
         p_a_sp: z[PA],
-        t_a_sp: z[PA] * plant.v_a / (z[MA] * plant.r),
+        t_a_sp: z[PA] * plant.volume_a_m3 / (z[MA] * plant.gas_constant_j_kg_k),
     })
 }
 
