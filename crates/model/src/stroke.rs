@@ -178,7 +178,7 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
     }
 }
 
-/// `simulate` with the plant of `N` states.
+/// `simulate` with the plant of `N` states: mode after mode until an outcome.
 fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
     if crate::cancel::requested() {
         return Err(ModelError::Cancelled);
@@ -190,307 +190,434 @@ fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, 
         params.validate()?;
     }
     let plant = Plant::<N>::new(params);
-    let settings = Settings::new(
-        params.solver.rtol,
-        params.solver.atol,
-        params.solver.max_steps,
-        params.solver.max_time_s,
-    )?;
-    let z0 = plant.initial_state(params);
-    let offset = params.machine.coordinate_offset_m;
-    let x_sp = params.recovery.switch_at_m - offset;
-    let delay = params.recovery.valve_delay_s;
+    let mut run = Run::start(params, opts, &plant)?;
+    while run.outcome.is_none() {
+        run.next_mode()?;
+    }
+    Ok(run.finish())
+}
 
-    let mut stats = Stats::default();
-    let mut peaks = Peaks::default();
-    let mut trajectory = Vec::new();
-    let mut t = 0.0;
-    let mut y = plant.rescale(&z0);
-    let mut h: Option<f64> = None;
-    let mut phase = Phase::Drive;
-    let mut eq8: Option<Eq8> = None;
-    let mut t_switch: Option<f64> = None;
-    // The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
-    let mut pending = if opts.plain_cylinder {
+/// The peaks and the trajectory, updated at every accepted step and event.
+struct Log<'a, const N: usize> {
+    plant: &'a Plant<N>,
+    /// Whether to keep the samples (`SimOptions::trajectory`).
+    keep: bool,
+    offset: f64,
+    /// Mass in W at the start, kg: the supply air drawn is what W gained (line 1 only).
+    mw0: f64,
+    peaks: Peaks,
+    samples: Vec<Sample>,
+}
+
+impl<const N: usize> Log<'_, N> {
+    /// Note the (scaled) state `y` at `t` in `mode`.
+    #[inline]
+    fn record(&mut self, mode: &Mode<N>, t: f64, y: &State<N>) {
+        let z = self.plant.unscale(y);
+        let d = mode.derived(&z);
+        self.peaks.update(&d, mode.phase);
+        if self.keep {
+            self.samples
+                .push(sample(&d, t, z[MW] - self.mw0, self.offset));
+        }
+    }
+}
+
+/// One stroke between its events: the mode it is in and what it has seen so far.
+struct Run<'a, const N: usize> {
+    params: &'a Params,
+    opts: &'a SimOptions,
+    plant: &'a Plant<N>,
+    settings: Settings,
+    z0: State<N>,
+    offset: f64,
+    /// Valve delay t_d, s.
+    delay: f64,
+    stats: Stats,
+    log: Log<'a, N>,
+    t: f64,
+    /// The scaled state at `t`.
+    y: State<N>,
+    /// First step of the next segment (`None`: the integrator picks one).
+    h: Option<f64>,
+    phase: Phase,
+    eq8: Option<Eq8>,
+    t_switch: Option<f64>,
+    /// The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
+    pending: Option<EventKind>,
+    motion: Motion,
+    segments: usize,
+    /// Whether DOPRI5 found the current mode stiff (Auto then runs it with Rodas4).
+    stiff: bool,
+    outcome: Option<Outcome>,
+    impact: Option<f64>,
+}
+
+impl<'a, const N: usize> Run<'a, N> {
+    /// MODEL.md "The stroke, as events", step 1 (Start): the initial state, stuck in phase
+    /// drive; `no_motion` at once if the full supply force cannot beat static friction.
+    fn start(
+        params: &'a Params,
+        opts: &'a SimOptions,
+        plant: &'a Plant<N>,
+    ) -> Result<Self, ModelError> {
+        let s = &params.solver;
+        let settings = Settings::new(s.rtol, s.atol, s.max_steps, s.max_time_s)?;
+        let z0 = plant.initial_state(params);
+        let offset = params.machine.coordinate_offset_m;
+        let delay = params.recovery.valve_delay_s;
+        let motion = rest_motion(plant, z0[PW], z0[PE], z0[X]);
+        // The largest force the supply can ever produce: if it cannot beat static friction the
+        // table never moves (and integrating towards that equilibrium would take forever).
+        let max_force = (plant.supply_pressure_pa - plant.ambient_pressure_pa)
+            * plant.piston_area_m2
+            - plant.load_force_n;
+        let stuck = motion == Motion::Stick && max_force <= plant.dry_friction_n;
+        let keep = opts.trajectory;
+        let (peaks, samples) = (Peaks::default(), Vec::new());
+        let log = Log {
+            plant,
+            keep,
+            offset,
+            mw0: z0[MW],
+            peaks,
+            samples,
+        };
+        Ok(Run {
+            params,
+            opts,
+            plant,
+            settings,
+            z0,
+            offset,
+            delay,
+            stats: Stats::default(),
+            log,
+            t: 0.0,
+            y: plant.rescale(&z0),
+            h: None,
+            phase: Phase::Drive,
+            eq8: None,
+            t_switch: None,
+            pending: first_switch(params, opts),
+            motion,
+            segments: 0,
+            stiff: false,
+            outcome: stuck.then_some(Outcome::NoMotion),
+            impact: None,
+        })
+    }
+
+    /// The current mode, watching `events`.
+    fn mode(&self, events: [Option<EventKind>; MAX_EVENTS]) -> Mode<'a, N> {
+        let (plant, phase, motion, eq8) = (self.plant, self.phase, self.motion, self.eq8);
+        Mode {
+            plant,
+            phase,
+            motion,
+            eq8,
+            events,
+        }
+    }
+
+    /// One mode (steps 1-3 of MODEL.md "The stroke, as events"): a due switch or a stop in
+    /// the brake first, then integrate to the mode's first event and act on it.
+    fn next_mode(&mut self) -> Result<(), ModelError> {
+        if matches!(self.pending, Some(EventKind::SwitchTime(ts)) if ts <= self.t) {
+            // A switch due now (x_SP at the start, no delay).
+            self.switch();
+        }
+        if self.phase == Phase::Brake && self.motion == Motion::Stick {
+            self.outcome = Some(Outcome::Stopped);
+            return Ok(());
+        }
+        self.count_segment()?;
+        let at_start = self.plant.unscale(&self.y)[X] <= 0.0;
+        let mode = self.mode(mode_events(self.phase, self.motion, self.pending, at_start));
+        if self.segments == 1 {
+            self.log.record(&mode, self.t, &self.y);
+        }
+        let seg = self.integrate(&mode)?;
+        (self.t, self.y, self.h) = (seg.t, seg.y, Some(seg.h_next));
+        if seg.stiff {
+            tracing::trace!(t = self.t, "stiff: going on with Rodas4");
+            self.stiff = true;
+            // DOPRI5's last step was held by its stability limit, not by accuracy: Rodas4
+            // picks its own first step (Hairer's heuristic, one evaluation of f).
+            self.h = None;
+            return Ok(());
+        }
+        self.stiff = false;
+        let kind = self.fired(&seg, &mode.events)?;
+        self.on_event(kind, &mode);
+        Ok(())
+    }
+
+    /// Step 4 (failures): more than `MAX_SEGMENTS` modes is a stick-slip loop.
+    fn count_segment(&mut self) -> Result<(), ModelError> {
+        self.segments += 1;
+        if self.segments > MAX_SEGMENTS {
+            return Err(ModelError::StickSlip {
+                segments: MAX_SEGMENTS,
+                t_s: self.t,
+                x_m: self.offset + self.plant.unscale(&self.y)[X],
+            });
+        }
+        Ok(())
+    }
+
+    /// Integrate `mode` to its first event. Auto starts every mode with DOPRI5, which ends the
+    /// segment where its stiffness test fires (the mode then goes on with Rodas4). As a
+    /// backstop it also has a short leash: a segment the test misses would crawl at the
+    /// stability limit, so after `STIFF_STEPS` steps it is run again from its start with Rodas4.
+    fn integrate(&mut self, mode: &Mode<'a, N>) -> Result<Segment<N>, ModelError> {
+        let method = match self.opts.method {
+            MethodChoice::Rodas4 => Method::Rodas4,
+            MethodChoice::Dopri5 => Method::Dopri5,
+            MethodChoice::Auto if self.stiff => Method::Rodas4,
+            MethodChoice::Auto => Method::Dopri5,
+        };
+        let (phase, motion) = (self.phase, self.motion);
+        tracing::trace!(t = self.t, ?phase, ?motion, ?method, "segment");
+        if !(self.opts.method == MethodChoice::Auto && method == Method::Dopri5) {
+            return Ok(self.solve(mode, method, self.settings)?);
+        }
+        let leash = Settings {
+            max_steps: self.settings.max_steps.min(STIFF_STEPS),
+            stop_if_stiff: true,
+            ..self.settings
+        };
+        let (peaks0, samples0) = (self.log.peaks, self.log.samples.len());
+        match self.solve(mode, Method::Dopri5, leash) {
+            Err(OdeError::StepBudget { .. }) => {
+                tracing::debug!(t = self.t, "stiff segment: switching from DOPRI5 to Rodas4");
+                self.log.peaks = peaks0;
+                self.log.samples.truncate(samples0);
+                Ok(self.solve(mode, Method::Rodas4, self.settings)?)
+            }
+            other => Ok(other?),
+        }
+    }
+
+    /// One segment of `mode` from the current state with `method` and `settings`, logged.
+    fn solve(
+        &mut self,
+        mode: &Mode<'a, N>,
+        method: Method,
+        settings: Settings,
+    ) -> Result<Segment<N>, OdeError> {
+        let problem = Problem::new(mode, self.t, self.y, self.params.solver.max_time_s)?;
+        let problem = match self.h {
+            Some(h) => problem.with_h0(h)?,
+            None => problem,
+        }
+        .with_events(mode);
+        let log = &mut self.log;
+        Solver::new(method, settings)?
+            .solve(&problem, &mut self.stats, |t, y| log.record(mode, t, y))
+    }
+
+    /// The event that ended `seg`; step 4 (failures): none is a time-out.
+    fn fired(
+        &self,
+        seg: &Segment<N>,
+        events: &[Option<EventKind>; MAX_EVENTS],
+    ) -> Result<EventKind, ModelError> {
+        let Some(i) = seg.event else {
+            return Err(ModelError::Timeout {
+                max_time_s: self.params.solver.max_time_s,
+                x_m: self.offset + self.plant.unscale(&self.y)[X],
+                v_m_s: self.plant.unscale(&self.y)[V],
+            });
+        };
+        events
+            .get(i)
+            .copied()
+            .flatten()
+            .ok_or(ModelError::Ode(OdeError::InvalidSetting {
+                name: "event index",
+                value: i as f64,
+                requirement: "an event in use (internal error: please report)",
+            }))
+    }
+
+    /// Act on the event `kind` that ended `mode`, and log the state in the mode that follows.
+    fn on_event(&mut self, kind: EventKind, mode: &Mode<'a, N>) {
+        match kind {
+            EventKind::SwitchAt(_) if self.delay > 0.0 => {
+                // Step 2 (Switch) with a valve delay: x_SP starts the timer.
+                self.pending = Some(EventKind::SwitchTime(self.t + self.delay));
+            }
+            EventKind::SwitchAt(_) | EventKind::SwitchTime(_) => return self.switch_at_event(mode),
+            EventKind::StopForward | EventKind::StopBackward | EventKind::Creep(_) => {
+                self.stop(mode)
+            }
+            EventKind::EndOfStroke => self.end_of_stroke(),
+            EventKind::StartReached => self.start_reached(),
+            // Step 1 (Start), and after a stop in the drive: breakaway.
+            EventKind::BreakawayForward => self.motion = Motion::Forward,
+            EventKind::BreakawayBackward => self.motion = Motion::Backward,
+        }
+        let next = self.mode(mode.events);
+        self.log.record(&next, self.t, &self.y);
+    }
+
+    /// Step 2 (Switch): lines 1 and 2 close, line 3 opens (with eq 8's constants if chosen).
+    fn switch(&mut self) {
+        let z = self.plant.unscale(&self.y);
+        self.eq8 = switch_state(self.plant, &z);
+        self.phase = Phase::Brake;
+        self.t_switch = Some(self.t);
+        self.pending = None;
+    }
+
+    /// Step 2 (Switch) at an event: logged before and, if the table is stuck (it then stops
+    /// where it is), after.
+    fn switch_at_event(&mut self, mode: &Mode<'a, N>) {
+        self.log.record(mode, self.t, &self.y);
+        self.switch();
+        if self.motion == Motion::Stick {
+            let stopped = self.mode(mode.events);
+            self.log.record(&stopped, self.t, &self.y);
+        }
+    }
+
+    /// Step 3 (Stop): v = 0. In the brake that ends the stroke; in the drive the table is
+    /// re-examined: it sticks, or slides on either way.
+    fn stop(&mut self, mode: &Mode<'a, N>) {
+        self.y[V] = 0.0;
+        let z = self.plant.unscale(&self.y);
+        let (pe, _) = exhaust_of(mode, &z);
+        self.motion = rest_motion(self.plant, z[PW], pe, z[X]);
+        if self.phase == Phase::Brake {
+            self.motion = Motion::Stick;
+            self.outcome = Some(Outcome::Stopped);
+        }
+    }
+
+    /// Step 4 (`end_of_stroke`): x reaches the stroke end while still moving.
+    fn end_of_stroke(&mut self) {
+        self.impact = Some(self.plant.unscale(&self.y)[V]);
+        self.outcome = Some(Outcome::EndOfStroke);
+    }
+
+    /// Step 3 (Stop), sliding back: the end cap at the start holds the piston.
+    fn start_reached(&mut self) {
+        self.y[X] = 0.0;
+        self.y[V] = 0.0;
+        self.motion = Motion::Stick;
+    }
+
+    /// The result (step 3: `holds`; step 4: `no_motion`) and the air drawn (MODEL.md "Air
+    /// drawn").
+    fn finish(mut self) -> Stroke {
+        let outcome = self.outcome.unwrap_or(Outcome::NoMotion);
+        let (plant, t, y) = (self.plant, self.t, self.y);
+        let z = plant.unscale(&y);
+        let final_mode = self.mode([None; MAX_EVENTS]);
+        let d = final_mode.derived(&z);
+        if outcome == Outcome::NoMotion && self.segments == 0 {
+            self.log.record(&final_mode, t, &y);
+        }
+        let stopped = outcome == Outcome::Stopped;
+        let holds = stopped.then(|| d.net_pressure_force_n.abs() <= plant.dry_friction_n);
+        let supply_air_kg = z[MW] - self.z0[MW];
+        let precharge_air_kg = precharge_air(self.params, plant);
+        let drawn = supply_air_kg + precharge_air_kg;
+        let baseline = stopped.then(|| baseline_air(plant, z[X]));
+        let peaks = self.log.peaks;
+        let result = SimResult {
+            outcome,
+            holds,
+            x_stop_m: stopped.then_some(self.offset + z[X]),
+            t_stop_s: stopped.then_some(t),
+            t_switch_s: self.t_switch,
+            v_max_m_s: peaks.v_max,
+            impact_velocity_m_s: self.impact,
+            peak_pressure_work_pa: peaks.p_w,
+            peak_pressure_exhaust_pa: peaks.p_e,
+            peak_deceleration_m_s2: peaks.decel,
+            supply_air_kg,
+            precharge_air_kg,
+            free_air_nl: drawn / anr_density(&self.params.gas) * 1000.0,
+            baseline_air_kg: baseline,
+            savings: baseline.map(|b| 1.0 - drawn / b),
+            steps: self.stats.steps,
+            rhs_evaluations: self.stats.rhs_evals,
+        };
+        let diagnostics = Diagnostics {
+            stats: self.stats,
+            x_end_m: z[X],
+            t_end_s: t,
+            segments: self.segments,
+            balances: (N == FULL).then(|| balances(plant, &self.z0, &z, self.eq8.is_some())),
+        };
+        let trajectory = self.log.samples;
+        Stroke {
+            result,
+            diagnostics,
+            trajectory,
+        }
+    }
+}
+
+/// The switch to come at the start: none for the plain cylinder, at x_SP, or (x_SP at the
+/// piston's start) at t = t_d.
+fn first_switch(params: &Params, opts: &SimOptions) -> Option<EventKind> {
+    let x_sp = params.recovery.switch_at_m - params.machine.coordinate_offset_m;
+    if opts.plain_cylinder {
         None
     } else if x_sp > 0.0 {
         Some(EventKind::SwitchAt(x_sp))
     } else {
-        Some(EventKind::SwitchTime(delay))
-    };
-    let mut motion = rest_motion(&plant, z0[PW], z0[PE], z0[X]);
-    let mut segments = 0;
-    // Whether DOPRI5 found the current mode stiff (Auto then runs it with Rodas4).
-    let mut stiff = false;
-
-    // The largest force the supply can ever produce: if it cannot beat static friction the
-    // table never moves (and integrating towards that equilibrium would take forever).
-    let max_force = (plant.supply_pressure_pa - plant.ambient_pressure_pa) * plant.piston_area_m2
-        - plant.load_force_n;
-    let mut outcome = None;
-    if motion == Motion::Stick && max_force <= plant.dry_friction_n {
-        outcome = Some(Outcome::NoMotion);
+        Some(EventKind::SwitchTime(params.recovery.valve_delay_s))
     }
-    // Supply air drawn so far: W gains mass through line 1 only.
-    let supply_air = |z: &State<N>| z[MW] - z0[MW];
-    let record =
-        |mode: &Mode<N>, t: f64, y: &State<N>, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
-            let z = plant.unscale(y);
-            let d = mode.derived(&z);
-            peaks.update(&d, mode.phase);
-            if opts.trajectory {
-                traj.push(sample(&d, t, supply_air(&z), offset));
-            }
-        };
-    let mut impact = None;
+}
 
-    while outcome.is_none() {
-        if matches!(pending, Some(EventKind::SwitchTime(ts)) if ts <= t) {
-            // A switch due now (x_SP at the start, no delay).
-            let z = plant.unscale(&y);
-            eq8 = switch_state(&plant, &z);
-            phase = Phase::Brake;
-            t_switch = Some(t);
-            pending = None;
-        }
-        if phase == Phase::Brake && motion == Motion::Stick {
-            outcome = Some(Outcome::Stopped);
-            break;
-        }
-        segments += 1;
-        if segments > MAX_SEGMENTS {
-            return Err(ModelError::StickSlip {
-                segments: MAX_SEGMENTS,
-                t_s: t,
-                x_m: offset + plant.unscale(&y)[X],
-            });
-        }
-        let at_start = plant.unscale(&y)[X] <= 0.0;
-        let events = mode_events(phase, motion, pending, at_start);
-        let mode = Mode {
-            plant: &plant,
-            phase,
-            motion,
-            eq8,
-            events,
-        };
-        if segments == 1 {
-            record(&mode, t, &y, &mut peaks, &mut trajectory);
-        }
-        let method = match opts.method {
-            MethodChoice::Rodas4 => Method::Rodas4,
-            MethodChoice::Dopri5 => Method::Dopri5,
-            MethodChoice::Auto if stiff => Method::Rodas4,
-            MethodChoice::Auto => Method::Dopri5,
-        };
-        // Auto starts every mode with DOPRI5, which ends the segment where its stiffness test
-        // fires (the mode then goes on with Rodas4). As a backstop it also has a short leash:
-        // a segment the test misses would crawl at the stability limit, so after
-        // `STIFF_STEPS` steps it is run again from its start with Rodas4.
-        let leash =
-            (opts.method == MethodChoice::Auto && method == Method::Dopri5).then(|| Settings {
-                max_steps: settings.max_steps.min(STIFF_STEPS),
-                stop_if_stiff: true,
-                ..settings
-            });
-        let (peaks0, samples0) = (peaks, trajectory.len());
-        let mut run =
-            |method: Method, settings: &Settings, peaks: &mut Peaks, traj: &mut Vec<Sample>| {
-                let problem = Problem::new(&mode, t, y, params.solver.max_time_s)?;
-                let problem = match h {
-                    Some(h) => problem.with_h0(h)?,
-                    None => problem,
-                }
-                .with_events(&mode);
-                Solver::new(method, *settings)?.solve(&problem, &mut stats, |ts, ys| {
-                    record(&mode, ts, ys, peaks, traj)
-                })
-            };
-        tracing::trace!(t, ?phase, ?motion, ?method, "segment");
-        let seg: Segment<N> = match leash {
-            Some(short) => match run(Method::Dopri5, &short, &mut peaks, &mut trajectory) {
-                Err(OdeError::StepBudget { .. }) => {
-                    tracing::debug!(t, "stiff segment: switching from DOPRI5 to Rodas4");
-                    peaks = peaks0;
-                    trajectory.truncate(samples0);
-                    run(Method::Rodas4, &settings, &mut peaks, &mut trajectory)?
-                }
-                other => other?,
-            },
-            None => run(method, &settings, &mut peaks, &mut trajectory)?,
-        };
-        t = seg.t;
-        y = seg.y;
-        h = Some(seg.h_next);
-        if seg.stiff {
-            tracing::trace!(t, "stiff: going on with Rodas4");
-            stiff = true;
-            // DOPRI5's last step was held by its stability limit, not by accuracy: Rodas4
-            // picks its own first step (Hairer's heuristic, one evaluation of f).
-            h = None;
-            continue;
-        }
-        stiff = false;
-        let Some(i) = seg.event else {
-            return Err(ModelError::Timeout {
-                max_time_s: params.solver.max_time_s,
-                x_m: offset + plant.unscale(&y)[X],
-                v_m_s: plant.unscale(&y)[V],
-            });
-        };
-        let Some(kind) = events.get(i).copied().flatten() else {
-            return Err(ModelError::Ode(OdeError::InvalidSetting {
-                name: "event index",
-                value: i as f64,
-                requirement: "an event in use (internal error: please report)",
-            }));
-        };
-        match kind {
-            EventKind::SwitchAt(_) if delay > 0.0 => {
-                pending = Some(EventKind::SwitchTime(t + delay));
-            }
-            EventKind::SwitchAt(_) | EventKind::SwitchTime(_) => {
-                let z = plant.unscale(&y);
-                record(&mode, t, &y, &mut peaks, &mut trajectory);
-                eq8 = switch_state(&plant, &z);
-                phase = Phase::Brake;
-                t_switch = Some(t);
-                pending = None;
-                if motion == Motion::Stick {
-                    // Valves switched while the table was at rest: it stops where it is.
-                    let m = Mode {
-                        plant: &plant,
-                        phase,
-                        motion,
-                        eq8,
-                        events,
-                    };
-                    record(&m, t, &y, &mut peaks, &mut trajectory);
-                }
-                continue;
-            }
-            EventKind::StopForward | EventKind::StopBackward | EventKind::Creep(_) => {
-                y[V] = 0.0;
-                let z = plant.unscale(&y);
-                let (pe, _) = exhaust_of(&mode, &z);
-                motion = rest_motion(&plant, z[PW], pe, z[X]);
-                if phase == Phase::Brake {
-                    motion = Motion::Stick;
-                    outcome = Some(Outcome::Stopped);
-                }
-            }
-            EventKind::EndOfStroke => {
-                impact = Some(plant.unscale(&y)[V]);
-                outcome = Some(Outcome::EndOfStroke);
-            }
-            EventKind::StartReached => {
-                y[X] = 0.0;
-                y[V] = 0.0;
-                motion = Motion::Stick;
-            }
-            EventKind::BreakawayForward => motion = Motion::Forward,
-            EventKind::BreakawayBackward => motion = Motion::Backward,
-        }
-        let m = Mode {
-            plant: &plant,
-            phase,
-            motion,
-            eq8,
-            events,
-        };
-        record(&m, t, &y, &mut peaks, &mut trajectory);
-    }
-
-    let outcome = outcome.unwrap_or(Outcome::NoMotion);
-    let z = plant.unscale(&y);
-    let final_mode = Mode {
-        plant: &plant,
-        phase,
-        motion,
-        eq8,
-        events: [None; MAX_EVENTS],
-    };
-    let d = final_mode.derived(&z);
-    if outcome == Outcome::NoMotion && segments == 0 {
-        record(&final_mode, t, &y, &mut peaks, &mut trajectory);
-    }
-    let holds =
-        (outcome == Outcome::Stopped).then(|| d.net_pressure_force_n.abs() <= plant.dry_friction_n);
-
-    let r = plant.gas_constant_j_kg_k;
-    let supply_air_kg = supply_air(&z);
-    let precharge_air_kg = match params.recovery.precharge_source {
-        PrechargeSource::Supply if params.recovery.precharge_pa > plant.ambient_pressure_pa => {
-            (params.recovery.precharge_pa - plant.ambient_pressure_pa) * plant.volume_a_m3
-                / (r * plant.ambient_temperature_k)
+/// Air drawn to precharge the additional volume from the supply, kg (MODEL.md "Air drawn").
+fn precharge_air<const N: usize>(params: &Params, plant: &Plant<N>) -> f64 {
+    let p_b = plant.ambient_pressure_pa;
+    match params.recovery.precharge_source {
+        PrechargeSource::Supply if params.recovery.precharge_pa > p_b => {
+            (params.recovery.precharge_pa - p_b) * plant.volume_a_m3
+                / (plant.gas_constant_j_kg_k * plant.ambient_temperature_k)
         }
         _ => 0.0,
-    };
-    let drawn = supply_air_kg + precharge_air_kg;
-    let stopped = outcome == Outcome::Stopped;
-    let baseline = stopped.then(|| {
-        (plant.supply_pressure_pa * plant.vol_w(z[X])
-            - plant.ambient_pressure_pa * plant.vol_w(0.0))
-            / (r * plant.ambient_temperature_k)
-    });
+    }
+}
 
-    // Balances (MODEL.md "Chambers"; energy per the first law over W + E + A), from the
-    // quadratures, which only the full plant carries.
-    let balances = (N == FULL).then(|| {
-        let ke = |z: &State<N>| 0.5 * plant.mass_kg * z[V] * z[V];
-        let gas_mass = z[MW] + z[ME] + z[MA];
-        let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
-        let energy_residual = if eq8.is_some() {
-            f64::NAN
-        } else {
-            let de = ke(&z) + plant.internal_energy(&z) - ke(&z0) - plant.internal_energy(&z0);
-            let boundary = z[H1]
-                - z[H2]
-                - z[WFR]
-                - (plant.ambient_pressure_pa * (plant.piston_area_m2 - plant.rod_side_area_m2)
-                    + plant.load_force_n)
-                    * z[X]
-                + z[QH];
-            de - boundary
-        };
-        Balances {
-            energy_residual_j: energy_residual,
-            energy_in_j: z[H1],
-            mass_residual_kg: mass_residual,
-            gas_mass_kg: gas_mass,
-        }
-    });
+/// The conventional throttled stroke's air over the travel to `x`, kg: W filled to p_M.
+fn baseline_air<const N: usize>(plant: &Plant<N>, x: f64) -> f64 {
+    let (p_m, p_b) = (plant.supply_pressure_pa, plant.ambient_pressure_pa);
+    (p_m * plant.vol_w(x) - p_b * plant.vol_w(0.0))
+        / (plant.gas_constant_j_kg_k * plant.ambient_temperature_k)
+}
 
-    let result = SimResult {
-        outcome,
-        holds,
-        x_stop_m: stopped.then_some(offset + z[X]),
-        t_stop_s: stopped.then_some(t),
-        t_switch_s: t_switch,
-        v_max_m_s: peaks.v_max,
-        impact_velocity_m_s: impact,
-        peak_pressure_work_pa: peaks.p_w,
-        peak_pressure_exhaust_pa: peaks.p_e,
-        peak_deceleration_m_s2: peaks.decel,
-        supply_air_kg,
-        precharge_air_kg,
-        free_air_nl: drawn / anr_density(&params.gas) * 1000.0,
-        baseline_air_kg: baseline,
-        savings: baseline.map(|b| 1.0 - drawn / b),
-        steps: stats.steps,
-        rhs_evaluations: stats.rhs_evals,
+/// Balances (MODEL.md "Chambers"; energy per the first law over W + E + A) from `z0` to `z`,
+/// from the quadratures, which only the full plant carries; no energy balance under eq 8.
+fn balances<const N: usize>(plant: &Plant<N>, z0: &State<N>, z: &State<N>, eq8: bool) -> Balances {
+    let ke = |z: &State<N>| 0.5 * plant.mass_kg * z[V] * z[V];
+    let gas_mass = z[MW] + z[ME] + z[MA];
+    let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
+    let energy_residual = if eq8 {
+        f64::NAN
+    } else {
+        let de = ke(z) + plant.internal_energy(z) - ke(z0) - plant.internal_energy(z0);
+        let boundary = z[H1]
+            - z[H2]
+            - z[WFR]
+            - (plant.ambient_pressure_pa * (plant.piston_area_m2 - plant.rod_side_area_m2)
+                + plant.load_force_n)
+                * z[X]
+            + z[QH];
+        de - boundary
     };
-    Ok(Stroke {
-        result,
-        diagnostics: Diagnostics {
-            stats,
-            x_end_m: z[X],
-            t_end_s: t,
-            segments,
-            balances,
-        },
-        trajectory,
-    })
+    Balances {
+        energy_residual_j: energy_residual,
+        energy_in_j: z[H1],
+        mass_residual_kg: mass_residual,
+        gas_mass_kg: gas_mass,
+    }
 }
 
 fn exhaust_of<const N: usize>(mode: &Mode<N>, z: &State<N>) -> (f64, f64) {
