@@ -227,7 +227,7 @@ const POW_DEGREE: usize = 9;
 /// air: truncation ~1e-18), evaluated by Estrin's scheme.
 ///
 /// Ours rather than `powf`: the subsonic flow law is evaluated at most right-hand-side calls,
-/// and glibc's `pow` (~60 cycles, a dependency chain the stages wait on) was 15 % of a stroke;
+/// where glibc's `pow` is a long dependency chain the stages wait on (`docs/performance.md`);
 /// this is a few multiply-adds deep and also gives s^(1-a) without the division s / s^a.
 /// Accurate to a few ulps (tested against `powf` over the whole range).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -25,8 +25,8 @@ pub enum Outcome {
 /// Which integrator each mode uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum MethodChoice {
-    /// Dormand-Prince in every mode until its stiffness test fires, Rodas4 from there (see the
-    /// `ode` module's docs for the measurements behind it).
+    /// Dormand-Prince in every mode until its stiffness test fires, Rodas4 from there (the
+    /// measurements behind it: `docs/performance.md`).
     #[default]
     Auto,
     /// Rodas4 everywhere.
@@ -46,7 +46,7 @@ pub struct SimOptions {
     /// Also integrate the energy and mass bookkeeping (friction work, enthalpy through the
     /// lines, heat, mass through lines 1 and 2) and report [`Diagnostics::balances`]: 14 states
     /// instead of 8, for the same steps and the same result (the bookkeeping is left out of
-    /// the error norm), at about a third more time (reference stroke: 119 against 91 µs).
+    /// the error norm), at about a third more time (`docs/performance.md`).
     pub balances: bool,
     pub method: MethodChoice,
 }

@@ -58,7 +58,7 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 // Hairer's defaults, but for the safety factor: 0.8 (MATLAB's ode45) instead of 0.9. The
 // stroke's step sequences shrink as a line nears its linear band, where 0.9 had every other
-// step rejected (reference stroke: 25 -> 15 rejections, 729 -> 692 evaluations of f).
+// step rejected (the counts: `docs/performance.md`).
 const SAFE: f64 = 0.8;
 /// h_new / h >= FAC_MIN.
 const FAC_MIN: f64 = 0.2;

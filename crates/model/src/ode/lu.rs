@@ -9,10 +9,7 @@
 use nalgebra::{SMatrix, SVector};
 
 /// P A = L U, with L unit lower triangular and U upper triangular, packed into one matrix.
-///
-/// (A variant padding L and U with zeros so that every inner loop has the constant length N
-/// measured slower for N = 13 on the default x86-64 target: twice the flops, and without FMA
-/// the vectorisation does not pay for them.)
+/// (Why the inner loops are not padded to constant length: `docs/performance.md`.)
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Lu<const N: usize> {
     lu: SMatrix<f64, N, N>,
@@ -56,7 +53,7 @@ impl<const N: usize> Lu<N> {
         debug_assert!(m <= N);
         // Only the leading m columns are read by the elimination and the solve; of the
         // quadrature columns only the diagonal (s - a[i, i]) matters. Slices, not nalgebra's
-        // element iterators: those do not vectorise (the copy then cost a quarter of a step).
+        // element iterators: those do not vectorise (`docs/performance.md`).
         let (d, v) = (self.lu.as_mut_slice(), a.as_slice());
         for (d, v) in d[..m * N].iter_mut().zip(&v[..m * N]) {
             *d = -v;
@@ -124,13 +121,13 @@ impl<const N: usize> Lu<N> {
 
     /// Solve A x = b in place, where `m` is the block size the matrix was factored with.
     /// Always inlined, so that a caller passing a constant `m` gets loops of constant length
-    /// that the compiler unrolls (3x faster for m = 8, N = 14 than runtime-length loops).
+    /// that the compiler unrolls (`docs/performance.md`).
     #[inline(always)]
     pub(crate) fn solve_block(&self, b: &mut SVector<f64, N>, m: usize) {
         debug_assert_eq!(m, self.m);
         let n = m;
         let m = self.lu.as_slice();
-        // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
+        // A local copy lets the compiler keep x out of the caller's memory.
         let bb: &[f64; N] = &b.data.0[0];
         let mut x: [f64; N] = std::array::from_fn(|i| if i < n { bb[self.perm[i]] } else { bb[i] });
         // Forward substitution with unit L, column by column (contiguous columns).

@@ -16,48 +16,12 @@
 //!
 //! # Which method where (the stroke's `MethodChoice::Auto`)
 //!
-//! Every mode starts with DOPRI5; where Hairer's stiffness test fires (h λ estimated from the
-//! last two stages beyond DOPRI5's stability boundary 3.25 on 5 accepted steps, `dopri5.rs`),
-//! the segment ends there and the mode goes on with Rodas4 from a fresh starting step. As a
-//! backstop, a DOPRI5 segment still running after 3000 steps is redone with Rodas4.
+//! Every mode starts with DOPRI5; where its stiffness test fires the segment ends and the mode
+//! goes on with Rodas4; a DOPRI5 segment still running after 3000 steps is redone with Rodas4.
+//! The measurements behind this choice and every other figure of the hot path are in
+//! `docs/performance.md`.
 //!
-//! Measured on the reference stroke (`configs/alur-1500.toml`, the 8-state plant) at the
-//! default rtol 1e-6, atol 1e-9; attempts = accepted + rejected steps; time = criterion median
-//! of `cargo bench --bench simulate` on this 2-core machine:
-//!
-//! | method choice | stick + drive attempts | brake attempts | RHS   | Jacobians / LUs | time    |
-//! |---------------|------------------------|----------------|-------|-----------------|---------|
-//! | auto          | 4 + 30 DOPRI5, 21 Rodas4 | 34 DOPRI5, 26 Rodas4 | 692 | 43 / 47 | 90 µs   |
-//! | Rodas4 only   | 63                     | 66             | 754   | 108 / 129       | 147 µs  |
-//! | DOPRI5 only   | 73                     | 1827           | 11404 | 0 / 0           | 794 µs  |
-//!
-//! * Where a line runs in its linearised band it is stiff: the band's slope (the law's, capped
-//!   at the band edge, the steepest it gets) makes the pressure difference across the line
-//!   relax with |λ| far above 1/h. DOPRI5 is then held to |h λ| <~ 3.3: through the brake, where
-//!   line 3 joins E to the small volume A, it needs ~1830 steps whatever the tolerance (the
-//!   signature of a stability limit), against 25 for Rodas4, whose L-stability (R(∞) = 0,
-//!   stiffly accurate) damps the fast mode at any step size.
-//! * Outside the band it is not: right after the switch, while E and A equalise through the
-//!   subsonic law, DOPRI5 takes 34 attempts to the band where Rodas4 (there from the switch)
-//!   took ~39, each costing a Jacobian, an 8x8 LU and six solves on top of its six RHS
-//!   evaluations; likewise the stick phase and the start of the drive, before line 1 reaches
-//!   its band. Starting each mode with DOPRI5 and handing over at the stiffness test's verdict
-//!   took the stroke from 127 to ~100 µs (before the orifice and controller changes below).
-//!
-//! Earlier measurements that shaped this (14-state plant, rtol 1e-7): a Rosenbrock method with
-//! fewer stages is not as good here: ROS4 (Hairer & Wanner's L-stable 4-stage 4(3) set, 3 RHS
-//! evaluations and 4 solves per step, with a cubic Hermite dense output) needs ~155 accepted
-//! brake steps where Rodas4 needs 105: 258 against 231 µs per stroke. The explicit inverse of
-//! the Rosenbrock matrix (Gauss-Jordan) does not pay: forming it costs more than the six
-//! triangular solves it saves (8x8: 358 ns against 6 x 41 ns). Events at the kinks of the flow
-//! laws (choke points, band edges, reversal) cost more steps than they save: the step across a
-//! kink is rejected before the event can be seen (145 against 127 µs).
-//!
-//! Where the work goes now (perf, auto): the right-hand side ~40% (of which the orifice
-//! powers, `orifice.rs`, ~5%), the Rodas4 linear algebra (LU, six latency-bound triangular
-//! solves per step) ~30%, DOPRI5's stage arithmetic ~10%, the Jacobian ~8%.
-
-//! A call integrates one *segment*: from `t0` to `t_end` or to the first event, whichever comes
+//! A solve integrates one *segment*: from `t0` to `t_end` or to the first event, whichever comes
 //! first. Events are located on the dense output to (about) machine precision in t, so the stop
 //! time and state are smooth functions of the model parameters (never snapped to a step end).
 
