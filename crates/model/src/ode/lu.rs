@@ -2,7 +2,7 @@
 //!
 //! Ours rather than nalgebra's `SMatrix::lu()`: that one is stack-allocated for fixed sizes too,
 //! but for a generic `const N: usize` it needs `Const<N>: DimMin<Const<N>, Output = Const<N>>`
-//! (a typenum bound) which would leak into the signature of `integrate` and of every caller.
+//! (a typenum bound) which would leak into the signature of `Solver::solve` and of every caller.
 //! This one is a plain Doolittle elimination on nalgebra's column-major storage (inner loops
 //! run down contiguous columns, so they vectorise).
 
