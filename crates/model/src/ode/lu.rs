@@ -2,17 +2,14 @@
 //!
 //! Ours rather than nalgebra's `SMatrix::lu()`: that one is stack-allocated for fixed sizes too,
 //! but for a generic `const N: usize` it needs `Const<N>: DimMin<Const<N>, Output = Const<N>>`
-//! (a typenum bound) which would leak into the signature of `integrate` and of every caller.
+//! (a typenum bound) which would leak into the signature of `Solver::solve` and of every caller.
 //! This one is a plain Doolittle elimination on nalgebra's column-major storage (inner loops
 //! run down contiguous columns, so they vectorise).
 
 use nalgebra::{SMatrix, SVector};
 
 /// P A = L U, with L unit lower triangular and U upper triangular, packed into one matrix.
-///
-/// (A variant padding L and U with zeros so that every inner loop has the constant length N
-/// measured slower for N = 13 on the default x86-64 target: twice the flops, and without FMA
-/// the vectorisation does not pay for them.)
+/// (Why the inner loops are not padded to constant length: `docs/performance.md`.)
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Lu<const N: usize> {
     lu: SMatrix<f64, N, N>,
@@ -56,7 +53,7 @@ impl<const N: usize> Lu<N> {
         debug_assert!(m <= N);
         // Only the leading m columns are read by the elimination and the solve; of the
         // quadrature columns only the diagonal (s - a[i, i]) matters. Slices, not nalgebra's
-        // element iterators: those do not vectorise (the copy then cost a quarter of a step).
+        // element iterators: those do not vectorise (`docs/performance.md`).
         let (d, v) = (self.lu.as_mut_slice(), a.as_slice());
         for (d, v) in d[..m * N].iter_mut().zip(&v[..m * N]) {
             *d = -v;
@@ -124,13 +121,13 @@ impl<const N: usize> Lu<N> {
 
     /// Solve A x = b in place, where `m` is the block size the matrix was factored with.
     /// Always inlined, so that a caller passing a constant `m` gets loops of constant length
-    /// that the compiler unrolls (3x faster for m = 8, N = 14 than runtime-length loops).
+    /// that the compiler unrolls (`docs/performance.md`).
     #[inline(always)]
     pub(crate) fn solve_block(&self, b: &mut SVector<f64, N>, m: usize) {
         debug_assert_eq!(m, self.m);
         let n = m;
         let m = self.lu.as_slice();
-        // A local copy lets the compiler keep x out of the caller's memory (~10% faster).
+        // A local copy lets the compiler keep x out of the caller's memory.
         let bb: &[f64; N] = &b.data.0[0];
         let mut x: [f64; N] = std::array::from_fn(|i| if i < n { bb[self.perm[i]] } else { bb[i] });
         // Forward substitution with unit L, column by column (contiguous columns).
@@ -215,42 +212,26 @@ mod tests {
         assert!((a * xp - b).norm() < 1e-12);
     }
 
+    /// A 13 x 13 system (the size of the pneumatic model with its quadratures), diagonally
+    /// dominant with entries of both signs: solved to a residual at round-off.
+    #[test]
+    fn solves_a_13_state_system() {
+        let a = SMatrix::<f64, 13, 13>::from_fn(|i, j| {
+            ((i * 7 + j * 3) % 11) as f64 - 5.0 + if i == j { 40.0 } else { 0.0 }
+        });
+        let x = SVector::<f64, 13>::from_fn(|i, _| 1.0 - 0.3 * i as f64);
+        let mut b = a * x;
+        let mut lu = Lu::identity();
+        assert!(lu.factor(&a));
+        lu.solve_mut(&mut b);
+        assert!((b - x).amax() < 1e-13, "{b} vs {x}");
+    }
+
     #[test]
     fn reports_singular_and_nan() {
         let mut lu = Lu::<2>::identity();
         assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 2.0, 4.0)));
         assert!(!lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, f64::NAN, 0.0, 1.0)));
         assert!(lu.factor(&SMatrix::<f64, 2, 2>::new(1.0, 2.0, 3.0, 4.0)));
-    }
-}
-
-#[cfg(test)]
-mod perf {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn lu_13_timing() {
-        let mut a = SMatrix::<f64, 13, 13>::zeros();
-        for i in 0..13 {
-            for j in 0..13 {
-                a[(i, j)] = ((i * 7 + j * 3) % 11) as f64 - 5.0 + if i == j { 40.0 } else { 0.0 };
-            }
-        }
-        let mut lu = Lu::identity();
-        let n = 100_000;
-        let t0 = std::time::Instant::now();
-        for k in 0..n {
-            a[(0, 0)] += 1e-9 * k as f64;
-            assert!(lu.factor(std::hint::black_box(&a)));
-        }
-        let dt = t0.elapsed().as_secs_f64() / n as f64;
-        let t0 = std::time::Instant::now();
-        for k in 0..n {
-            let mut b = SVector::<f64, 13>::repeat(1.0 + k as f64);
-            lu.solve_mut(std::hint::black_box(&mut b));
-            std::hint::black_box(b);
-        }
-        let ds = t0.elapsed().as_secs_f64() / n as f64;
-        println!("13x13 LU {:.3} us, solve {:.3} us", dt * 1e6, ds * 1e6);
     }
 }
