@@ -4,10 +4,10 @@
 use std::process::ExitCode;
 
 use recovol_inverse::adequacy::{adequacy_test, AdequacyReport};
-use recovol_inverse::measurements::{self, Measurements};
+use recovol_inverse::measurements::Measurements;
 use recovol_model::units::STANDARD_ATMOSPHERE_PA;
 
-use crate::flags::AdequacyArgs;
+use crate::flags::{load_data, AdequacyArgs};
 use crate::output::to_json;
 use crate::InputError;
 
@@ -36,17 +36,6 @@ pub fn run(args: &AdequacyArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Read a measurement file; its errors (which name the line and the column) are input errors.
-pub fn load_data(path: &std::path::Path, ambient_pa: f64) -> anyhow::Result<Measurements> {
-    measurements::load(path, ambient_pa).map_err(|e| {
-        let msg = match &e {
-            measurements::MeasurementError::Io { .. } => e.to_string(),
-            _ => format!("{}: {e}", path.display()),
-        };
-        InputError(anyhow::anyhow!(msg)).into()
-    })
 }
 
 /// The model values of a carried-along column, one per row; a missing column or an empty

@@ -16,30 +16,17 @@ use std::process::ExitCode;
 use anyhow::Context;
 use recovol_inverse::calibrate::{apply_fitted, calibrate, Calibration, CalibrationOptions};
 use recovol_model::config::{self, key_dim};
-use recovol_model::units::{self, format_value, Dim};
+use recovol_model::units::{self, readable, Dim};
 use recovol_model::Params;
 
-use crate::adequacy::load_data;
-use crate::flags::CalibrateArgs;
+use crate::flags::{load_data, pairs, CalibrateArgs};
 use crate::output::{to_json, write_atomic};
-use crate::simulate::parse_overrides;
-use crate::InputError;
 
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
-    let overrides = parse_overrides(&args.set)?;
+    let overrides = pairs(&args.set);
     let params = config::load(&args.config, &overrides)?;
     let data = load_data(&args.data, params.ambient.pressure_pa)?;
     let keys: Vec<String> = args.fit.iter().map(|k| k.trim().to_string()).collect();
-    if args.starts == 0 {
-        return Err(InputError(anyhow::anyhow!("--starts must be at least 1")).into());
-    }
-    if !(args.alpha > 0.0 && args.alpha < 1.0) {
-        return Err(InputError(anyhow::anyhow!(
-            "--alpha {} must lie strictly between 0 and 1 (e.g. 0.05)",
-            args.alpha
-        ))
-        .into());
-    }
     let opts = CalibrationOptions {
         starts: args.starts,
         alpha: args.alpha,
@@ -84,11 +71,19 @@ fn sig(x: f64, sig: i32) -> String {
     format!("{x:.decimals$}")
 }
 
+/// `x` (SI) of `key` for a person: `digits` significant digits in a readable unit.
 fn with_unit(x: f64, key: &str, digits: i32) -> String {
-    match dim_of(key).si_unit() {
-        "" => sig(x, digits),
-        u => format!("{} {u}", sig(x, digits)),
-    }
+    units::readable_as(x, x, dim_of(key), digits.max(1) as usize)
+}
+
+/// `[lo, hi]` of `key` in the unit of the larger end.
+fn bounds_text(b: [f64; 2], key: &str) -> String {
+    let scale = b[0].abs().max(b[1].abs());
+    let (unit, _) = units::display_unit(scale, dim_of(key));
+    let number = |x: f64| units::readable_as(x, scale, dim_of(key), 4);
+    let lo = number(b[0]);
+    let lo = lo.strip_suffix(unit).map_or(lo.as_str(), str::trim_end);
+    format!("[{lo}, {}]", number(b[1]))
 }
 
 fn mm(x: f64) -> String {
@@ -134,11 +129,10 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
             ""
         };
         out.push_str(&format!(
-            "{k:<w$}{:>16}  {:>14}  [{}, {}]{flag}\n",
+            "{k:<w$}{:>16}  {:>14}  {}{flag}\n",
             with_unit(*v, k, 5),
             se,
-            with_unit(b[0], k, 4),
-            with_unit(b[1], k, 4)
+            bounds_text(b, k)
         ));
     }
     if c.fitted.0.len() > 1 {
@@ -168,7 +162,7 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
             r.settings
                 .0
                 .iter()
-                .map(|(k, v)| format!("{} = {}", k, format_value(*v, dim_of(k))))
+                .map(|(k, v)| format!("{} = {}", k, readable(*v, dim_of(k))))
                 .collect::<Vec<_>>()
                 .join(", ")
         })
@@ -180,10 +174,10 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
     ));
     for (r, s) in c.rows.iter().zip(&settings) {
         out.push_str(&format!(
-            "{:>5}  {s:<sw$}{:>10.4}{:>10.4}{:>12}\n",
+            "{:>5}  {s:<sw$}{:>10}{:>10}{:>12}\n",
             r.line,
-            r.x_mean_m,
-            r.x_model_m,
+            readable(r.x_mean_m, Dim::Length),
+            readable(r.x_model_m, Dim::Length),
             mm(r.residual_m)
         ));
     }

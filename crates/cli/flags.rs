@@ -1,8 +1,18 @@
 //! Command-line flags. Doc comments here are the `--help` text.
+//!
+//! As ripgrep does, every flag is parsed into a typed value here (clap value parsers), so the
+//! commands get lengths in metres, payloads, overrides and grid axes, never strings. A value
+//! parser's error exits 2; clap names the flag and the value, the message the unit and the
+//! allowed range.
 
 use std::path::PathBuf;
+use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand};
+use recovol_inverse::design::{Optimizer, Payload};
+use recovol_model::config;
+use recovol_model::units::{parse_quantity, readable, Dim, STANDARD_ATMOSPHERE_PA};
+use recovol_report::map::GridAxis;
 
 /// Design back-pressure braking with energy recovery for pneumatic actuators.
 ///
@@ -53,12 +63,13 @@ pub struct SimulateArgs {
     pub config: PathBuf,
     /// Override a config key: `--set recovery.precharge=400kPa` (dotted path, same units as
     /// the config). May be repeated.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<Override>,
     /// Print the result as one JSON object (SI units; names carry the unit).
     #[arg(long)]
     pub json: bool,
-    /// Write the trajectory (t, x, v, a, pressures, temperatures, supply air) as CSV.
+    /// Write the trajectory (t, x, v, a, pressures, temperatures, supply air) as CSV (SI
+    /// units, 12 significant digits).
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
 }
@@ -69,20 +80,21 @@ pub struct SimulateArgs {
 pub struct DesignArgs {
     /// Target stop coordinate (machine coordinates): metres or a unit string ("400 mm").
     /// Default: design.target_x of the config.
-    #[arg(long, value_name = "X")]
-    pub target_x: Option<String>,
-    /// The moving mass: one value ("34kg") or a range ("30kg..38kg") the design must hold over.
-    /// Default: machine.mass of the config.
-    #[arg(long, value_name = "MASS|LO..HI")]
-    pub payload: Option<String>,
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    pub target_x: Option<Length>,
+    /// The moving mass: one value ("34kg") or a range ("30kg..38kg") the design must hold over
+    /// (bare numbers are kg). Default: machine.mass of the config.
+    #[arg(long, value_name = "MASS|LO..HI", allow_hyphen_values = true, value_parser = parse_payload)]
+    pub payload: Option<Payload>,
     /// Override a config key: `--set design.limits.stroke_time=0.7s`. May be repeated.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Points per axis of the coarse grid over (precharge, volume) that seeds Nelder-Mead.
-    #[arg(long, default_value_t = 6, value_name = "N")]
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<Override>,
+    /// Points per axis of the coarse grid over (precharge, volume) that seeds Nelder-Mead
+    /// (2 to 100).
+    #[arg(long, default_value_t = 6, value_name = "N", value_parser = parse_grid)]
     pub grid: usize,
-    /// Nelder-Mead starts from the best grid points.
-    #[arg(long, default_value_t = 3, value_name = "N")]
+    /// Nelder-Mead starts from the best grid points (1 to 64).
+    #[arg(long, default_value_t = 3, value_name = "N", value_parser = parse_starts)]
     pub starts: usize,
 }
 
@@ -144,14 +156,14 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "OUT.toml")]
     pub write_config: Option<PathBuf>,
     /// Override a config key before calibrating: `--set cylinder.stroke=265mm`. May be repeated.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<Override>,
     /// Starting points of the least-squares solver: the config's values, then the best of 32
-    /// Halton points over the bounds.
-    #[arg(long, default_value_t = 4, value_name = "N")]
+    /// Halton points over the bounds (at least 1).
+    #[arg(long, default_value_t = 4, value_name = "N", value_parser = parse_at_least_one)]
     pub starts: usize,
-    /// Significance level of the adequacy test.
-    #[arg(long, default_value_t = 0.05)]
+    /// Significance level of the adequacy test, between 0 and 1.
+    #[arg(long, default_value_t = 0.05, allow_hyphen_values = true, value_parser = parse_alpha)]
     pub alpha: f64,
     /// Print the result as one JSON object (SI units).
     #[arg(long)]
@@ -172,8 +184,8 @@ pub struct AdequacyArgs {
     /// on them).
     #[arg(long = "params", value_name = "D")]
     pub params: usize,
-    /// Significance level of both tests.
-    #[arg(long, default_value_t = 0.05)]
+    /// Significance level of both tests, between 0 and 1.
+    #[arg(long, default_value_t = 0.05, allow_hyphen_values = true, value_parser = parse_alpha)]
     pub alpha: f64,
     /// Print the result as one JSON object.
     #[arg(long)]
@@ -192,22 +204,27 @@ pub struct MapArgs {
     /// The precharge axis p_PB: LO..HI:N is N evenly spaced values from LO to HI, both
     /// included ("100kPa..700kPa:50"; absolute unless a gauge unit, bare numbers are Pa); one
     /// value is a single point.
-    #[arg(long, value_name = "LO..HI:N")]
-    pub precharge: String,
+    #[arg(long, value_name = "LO..HI:N", allow_hyphen_values = true, value_parser = parse_precharge_axis)]
+    pub precharge: GridAxis,
     /// The additional volume axis V_A: LO..HI:N ("10cm3..200cm3:50"; bare numbers are m3).
-    #[arg(long, value_name = "LO..HI:N")]
-    pub volume: String,
+    #[arg(long, value_name = "LO..HI:N", allow_hyphen_values = true, value_parser = parse_volume_axis)]
+    pub volume: GridAxis,
     /// Solve the switching point at each point for the design target (as `optimize` does,
     /// within design.switch_at; needs [design]) instead of using recovery.switch_at. Points
     /// where no switching point reaches the target are `unreachable`. Much slower.
     #[arg(long)]
     pub solve_switch: bool,
     /// Target stop coordinate for --solve-switch (default: design.target_x).
-    #[arg(long, value_name = "X", requires = "solve_switch")]
-    pub target_x: Option<String>,
+    #[arg(
+        long,
+        value_name = "X",
+        requires = "solve_switch",
+        allow_hyphen_values = true
+    )]
+    pub target_x: Option<Length>,
     /// Override a config key: `--set recovery.switch_at=40mm`. May be repeated.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<Override>,
     /// Write every point as CSV (atomically). Columns: i_precharge, i_volume, precharge_pa,
     /// volume_m3, switch_at_m, outcome, holds, x_stop_m, stroke_time_s, impact_velocity_m_s,
     /// supply_air_kg, precharge_air_kg, air_kg, free_air_nl, savings,
@@ -261,23 +278,23 @@ pub struct RegressArgs {
 #[derive(Debug, Args)]
 pub struct ToleranceArgs {
     /// Savings, absolute: a fraction of the baseline air (0.002) or percentage points (0.2%).
-    #[arg(long, value_name = "FRACTION")]
-    pub tol_savings: Option<String>,
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_savings: Option<Fraction>,
     /// Stop coordinate: a length ("0.2mm"; bare numbers are m).
-    #[arg(long, value_name = "LENGTH")]
-    pub tol_x_stop: Option<String>,
+    #[arg(long, value_name = "LENGTH", allow_hyphen_values = true)]
+    pub tol_x_stop: Option<ToleranceLength>,
     /// Chosen precharge, relative: 0.01 or 1%.
-    #[arg(long, value_name = "FRACTION")]
-    pub tol_precharge: Option<String>,
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_precharge: Option<Fraction>,
     /// Chosen additional volume, relative: 0.01 or 1%.
-    #[arg(long, value_name = "FRACTION")]
-    pub tol_volume: Option<String>,
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_volume: Option<Fraction>,
     /// Chosen switching point: a length ("0.5mm").
-    #[arg(long, value_name = "LENGTH")]
-    pub tol_switch_at: Option<String>,
+    #[arg(long, value_name = "LENGTH", allow_hyphen_values = true)]
+    pub tol_switch_at: Option<ToleranceLength>,
     /// Simulation count, relative: 0.1 or 10%.
-    #[arg(long, value_name = "FRACTION")]
-    pub tol_simulations: Option<String>,
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_simulations: Option<Fraction>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -304,7 +321,7 @@ pub struct RegressMergeArgs {
     pub update_baseline: Option<PathBuf>,
 }
 
-/// Set up `tracing` on stderr: `-q` errors only, default warnings, `-v` info, `-vv` debug,
+/// Set up `tracing` on stderr (plain text, coloured only on a terminal): `-q` errors only, default warnings, `-v` info, `-vv` debug,
 /// `-vvv` trace. `RUST_LOG` takes precedence when set.
 pub fn init_tracing(verbose: u8, quiet: bool) {
     use tracing_subscriber::EnvFilter;
@@ -319,9 +336,329 @@ pub fn init_tracing(verbose: u8, quiet: bool) {
         }
     };
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    // Colour codes only for a terminal: a pipe or a log file gets plain text.
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .without_time()
         .with_target(false)
         .try_init();
+}
+
+/// A length flag (`--target-x 400mm`): metres when bare.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Length {
+    pub m: f64,
+    /// Given as a bare number, read as metres: a number beyond the stroke may have meant mm.
+    pub bare: bool,
+}
+
+impl FromStr for Length {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let (m, bare) = number_or(text, Dim::Length)
+            .map_err(|e| format!("{e}; allowed: a finite length (bare numbers are m)"))?;
+        Ok(Length { m, bare })
+    }
+}
+
+/// A length tolerance (`--tol-x-stop 0.2mm`), m: zero or more.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToleranceLength(pub f64);
+
+impl FromStr for ToleranceLength {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let allowed = "allowed: a length >= 0 (bare numbers are m), e.g. 0.2mm";
+        let m = Length::from_str(text)
+            .map_err(|_| format!("cannot read a length in {text:?}; {allowed}"))?
+            .m;
+        if m < 0.0 {
+            return Err(format!(
+                "{} is negative; {allowed}",
+                readable(m, Dim::Length)
+            ));
+        }
+        Ok(ToleranceLength(m))
+    }
+}
+
+/// A fraction (`0.01`) or a percentage (`1%`), zero or more.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fraction(pub f64);
+
+impl FromStr for Fraction {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let t = text.trim();
+        let (num, scale) = match t.strip_suffix('%') {
+            Some(n) => (n.trim(), 0.01),
+            None => (t, 1.0),
+        };
+        match num.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Ok(Fraction(v * scale)),
+            _ => Err("allowed: a number >= 0, a fraction (0.01) or a percentage (1%)".into()),
+        }
+    }
+}
+
+/// `--set KEY=VALUE`: a config key (dotted path) and its value as the config would write it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Override {
+    pub key: String,
+    pub value: String,
+    /// The flag's text, as given.
+    pub text: String,
+}
+
+impl FromStr for Override {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let (key, value) = config::parse_override(text).map_err(|e| e.to_string())?;
+        Ok(Override {
+            key,
+            value,
+            text: text.to_string(),
+        })
+    }
+}
+
+/// The overrides as the config loader takes them: (key, value) pairs.
+pub fn pairs(set: &[Override]) -> Vec<(String, String)> {
+    set.iter()
+        .map(|o| (o.key.clone(), o.value.clone()))
+        .collect()
+}
+
+/// A bare number (SI, flagged as bare) or a string with a unit; gauge pressures add the
+/// standard atmosphere.
+fn number_or(text: &str, dim: Dim) -> Result<(f64, bool), String> {
+    let t = text.trim();
+    if let Ok(v) = t.parse::<f64>() {
+        if v.is_finite() {
+            return Ok((v, true));
+        }
+    }
+    parse_quantity(t, dim, STANDARD_ATMOSPHERE_PA)
+        .map(|v| (v, false))
+        .map_err(|e| e.to_string())
+}
+
+/// `--payload`: `34kg` or `30kg..38kg` (bare numbers are kg), positive masses, LO < HI.
+pub fn parse_payload(text: &str) -> Result<Payload, String> {
+    let mass = |t: &str| -> Result<f64, String> {
+        let m = number_or(t, Dim::Mass)
+            .map_err(|e| format!("{e}; allowed: a mass > 0 kg (bare numbers are kg)"))?
+            .0;
+        if m > 0.0 {
+            Ok(m)
+        } else {
+            Err(format!(
+                "a payload is a positive mass, not {}; allowed: > 0 kg",
+                readable(m, Dim::Mass)
+            ))
+        }
+    };
+    match text.split_once("..") {
+        None => Ok(Payload::Single(mass(text)?)),
+        Some((lo, hi)) => {
+            let (lo, hi) = (mass(lo)?, mass(hi)?);
+            if lo < hi {
+                Ok(Payload::Range { lo, hi })
+            } else {
+                Err(format!(
+                    "the range runs from {} to {}; allowed: LO..HI with 0 kg < LO < HI",
+                    readable(lo, Dim::Mass),
+                    readable(hi, Dim::Mass)
+                ))
+            }
+        }
+    }
+}
+
+/// A whole number.
+fn whole(text: &str) -> Result<usize, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a whole number"))
+}
+
+/// `--grid`: what `Optimizer::with_grid` accepts.
+fn parse_grid(text: &str) -> Result<usize, String> {
+    let n = whole(text)?;
+    Optimizer::default()
+        .with_grid(n)
+        .map_err(|e| e.to_string())?;
+    Ok(n)
+}
+
+/// `--starts` of `optimize`: what `Optimizer::with_starts` accepts.
+fn parse_starts(text: &str) -> Result<usize, String> {
+    let n = whole(text)?;
+    Optimizer::default()
+        .with_starts(n)
+        .map_err(|e| e.to_string())?;
+    Ok(n)
+}
+
+/// `--starts` of `calibrate`: 1 or more.
+fn parse_at_least_one(text: &str) -> Result<usize, String> {
+    match whole(text)? {
+        0 => Err("allowed: 1 or more".into()),
+        n => Ok(n),
+    }
+}
+
+/// `--alpha`: strictly between 0 and 1.
+fn parse_alpha(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(a) if a > 0.0 && a < 1.0 => Ok(a),
+        _ => Err("allowed: a number strictly between 0 and 1, e.g. 0.05".into()),
+    }
+}
+
+/// `--precharge` of `map`: a pressure axis (bare numbers are Pa).
+fn parse_precharge_axis(text: &str) -> Result<GridAxis, String> {
+    parse_axis(text, Dim::Pressure, "100kPa..700kPa:50")
+}
+
+/// `--volume` of `map`: a volume axis (bare numbers are m3).
+fn parse_volume_axis(text: &str) -> Result<GridAxis, String> {
+    parse_axis(text, Dim::Volume, "10cm3..200cm3:50")
+}
+
+/// `LO..HI:N` (N evenly spaced values, both ends included) or one value; each end a bare SI
+/// number or a string with a unit.
+fn parse_axis(text: &str, dim: Dim, example: &str) -> Result<GridAxis, String> {
+    let syntax = |why: &str| format!("{why}; write LO..HI:N, e.g. {example}");
+    let end = |t: &str| -> Result<f64, String> {
+        if t.trim().is_empty() {
+            return Err(syntax("LO or HI is empty"));
+        }
+        number_or(t, dim)
+            .map(|(v, _)| v)
+            .map_err(|e| format!("{e} (bare numbers are {})", dim.si_unit()))
+    };
+    let t = text.trim();
+    let (lo, hi, n) = match t.split_once("..") {
+        None if t.contains(':') => return Err(syntax("a point count needs a range LO..HI")),
+        None => {
+            let v = end(t)?;
+            (v, v, 1)
+        }
+        Some((lo, rest)) => {
+            let (hi, n) = rest
+                .rsplit_once(':')
+                .ok_or_else(|| syntax("the number of points `:N` is missing"))?;
+            let n = whole(n).map_err(|e| syntax(&format!("N = {e}")))?;
+            (end(lo)?, end(hi)?, n)
+        }
+    };
+    GridAxis::new("the axis", dim.si_unit(), lo, hi, n).map_err(|e| e.to_string())
+}
+
+/// `--data FILE.csv` read: its errors (which name the line and the column) are input errors.
+pub fn load_data(
+    path: &std::path::Path,
+    ambient_pa: f64,
+) -> anyhow::Result<recovol_inverse::measurements::Measurements> {
+    use recovol_inverse::measurements;
+    measurements::load(path, ambient_pa).map_err(|e| {
+        let msg = match &e {
+            measurements::MeasurementError::Io { .. } => e.to_string(),
+            _ => format!("{}: {e}", path.display()),
+        };
+        crate::InputError(anyhow::anyhow!(msg)).into()
+    })
+}
+
+impl DesignArgs {
+    /// `--payload`, or the config's machine.mass.
+    pub fn payload(&self, params: &recovol_model::Params) -> Payload {
+        self.payload
+            .unwrap_or(Payload::Single(params.machine.mass_kg))
+    }
+
+    /// `--target-x` in metres, when given.
+    pub fn target_x_m(&self) -> Option<f64> {
+        self.target_x.map(|x| x.m)
+    }
+
+    /// A bare `--target-x` beyond the stroke that reads as millimetres within it: the hint.
+    pub fn millimetre_hint(
+        &self,
+        problem: &recovol_inverse::design::DesignProblem,
+    ) -> Option<String> {
+        let x = self.target_x.filter(|x| x.bare)?;
+        problem.millimetre_hint(x.m)
+    }
+
+    /// The optimiser with `--grid` and `--starts` (validated by their value parsers).
+    pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
+        let input = |e: recovol_inverse::InverseError| crate::InputError(e.into());
+        Ok(Optimizer::default()
+            .with_grid(self.grid)
+            .map_err(input)?
+            .with_starts(self.starts)
+            .map_err(input)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lengths_remember_a_bare_number() {
+        assert_eq!(
+            "400".parse::<Length>(),
+            Ok(Length {
+                m: 400.0,
+                bare: true
+            })
+        );
+        let l: Length = "400 mm".parse().unwrap();
+        assert!((l.m - 0.4).abs() < 1e-15 && !l.bare);
+        let e = "far".parse::<Length>().unwrap_err();
+        assert!(e.contains("length") && e.contains("allowed"), "{e}");
+        let e = "-1mm".parse::<ToleranceLength>().unwrap_err();
+        assert!(e.contains("-1.000 mm") && e.contains(">= 0"), "{e}");
+    }
+
+    #[test]
+    fn payloads_are_positive_and_ordered() {
+        assert_eq!(parse_payload("34kg"), Ok(Payload::Single(34.0)));
+        assert_eq!(parse_payload("34"), Ok(Payload::Single(34.0)));
+        assert_eq!(
+            parse_payload("32kg..36 kg"),
+            Ok(Payload::Range { lo: 32.0, hi: 36.0 })
+        );
+        let e = parse_payload("-34kg").unwrap_err();
+        assert!(e.contains("-34.00 kg") && e.contains("> 0 kg"), "{e}");
+        let e = parse_payload("38kg..30kg").unwrap_err();
+        assert!(e.contains("LO < HI"), "{e}");
+        assert!(parse_payload("34 parsecs").unwrap_err().contains("mass"));
+    }
+
+    #[test]
+    fn fractions_overrides_and_axes() {
+        assert_eq!("1%".parse::<Fraction>(), Ok(Fraction(0.01)));
+        assert!("-0.1".parse::<Fraction>().is_err());
+        let o: Override = "recovery.precharge = 4 bar".parse().unwrap();
+        assert_eq!(
+            (o.key.as_str(), o.value.as_str()),
+            ("recovery.precharge", "4 bar")
+        );
+        assert!("no-equals".parse::<Override>().is_err());
+        let a = parse_precharge_axis("100kPa..700kPa:4").unwrap();
+        assert_eq!((a.lo, a.hi, a.n), (1e5, 7e5, 4));
+        assert_eq!(parse_volume_axis("42cm3").unwrap().n, 1);
+        assert!(parse_volume_axis("10cm3..20cm3")
+            .unwrap_err()
+            .contains(":N"));
+        assert!(parse_volume_axis("10cm3:3").unwrap_err().contains("LO..HI"));
+        assert!(parse_alpha("1").is_err() && parse_alpha("0.05").is_ok());
+        assert!(parse_grid("1").is_err() && parse_starts("3").is_ok());
+    }
 }

@@ -7,27 +7,20 @@ use std::time::Instant;
 
 use anyhow::Context;
 use recovol_model::config;
-use recovol_model::units::Dim;
-use recovol_report::map::{self, DesignMap, GridAxis, MapSpec, SwitchMode};
+use recovol_report::map::{self, DesignMap, MapSpec, SwitchMode};
 
-use crate::flags::MapArgs;
-use crate::optimize::parse_number_or;
+use crate::flags::{pairs, MapArgs};
 use crate::output::{to_json, write_atomic};
-use crate::simulate::parse_overrides;
 use crate::InputError;
 
 pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
-    let overrides = parse_overrides(&args.set)?;
-    let params = config::load(&args.config, &overrides)?;
+    let params = config::load(&args.config, &pairs(&args.set))?;
     let spec = MapSpec {
-        precharge_pa: parse_axis(&args.precharge, Dim::Pressure, "--precharge")?,
-        volume_m3: parse_axis(&args.volume, Dim::Volume, "--volume")?,
+        precharge_pa: args.precharge,
+        volume_m3: args.volume,
         switch: if args.solve_switch {
             SwitchMode::Solve {
-                target_x_m: match &args.target_x {
-                    Some(t) => Some(parse_number_or(t, Dim::Length, "--target-x")?),
-                    None => None,
-                },
+                target_x_m: args.target_x.map(|x| x.m),
             }
         } else {
             SwitchMode::Config
@@ -72,49 +65,6 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
         print!("{}", summary(args, &m, elapsed));
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// `LO..HI:N` (N evenly spaced values, both ends included) or one value; each end a bare SI
-/// number or a string with a unit.
-pub fn parse_axis(text: &str, dim: Dim, flag: &str) -> anyhow::Result<GridAxis> {
-    let syntax = |why: &str| -> anyhow::Error {
-        InputError(anyhow::anyhow!(
-            "{flag} {text:?}: {why}; write LO..HI:N, e.g. {}",
-            match dim {
-                Dim::Pressure => "100kPa..700kPa:50",
-                _ => "10cm3..200cm3:50",
-            }
-        ))
-        .into()
-    };
-    let t = text.trim();
-    let (lo, hi, n) = match t.split_once("..") {
-        None => {
-            if t.contains(':') {
-                return Err(syntax("a point count needs a range LO..HI"));
-            }
-            let v = parse_number_or(t, dim, flag)?;
-            (v, v, 1)
-        }
-        Some((lo, rest)) => {
-            let (hi, n) = rest
-                .rsplit_once(':')
-                .ok_or_else(|| syntax("the number of points `:N` is missing"))?;
-            let n: usize = n
-                .trim()
-                .parse()
-                .map_err(|_| syntax(&format!("N = {:?} is not a whole number", n.trim())))?;
-            if lo.trim().is_empty() || hi.trim().is_empty() {
-                return Err(syntax("LO or HI is empty"));
-            }
-            (
-                parse_number_or(lo, dim, flag)?,
-                parse_number_or(hi, dim, flag)?,
-                n,
-            )
-        }
-    };
-    GridAxis::new(flag, dim.si_unit(), lo, hi, n).map_err(|e| InputError(e.into()).into())
 }
 
 fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {

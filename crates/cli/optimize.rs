@@ -2,29 +2,34 @@
 
 use std::process::ExitCode;
 
-use anyhow::Context;
-use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload, StopCoordinates};
-use recovol_model::units::{parse_quantity, Dim};
-use recovol_model::{config, Params};
+use recovol_inverse::design::{DesignProblem, DesignResult, StopCoordinates};
+use recovol_model::config;
+use recovol_model::units::{digits_for, readable, readable_as, sig, Dim, ALL_DIMS};
 
-use crate::flags::{DesignArgs, OptimizeArgs};
+use crate::flags::{pairs, OptimizeArgs};
 use crate::output::to_json;
-use crate::simulate::parse_overrides;
 use crate::InputError;
 
 pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     let d = &args.design;
-    let params = config::load(&args.config, &parse_overrides(&d.set)?)?;
-    let payload = d.payload(&params)?;
+    let params = config::load(&args.config, &pairs(&d.set))?;
+    let payload = d.payload(&params);
     let mut problem = DesignProblem::new(params, payload)?;
-    if let Some(x) = d.target_x_m()? {
-        problem = problem.with_target(x)?;
+    if let Some(x) = d.target_x {
+        problem = problem.with_target(x.m)?;
     }
-    let optimizer = d.optimizer()?;
-    let result = optimizer
-        .optimize(&problem)
-        .with_context(|| format!("optimising {}", args.config.display()))?;
+    let result = d.optimizer()?.optimize(&problem).map_err(|e| {
+        let err = match d.millimetre_hint(&problem).filter(|_| e.is_input_error()) {
+            Some(hint) => InputError(anyhow::anyhow!("{e}; {hint}")).into(),
+            None => anyhow::Error::new(e),
+        };
+        err.context(format!("optimising {}", args.config.display()))
+    })?;
     if args.json {
+        // The text report says so on stdout; JSON readers get it on stderr.
+        if !result.within_tolerance {
+            tracing::warn!("{}", tolerance_warning(&result));
+        }
         print!("{}", to_json(&result)?);
     } else {
         print!("{}", report(&result));
@@ -32,146 +37,170 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-impl DesignArgs {
-    /// `--payload`, or the config's machine.mass.
-    pub fn payload(&self, params: &Params) -> anyhow::Result<Payload> {
-        match &self.payload {
-            Some(text) => parse_payload(text),
-            None => Ok(Payload::Single(params.machine.mass_kg)),
-        }
-    }
-
-    /// `--target-x` in metres, when given.
-    pub fn target_x_m(&self) -> anyhow::Result<Option<f64>> {
-        self.target_x
-            .as_deref()
-            .map(|t| parse_number_or(t, Dim::Length, "--target-x"))
-            .transpose()
-    }
-
-    /// The optimiser with `--grid` and `--starts`.
-    pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
-        Ok(Optimizer::default()
-            .with_grid(self.grid)
-            .map_err(|e| InputError(e.into()))?
-            .with_starts(self.starts)
-            .map_err(|e| InputError(e.into()))?)
-    }
+/// The dimension whose SI unit a limit report names (`Pa`, `m/s2`, `s`, ...).
+fn dim_of_unit(unit: &str) -> Dim {
+    ALL_DIMS
+        .into_iter()
+        .find(|d| d.si_unit() == unit)
+        .unwrap_or(Dim::Dimensionless)
 }
 
-/// A bare number in SI units, or a string with a unit.
-pub fn parse_number_or(text: &str, dim: Dim, flag: &str) -> anyhow::Result<f64> {
-    let t = text.trim();
-    if let Ok(v) = t.parse::<f64>() {
-        if v.is_finite() {
-            return Ok(v);
-        }
-    }
-    parse_quantity(t, dim, recovol_model::units::STANDARD_ATMOSPHERE_PA)
-        .map_err(|e| InputError(anyhow::anyhow!("{flag} {text:?}: {e}")).into())
+fn tolerance_warning(r: &DesignResult) -> String {
+    format!(
+        "no design holds x_stop within +-{} over the payload range; this is the design with \
+         the smallest spread",
+        readable(r.tolerance_m, Dim::Length)
+    )
 }
 
-/// `34kg` or `30kg..38kg` (a bare number is kg).
-pub fn parse_payload(text: &str) -> anyhow::Result<Payload> {
-    match text.split_once("..") {
-        Some((lo, hi)) => Ok(Payload::Range {
-            lo: parse_number_or(lo, Dim::Mass, "--payload")?,
-            hi: parse_number_or(hi, Dim::Mass, "--payload")?,
-        }),
-        None => Ok(Payload::Single(parse_number_or(
-            text,
-            Dim::Mass,
-            "--payload",
-        )?)),
-    }
-}
-
+/// The human-readable report: readable units, x_stop to a hundredth of the tolerance.
 fn report(r: &DesignResult) -> String {
     let mut out = String::new();
-    let s = &r.settings;
+    let x_digits = |x: f64| digits_for(x, r.tolerance_m / 100.0);
+    let length = |x: f64| readable_as(x, x, Dim::Length, x_digits(x));
+    let kg = |m: f64| readable(m, Dim::Mass);
+    let payload = match r.payloads_kg.as_slice() {
+        [m] => kg(*m),
+        ms => format!(
+            "{}..{} ({} points)",
+            kg(ms[0]),
+            kg(ms[ms.len() - 1]),
+            ms.len()
+        ),
+    };
     out.push_str(&format!(
-        "design for x_stop = {:.4} m (tolerance {:.1} mm), payload {}\n",
-        r.target_x_m,
-        r.tolerance_m * 1e3,
-        match r.payloads_kg.as_slice() {
-            [m] => format!("{m} kg"),
-            ms => format!(
-                "{} kg..{} kg ({} points)",
-                ms[0],
-                ms[ms.len() - 1],
-                ms.len()
-            ),
-        }
+        "design for x_stop = {} (tolerance +-{}), payload {payload}\n",
+        length(r.target_x_m),
+        readable(r.tolerance_m, Dim::Length)
     ));
     if !r.within_tolerance {
         out.push_str(&format!(
-            "WARNING: no design holds x_stop within +/-{:.1} mm over the payload range; this is \
-             the design with the smallest spread (see the tolerance line below)\n",
-            r.tolerance_m * 1e3
+            "WARNING: {} (see the spread below)\n",
+            tolerance_warning(r)
         ));
     }
+    let s = &r.settings;
     out.push_str(&format!(
-        "  precharge p_PB     {:.1} kPa\n",
-        s.precharge_pa / 1e3
+        "  precharge p_PB     {}\n",
+        readable(s.precharge_pa, Dim::Pressure)
     ));
     out.push_str(&format!(
-        "  volume V_A         {:.2} cm3\n",
-        s.volume_m3 * 1e6
+        "  volume V_A         {}\n",
+        readable(s.volume_m3, Dim::Volume)
     ));
-    out.push_str(&format!("  switch at x_SP     {:.4} m\n", s.switch_at_m));
+    out.push_str(&format!("  switch at x_SP     {}\n", length(s.switch_at_m)));
     match &r.x_stop_m {
-        StopCoordinates::One(x) => out.push_str(&format!("  x_stop             {x:.6} m\n")),
+        StopCoordinates::One(x) => out.push_str(&format!("  x_stop             {}\n", length(*x))),
         StopCoordinates::Each(xs) => {
             for (m, x) in r.payloads_kg.iter().zip(xs) {
-                out.push_str(&format!("  x_stop at {m:>6.2} kg {x:.6} m\n"));
+                out.push_str(&format!("  x_stop at {:>9}  {}\n", kg(*m), length(*x)));
             }
+            out.push_str(&spread_line(r, xs));
         }
     }
     out.push_str(&format!(
-        "air per stroke: supply {:.4} g + precharge {:.4} g = {:.3} NL; baseline {:.4} g; savings {:.1} %\n",
-        r.supply_air_kg * 1e3,
-        r.precharge_air_kg * 1e3,
-        r.free_air_nl,
-        r.baseline_air_kg * 1e3,
+        "air per stroke: supply {} + precharge {} = {} NL; baseline {}; savings {:.1} %\n",
+        readable(r.supply_air_kg, Dim::Mass),
+        readable(r.precharge_air_kg, Dim::Mass),
+        sig(r.free_air_nl, 4),
+        readable(r.baseline_air_kg, Dim::Mass),
         r.savings * 100.0
     ));
-    if !r.limits.is_empty() {
-        out.push_str("limits (worst over the payloads):\n");
-        for l in &r.limits {
-            out.push_str(&format!(
-                "  {:<18} {:>12.4} {} of {:.4} {} (margin {:.1} %)\n",
-                l.name,
-                l.value,
-                l.unit,
-                l.limit,
-                l.unit,
-                l.margin * 100.0
-            ));
-        }
-    }
-    if r.binding.is_empty() {
-        out.push_str("binding: none\n");
-    } else {
-        out.push_str("binding:\n");
-        for b in &r.binding {
-            let saving = match b.marginal_saving_kg {
-                Some(kg) => format!(
-                    "relaxing it by {:.4} {} saves {:.4} g per stroke",
-                    b.relaxed_by,
-                    b.unit,
-                    kg * 1e3
-                ),
-                None => "cannot be relaxed physically".to_string(),
-            };
-            out.push_str(&format!(
-                "  {} {} = {:.4} {}: {saving}\n",
-                b.kind, b.name, b.value, b.unit
-            ));
-        }
-    }
+    out.push_str(&limits(r));
+    out.push_str(&binding(r));
     out.push_str(&format!(
         "{} simulations in {:.3} s\n",
         r.simulations, r.wall_time_s
     ));
+    out
+}
+
+/// `x_stop 396.16-403.84 mm over 32-36 kg: spread 7.67 mm (+-3.84 mm) against +-2 mm`.
+fn spread_line(r: &DesignResult, xs: &[f64]) -> String {
+    let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let digits = digits_for(hi, r.tolerance_m / 100.0);
+    let (m_lo, m_hi) = (r.payloads_kg[0], r.payloads_kg[r.payloads_kg.len() - 1]);
+    let lo_text = readable_as(lo, hi, Dim::Length, digits);
+    let lo_number = lo_text.split(' ').next().unwrap_or(&lo_text);
+    let spread = hi - lo;
+    format!(
+        "  x_stop {lo_number}-{} over {}-{}: spread {} (+-{}) against +-{}{}\n",
+        readable_as(hi, hi, Dim::Length, digits),
+        sig(m_lo, 4),
+        readable(m_hi, Dim::Mass),
+        readable(spread, Dim::Length),
+        readable(0.5 * spread, Dim::Length),
+        readable(r.tolerance_m, Dim::Length),
+        if r.within_tolerance { "" } else { ": TOO WIDE" }
+    )
+}
+
+/// Every limit at its worst payload, value and limit in one unit.
+fn limits(r: &DesignResult) -> String {
+    if r.limits.is_empty() {
+        return String::new();
+    }
+    let mut out = String::from("limits (worst over the payloads):\n");
+    for l in &r.limits {
+        let (value, limit) = match l.name.as_str() {
+            "must_hold" => (
+                if l.value <= l.limit {
+                    "holds"
+                } else {
+                    "rebounds"
+                }
+                .to_string(),
+                "must hold".to_string(),
+            ),
+            // The half-spread against the +- tolerance.
+            "tolerance" => (
+                format!("+-{}", readable(l.value, Dim::Length)),
+                format!("+-{}", readable(l.limit, Dim::Length)),
+            ),
+            _ => {
+                let dim = dim_of_unit(l.unit);
+                (
+                    readable_as(l.value, l.limit, dim, 4),
+                    readable_as(l.limit, l.limit, dim, 4),
+                )
+            }
+        };
+        out.push_str(&format!(
+            "  {:<18} {value:>12} of {limit} (margin {:.1} %)\n",
+            l.name,
+            l.margin * 100.0
+        ));
+    }
+    out
+}
+
+/// The binding limits and bounds, with what relaxing each would save.
+fn binding(r: &DesignResult) -> String {
+    if r.binding.is_empty() {
+        return "binding: none\n".to_string();
+    }
+    let mut out = String::from("binding:\n");
+    for b in &r.binding {
+        let dim = dim_of_unit(b.unit);
+        let by = readable(b.relaxed_by, dim);
+        let effect = match (b.marginal_saving_kg, b.marginal_spread_m) {
+            (Some(kg), _) => format!(
+                "relaxing it by {by} saves {} per stroke",
+                readable(kg, Dim::Mass)
+            ),
+            (None, Some(m)) => format!(
+                "relaxing it by {by} narrows the spread by {}",
+                readable(m, Dim::Length)
+            ),
+            (None, None) => "cannot be relaxed physically".to_string(),
+        };
+        out.push_str(&format!(
+            "  {} {} = {}: {effect}\n",
+            b.kind,
+            b.name,
+            readable(b.value, dim)
+        ));
+    }
     out
 }

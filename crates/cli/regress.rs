@@ -5,11 +5,9 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use recovol_model::units::Dim;
 use recovol_report::regress::{self, Baseline, Run, Shard, ToleranceOverrides};
 
 use crate::flags::{RegressArgs, RegressCommand, RegressMergeArgs, ToleranceArgs};
-use crate::optimize::parse_number_or;
 use crate::output::{to_json, write_atomic};
 use crate::InputError;
 
@@ -40,7 +38,7 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         ))
         .into());
     }
-    let overrides = tolerance_overrides(&args.tolerances)?;
+    let overrides = tolerance_overrides(&args.tolerances);
     // With --update a missing baseline is fine: this run creates it.
     let baseline = if args.update && !baseline_path.exists() {
         None
@@ -141,41 +139,13 @@ fn merge(args: &RegressMergeArgs) -> anyhow::Result<ExitCode> {
     Ok(exit(&merged))
 }
 
-/// A relative tolerance: a fraction (`0.01`) or a percentage (`1%`).
-fn relative(text: &str, flag: &str) -> anyhow::Result<f64> {
-    let t = text.trim();
-    let (num, scale) = match t.strip_suffix('%') {
-        Some(n) => (n.trim(), 0.01),
-        None => (t, 1.0),
-    };
-    match num.parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v * scale),
-        _ => Err(InputError(anyhow::anyhow!(
-            "{flag} {text:?}: a tolerance is a number >= 0, a fraction (0.01) or a percentage (1%)"
-        ))
-        .into()),
+fn tolerance_overrides(t: &ToleranceArgs) -> ToleranceOverrides {
+    ToleranceOverrides {
+        savings: t.tol_savings.map(|f| f.0),
+        x_stop_m: t.tol_x_stop.map(|l| l.0),
+        precharge_rel: t.tol_precharge.map(|f| f.0),
+        volume_rel: t.tol_volume.map(|f| f.0),
+        switch_at_m: t.tol_switch_at.map(|l| l.0),
+        simulations_rel: t.tol_simulations.map(|f| f.0),
     }
-}
-
-fn length(text: &str, flag: &str) -> anyhow::Result<f64> {
-    let v = parse_number_or(text, Dim::Length, flag)?;
-    if v < 0.0 {
-        return Err(
-            InputError(anyhow::anyhow!("{flag} {text:?}: a tolerance must be >= 0")).into(),
-        );
-    }
-    Ok(v)
-}
-
-fn tolerance_overrides(t: &ToleranceArgs) -> anyhow::Result<ToleranceOverrides> {
-    let rel = |o: &Option<String>, flag: &str| o.as_deref().map(|s| relative(s, flag)).transpose();
-    let len = |o: &Option<String>, flag: &str| o.as_deref().map(|s| length(s, flag)).transpose();
-    Ok(ToleranceOverrides {
-        savings: rel(&t.tol_savings, "--tol-savings")?,
-        x_stop_m: len(&t.tol_x_stop, "--tol-x-stop")?,
-        precharge_rel: rel(&t.tol_precharge, "--tol-precharge")?,
-        volume_rel: rel(&t.tol_volume, "--tol-volume")?,
-        switch_at_m: len(&t.tol_switch_at, "--tol-switch-at")?,
-        simulations_rel: rel(&t.tol_simulations, "--tol-simulations")?,
-    })
 }

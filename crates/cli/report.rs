@@ -14,9 +14,8 @@ use anyhow::Context;
 use recovol_model::config;
 use recovol_report::signoff::{self, Header, Inputs, ReportOptions};
 
-use crate::flags::ReportArgs;
+use crate::flags::{pairs, ReportArgs};
 use crate::output::to_json;
-use crate::simulate::parse_overrides;
 use crate::InputError;
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
@@ -40,11 +39,11 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         ))
     })?;
     let d = &args.design;
-    let overrides = parse_overrides(&d.set)?;
+    let overrides = pairs(&d.set);
     let params = config::parse_str(&text, &overrides)
         .with_context(|| format!("reading {}", args.config.display()))?;
-    let payload = d.payload(&params)?;
-    let target_x_m = d.target_x_m()?;
+    let payload = d.payload(&params);
+    let target_x_m = d.target_x_m();
     let optimizer = d.optimizer()?;
     let stem = args
         .config
@@ -58,7 +57,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         recovol_version: env!("CARGO_PKG_VERSION").to_string(),
         date_utc: signoff::now_utc(),
         command_line: command_line(),
-        overrides: d.set.clone(),
+        overrides: d.set.iter().map(|o| o.text.clone()).collect(),
     };
     let inputs = Inputs {
         params: &params,

@@ -3,15 +3,14 @@
 use std::process::ExitCode;
 
 use anyhow::Context;
+use recovol_model::units::{readable, Dim};
 use recovol_model::{config, simulate, SimOptions, SimResult};
 
-use crate::flags::SimulateArgs;
-use crate::output::{to_json, write_atomic};
-use crate::InputError;
+use crate::flags::{pairs, SimulateArgs};
+use crate::output::{to_csv, to_json, write_atomic};
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
-    let overrides = parse_overrides(&args.set)?;
-    let params = config::load(&args.config, &overrides)?;
+    let params = config::load(&args.config, &pairs(&args.set))?;
     let opts = SimOptions {
         trajectory: args.trajectory.is_some(),
         ..Default::default()
@@ -19,11 +18,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let stroke = simulate(&params, &opts)
         .with_context(|| format!("simulating {}", args.config.display()))?;
     if let Some(path) = &args.trajectory {
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for s in &stroke.trajectory {
-            w.serialize(s).context("cannot encode the trajectory")?;
-        }
-        let bytes = w.into_inner().context("cannot encode the trajectory")?;
+        let bytes = to_csv(&stroke.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;
     }
     if args.json {
@@ -34,21 +29,12 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--set K=V` flags as (key, value) pairs.
-pub fn parse_overrides(set: &[String]) -> anyhow::Result<Vec<(String, String)>> {
-    set.iter()
-        .map(|s| config::parse_override(s).map_err(|e| InputError(e.into()).into()))
-        .collect()
+/// A value for the table, `-` when it does not apply.
+fn opt(v: Option<f64>, dim: Dim) -> String {
+    v.map_or_else(|| "-".to_string(), |v| readable(v, dim))
 }
 
-fn opt(v: Option<f64>, scale: f64, prec: usize, unit: &str) -> String {
-    match v {
-        Some(v) => format!("{:.prec$} {unit}", v * scale),
-        None => "-".to_string(),
-    }
-}
-
-/// The human-readable summary.
+/// The human-readable summary: readable units, 4 significant digits.
 fn table(r: &SimResult) -> String {
     let outcome = match r.outcome {
         recovol_model::Outcome::Stopped => match r.holds {
@@ -58,33 +44,37 @@ fn table(r: &SimResult) -> String {
         recovol_model::Outcome::EndOfStroke => "end of stroke",
         recovol_model::Outcome::NoMotion => "no motion",
     };
+    let speed = |v: f64| format!("{} m/s", recovol_model::units::sig(v, 4));
     let rows = [
         ("outcome", outcome.to_string()),
-        ("stop coordinate", opt(r.x_stop_m, 1.0, 4, "m")),
-        ("stop time", opt(r.t_stop_s, 1.0, 4, "s")),
-        ("switch time", opt(r.t_switch_s, 1.0, 4, "s")),
-        ("peak velocity", format!("{:.3} m/s", r.v_max_m_s)),
-        ("impact velocity", opt(r.impact_velocity_m_s, 1.0, 3, "m/s")),
+        ("stop coordinate", opt(r.x_stop_m, Dim::Length)),
+        ("stop time", opt(r.t_stop_s, Dim::Time)),
+        ("switch time", opt(r.t_switch_s, Dim::Time)),
+        ("peak velocity", speed(r.v_max_m_s)),
+        (
+            "impact velocity",
+            r.impact_velocity_m_s.map_or("-".into(), speed),
+        ),
         (
             "peak pressure, work",
-            format!("{:.1} kPa", r.peak_pressure_work_pa / 1e3),
+            readable(r.peak_pressure_work_pa, Dim::Pressure),
         ),
         (
             "peak pressure, exhaust",
-            format!("{:.1} kPa", r.peak_pressure_exhaust_pa / 1e3),
+            readable(r.peak_pressure_exhaust_pa, Dim::Pressure),
         ),
         (
             "peak deceleration",
-            format!("{:.2} m/s2", r.peak_deceleration_m_s2),
+            readable(r.peak_deceleration_m_s2, Dim::Acceleration),
         ),
-        ("supply air", format!("{:.4} g", r.supply_air_kg * 1e3)),
+        ("supply air", readable(r.supply_air_kg, Dim::Mass)),
+        ("precharge air", readable(r.precharge_air_kg, Dim::Mass)),
         (
-            "precharge air",
-            format!("{:.4} g", r.precharge_air_kg * 1e3),
+            "free air",
+            format!("{} NL", recovol_model::units::sig(r.free_air_nl, 4)),
         ),
-        ("free air", format!("{:.3} NL", r.free_air_nl)),
-        ("baseline air", opt(r.baseline_air_kg, 1e3, 4, "g")),
-        ("savings", opt(r.savings, 100.0, 1, "%")),
+        ("baseline air", opt(r.baseline_air_kg, Dim::Mass)),
+        ("savings", percent(r.savings)),
         (
             "steps / RHS evaluations",
             format!("{} / {}", r.steps, r.rhs_evaluations),
@@ -95,4 +85,9 @@ fn table(r: &SimResult) -> String {
         out.push_str(&format!("{k:<26}{v}\n"));
     }
     out
+}
+
+/// A fraction as a percentage with one decimal, `-` when absent.
+pub fn percent(f: Option<f64>) -> String {
+    f.map_or_else(|| "-".to_string(), |f| format!("{:.1} %", f * 100.0))
 }

@@ -55,7 +55,7 @@ use serde::Serialize;
 
 use recovol_model::config::{key_dim, ConfigError};
 use recovol_model::params::{Bounds, Params};
-use recovol_model::units::{format_value, Dim};
+use recovol_model::units::{readable, Dim};
 use recovol_model::{simulate, ModelError, Outcome, SimOptions};
 
 use crate::adequacy::{adequacy_test, AdequacyReport, DEFAULT_ALPHA};
@@ -296,24 +296,17 @@ pub fn describe_settings(row: &Row) -> String {
         .map(|(k, v)| {
             format!(
                 "{k} = {}",
-                format_value(*v, key_dim(k).unwrap_or(Dim::Dimensionless))
+                readable(*v, key_dim(k).unwrap_or(Dim::Dimensionless))
             )
         })
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-/// A value with its SI unit and 4 significant digits, for messages: `134.5 N`, `0.1855 m`.
+/// A value of `key` for messages, 4 significant digits in a readable unit: `134.5 N`,
+/// `185.5 mm`.
 fn short(value_si: f64, key: &str) -> String {
-    let dim = key_dim(key).unwrap_or(Dim::Dimensionless);
-    let v = if value_si == 0.0 || !value_si.is_finite() {
-        value_si
-    } else {
-        let mag = value_si.abs().log10().floor();
-        let f = 10f64.powf(3.0 - mag);
-        (value_si * f).round() / f
-    };
-    format_value(v, dim)
+    readable(value_si, key_dim(key).unwrap_or(Dim::Dimensionless))
 }
 
 /// The driving force the supply can produce at most, N: (p_M - p_B) F_p.
@@ -421,7 +414,7 @@ pub fn default_bounds(
                     key: key.to_string(),
                     advice: format!(
                         "its value {} is not positive, so no relative range applies",
-                        format_value(v, key_dim(key).unwrap_or(Dim::Dimensionless))
+                        readable(v, key_dim(key).unwrap_or(Dim::Dimensionless))
                     ),
                 }
                 .into());
@@ -446,8 +439,8 @@ pub fn default_bounds(
                         key: key.to_string(),
                         advice: format!(
                             "the default range [v/4, 4 v] = [{}, {}] is not allowed ({e})",
-                            format_value(b.lo, key_dim(key).unwrap_or(Dim::Dimensionless)),
-                            format_value(b.hi, key_dim(key).unwrap_or(Dim::Dimensionless))
+                            readable(b.lo, key_dim(key).unwrap_or(Dim::Dimensionless)),
+                            readable(b.hi, key_dim(key).unwrap_or(Dim::Dimensionless))
                         ),
                     }
                     .into());
@@ -600,7 +593,7 @@ impl Problem<'_> {
                             residual_m: end + 0.1 * v - mean + PENALTY_M,
                             what: format!(
                                 "the piston reaches the end of the stroke ({}) at {v:.3} m/s",
-                                format_value(end, Dim::Length)
+                                readable(end, Dim::Length)
                             ),
                             advice: "brake harder or earlier: widen the bounds of the friction \
                                      or the switching point, or check the stroke and the \
@@ -718,8 +711,8 @@ pub fn calibrate(
         if b.lo.is_nan() || b.hi.is_nan() || b.lo > b.hi {
             return Err(CalibrationError::EmptyBounds {
                 key: k.clone(),
-                lo: format_value(b.lo, dim),
-                hi: format_value(b.hi, dim),
+                lo: readable(b.lo, dim),
+                hi: readable(b.hi, dim),
             }
             .into());
         }

@@ -32,6 +32,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
+use recovol_model::units::{readable, readable_as, Dim};
 use recovol_model::{simulate, Outcome, SimOptions, SimResult};
 
 use crate::error::InverseError;
@@ -193,12 +194,15 @@ impl DesignProblem {
         match payload {
             Payload::Single(m) if !mass_ok(m) => {
                 return Err(bad(format!(
-                    "--payload must be a positive mass, not {m} kg"
+                    "--payload must be a positive mass, not {}",
+                    readable(m, Dim::Mass)
                 )))
             }
             Payload::Range { lo, hi } if !(mass_ok(lo) && mass_ok(hi) && lo < hi) => {
                 return Err(bad(format!(
-                    "--payload range {lo} kg..{hi} kg must have 0 < lo < hi"
+                    "--payload range {}..{} must have 0 < lo < hi",
+                    readable(lo, Dim::Mass),
+                    readable(hi, Dim::Mass)
                 )))
             }
             _ => {}
@@ -221,6 +225,17 @@ impl DesignProblem {
 
     pub fn design(&self) -> &Design {
         &self.design
+    }
+
+    /// For a target given as a bare number (metres) beyond the stroke: the hint that it reads
+    /// as millimetres within the stroke ("did you mean 400 mm?"), if it does.
+    pub fn millimetre_hint(&self, bare_number: f64) -> Option<String> {
+        let x0 = self.base.machine.coordinate_offset_m;
+        let x1 = x0 + self.base.cylinder.stroke_m;
+        let as_mm = bare_number * 1e-3;
+        (bare_number > x1 && (x0..=x1).contains(&as_mm)).then(|| {
+            format!("did you mean {bare_number} mm? A number without a unit is read as metres")
+        })
     }
 }
 
@@ -265,8 +280,12 @@ pub struct Binding {
     /// How far it was relaxed for the marginal estimate, SI units.
     pub relaxed_by: f64,
     /// Air saved per stroke by that relaxation, kg (0 when nothing is gained; null when the
-    /// bound cannot be relaxed physically).
+    /// bound cannot be relaxed physically, or when no design holds the payload range).
     pub marginal_saving_kg: Option<f64>,
+    /// When no design holds the payload range within tolerance (the answer then minimises the
+    /// spread): how much that relaxation narrows the spread of x_stop, m. Absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub marginal_spread_m: Option<f64>,
 }
 
 /// The answer of `recovol optimize --json`.
@@ -280,6 +299,10 @@ pub struct DesignResult {
     pub within_tolerance: bool,
     pub payloads_kg: Vec<f64>,
     pub x_stop_m: StopCoordinates,
+    /// With a payload range: the spread of x_stop over it, max - min, m (half of it is held
+    /// against +- tolerance_m). Absent for one payload.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x_stop_spread_m: Option<f64>,
     pub supply_air_kg: f64,
     pub precharge_air_kg: f64,
     pub free_air_nl: f64,
@@ -939,15 +962,20 @@ fn local_search(
     }
 }
 
-/// What the answer's neighbourhood tells a reviewer: which limits and bounds bind.
+/// What the answer's neighbourhood tells a reviewer: which limits (at their worst payload)
+/// and bounds bind. A payload tolerance no design meets is the objective, not a binding limit.
 fn binding_items(
     opt: &Optimizer,
     design: &Design,
     best: &Candidate,
     reports: &[LimitReport],
+    within_tolerance: bool,
 ) -> Vec<(String, &'static str, f64, &'static str)> {
     let mut out = Vec::new();
     for r in reports {
+        if r.name == "tolerance" && !within_tolerance {
+            continue;
+        }
         if r.margin < opt.binding_margin {
             out.push((r.name.clone(), "limit", r.limit, r.unit));
         }
@@ -1016,6 +1044,11 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
             let l = d.limits.stroke_time_s.as_mut()?;
             let s = 0.01 * *l;
             *l += s;
+            s
+        }
+        "tolerance" => {
+            let s = 0.01 * d.tolerance_m;
+            d.tolerance_m += s;
             s
         }
         // A recovered precharge cannot sit below the atmosphere it was vented to.
@@ -1094,7 +1127,8 @@ impl Optimizer {
             let (b, _) = self.local_stage(&ev_spread, axes, &grid_s);
             if b.is_some() {
                 within_tolerance = false;
-                tracing::warn!("no design holds the whole payload range within design.tolerance");
+                // The result says so (`within_tolerance`); the caller tells the user once.
+                tracing::debug!("no design holds the whole payload range within design.tolerance");
             }
             best = b;
         }
@@ -1141,15 +1175,18 @@ impl Optimizer {
                 margin: 1.0 - spread / design.tolerance_m,
             });
         }
-        let items = binding_items(self, design, &best, &reports);
-        let binding: Vec<Binding> = if within_tolerance {
-            items
-                .par_iter()
-                .map(|item| self.marginal(problem, &search_payloads, &best, item, &sims))
-                .collect()
+        // As for one payload, at the worst payload of a range; without a design that holds
+        // the range, relaxing a limit is worth the spread it narrows, not air.
+        let objective = if within_tolerance {
+            Objective::Air
         } else {
-            Vec::new()
+            Objective::Spread
         };
+        let items = binding_items(self, design, &best, &reports, within_tolerance);
+        let binding: Vec<Binding> = items
+            .par_iter()
+            .map(|item| self.marginal(problem, &search_payloads, &best, item, objective, &sims))
+            .collect();
 
         interrupted_or_spent(&sims, self.max_simulations)?;
         let x_stop = if results.len() == 1 {
@@ -1174,6 +1211,7 @@ impl Optimizer {
             within_tolerance,
             payloads_kg: payloads,
             x_stop_m: x_stop,
+            x_stop_spread_m: (results.len() > 1).then_some(check.hi - check.lo),
             supply_air_kg: nominal.supply_air_kg,
             precharge_air_kg: nominal.precharge_air_kg,
             free_air_nl: nominal.free_air_nl,
@@ -1250,40 +1288,52 @@ impl Optimizer {
         (feasible, closest)
     }
 
-    /// The air saved by relaxing one binding limit or bound (a short Nelder-Mead run from the
-    /// answer with the relaxed design).
+    /// What relaxing one binding limit or bound gains (a short Nelder-Mead run from the
+    /// answer with the relaxed design): air saved, or under the spread objective the spread
+    /// of x_stop narrowed.
     fn marginal(
         &self,
         problem: &DesignProblem,
         payloads: &[f64],
         best: &Candidate,
         item: &(String, &'static str, f64, &'static str),
+        objective: Objective,
         sims: &AtomicUsize,
     ) -> Binding {
         let (name, kind, value, unit) = item;
-        let (relaxed_by, saving) = match relaxed(&problem.design, &problem.base, name) {
-            Some((d, by)) => {
-                let ev = Evaluator::new(problem, &d, payloads.to_vec(), self, Objective::Air, sims);
-                let (b, _) = local_search(
-                    &ev,
-                    axes_of(&d),
-                    best,
-                    self.max_iters / 2,
-                    self.sd_tolerance,
-                );
-                let saving = b.map(|c| (best.air_kg - c.air_kg).max(0.0)).unwrap_or(0.0);
-                (by, Some(saving))
-            }
-            None => (0.0, None),
-        };
-        Binding {
+        let mut binding = Binding {
             name: name.clone(),
             kind,
             value: *value,
             unit,
-            relaxed_by,
-            marginal_saving_kg: saving,
+            relaxed_by: 0.0,
+            marginal_saving_kg: None,
+            marginal_spread_m: None,
+        };
+        let Some((d, by)) = relaxed(&problem.design, &problem.base, name) else {
+            return binding;
+        };
+        let ev = Evaluator::new(problem, &d, payloads.to_vec(), self, objective, sims);
+        let (b, _) = local_search(
+            &ev,
+            axes_of(&d),
+            best,
+            self.max_iters / 2,
+            self.sd_tolerance,
+        );
+        binding.relaxed_by = by;
+        match objective {
+            Objective::Air => {
+                let saving = b.map_or(0.0, |c| (best.air_kg - c.air_kg).max(0.0));
+                binding.marginal_saving_kg = Some(saving);
+            }
+            // spread_m is half the spread.
+            Objective::Spread => {
+                let narrower = b.map_or(0.0, |c| 2.0 * (best.spread_m - c.spread_m).max(0.0));
+                binding.marginal_spread_m = Some(narrower);
+            }
         }
+        binding
     }
 }
 
@@ -1398,28 +1448,33 @@ fn unreachable_message(
         .filter(|x| x.is_finite())
         .fold(f64::NEG_INFINITY, f64::max)
         .min(end);
+    let len = |x: f64| readable(x, Dim::Length);
     let t = d.target_x_m;
-    let range = format!("{lo:.4} m to {hi:.4} m");
+    let range = format!("{} to {}", len(lo), len(hi));
     if t > end {
         format!(
-            "target x = {t:.4} m cannot be reached: it lies beyond the stroke end at {end:.4} m \
+            "target x = {} cannot be reached: it lies beyond the stroke end at {} \
              (cylinder.stroke plus machine.coordinate_offset); within the design bounds x_stop \
-             ranges over {range}"
+             ranges over {range}",
+            len(t),
+            len(end)
         )
     } else if t > hi {
         format!(
-            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over \
+            "target x = {} cannot be reached: within the design bounds x_stop ranges over \
              {range}, limited above by the upper bound of design.switch_at and the weakest brake \
              (design.precharge lower bound, design.volume); choose a target inside that range or \
-             widen the bounds"
+             widen the bounds",
+            len(t)
         )
     } else if t < lo {
         format!(
-            "target x = {t:.4} m cannot be reached: within the design bounds x_stop ranges over {range}; \
-             even the earliest switch (design.switch_at lower bound {:.4} m) with the strongest brake \
+            "target x = {} cannot be reached: within the design bounds x_stop ranges over {range}; \
+             even the earliest switch (design.switch_at lower bound {}) with the strongest brake \
              (design.precharge upper bound, design.volume) carries the table further. Lower \
              design.switch_at's lower bound or raise design.precharge's upper bound",
-            d.switch_at_m.lo
+            len(t),
+            len(d.switch_at_m.lo)
         )
     } else {
         let detail = closest
@@ -1429,9 +1484,12 @@ fn unreachable_message(
                     .iter()
                     .filter(|r| r.margin < 0.0)
                     .map(|r| {
+                        let dim = limit_dim(&r.name);
                         format!(
-                            "{} {:.4} {} over the limit {:.4} {}",
-                            r.name, r.value, r.unit, r.limit, r.unit
+                            "{} {} over the limit {}",
+                            r.name,
+                            readable_as(r.value, r.limit, dim, 4),
+                            readable(r.limit, dim)
                         )
                     })
                     .collect();
@@ -1439,18 +1497,30 @@ fn unreachable_message(
                     "the payload range spreads x_stop beyond design.tolerance".to_string()
                 } else {
                     format!(
-                        "the closest design (precharge {:.0} Pa, volume {:.3e} m3) has {}",
-                        c.precharge_pa,
-                        c.volume_m3,
+                        "the closest design (precharge {}, volume {}) has {}",
+                        readable(c.precharge_pa, Dim::Pressure),
+                        readable(c.volume_m3, Dim::Volume),
                         worst.join(", ")
                     )
                 }
             })
             .unwrap_or_default();
         format!(
-            "target x = {t:.4} m lies in the reachable range {range} but no design meets the limits: {detail}; \
-             relax [design.limits] or widen the bounds"
+            "target x = {} lies in the reachable range {range} but no design meets the limits: {detail}; \
+             relax [design.limits] or widen the bounds",
+            len(t)
         )
+    }
+}
+
+/// The dimension of a limit, for messages.
+fn limit_dim(name: &str) -> Dim {
+    match name {
+        "peak_pressure" => Dim::Pressure,
+        "peak_deceleration" => Dim::Acceleration,
+        "stroke_time" => Dim::Time,
+        "tolerance" => Dim::Length,
+        _ => Dim::Dimensionless,
     }
 }
 

@@ -192,6 +192,87 @@ pub fn format_number(x: f64) -> String {
     }
 }
 
+/// `x` with `digits` significant digits (at least 1), trailing zeros kept: `0.6558`,
+/// `200600`, `1.500e-9` (exponent form below 1e-4 and from 1e9 on).
+pub fn sig(x: f64, digits: usize) -> String {
+    let digits = digits.max(1);
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    // The magnitude after rounding (9.9996 at 4 digits is 10.00).
+    let rounded: f64 = format!("{:.*e}", digits - 1, x).parse().unwrap_or(x);
+    let mag = rounded.abs().log10().floor() as i32;
+    if !(-4..9).contains(&mag) {
+        return format!("{:.*e}", digits - 1, x);
+    }
+    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
+    format!("{rounded:.decimals$}")
+}
+
+/// The unit a person reads a value of `dim` in, chosen by its size: name and factor
+/// (si = shown * factor). kPa for pressures, mm below 1 m, cm3 below 1 L, g below 1 kg, ...
+pub fn display_unit(value_si: f64, dim: Dim) -> (&'static str, f64) {
+    let a = value_si.abs();
+    match dim {
+        Dim::Pressure if a >= 1e7 => ("MPa", 1e6),
+        Dim::Pressure if a >= 1e3 || a == 0.0 => ("kPa", 1e3),
+        Dim::Length if a < 1.0 => ("mm", 1e-3),
+        Dim::Area if a < 1e-2 => ("mm2", 1e-6),
+        Dim::Volume if a < 1e-3 => ("cm3", 1e-6),
+        Dim::Volume if a < 1.0 => ("L", 1e-3),
+        Dim::Mass if a < 1.0 => ("g", 1e-3),
+        Dim::Force if a >= 1e4 => ("kN", 1e3),
+        Dim::Time if a < 0.1 && a > 0.0 => ("ms", 1e-3),
+        Dim::ViscousFriction => ("N s/m", 1.0),
+        Dim::SonicConductance => ("dm3/(s bar)", 1e-8),
+        Dim::HeatTransfer => ("W/(m2 K)", 1.0),
+        Dim::GasConstant => ("J/(kg K)", 1.0),
+        d => (d.si_unit(), 1.0),
+    }
+}
+
+/// `value_si` for a person: 4 significant digits in the unit [`display_unit`] picks
+/// (`200.6 kPa`, `655.8 mm`, `30.83 cm3`, `1.616 g`); JSON and CSV keep SI instead.
+pub fn readable(value_si: f64, dim: Dim) -> String {
+    readable_as(value_si, value_si, dim, 4)
+}
+
+/// `value_si` in the unit picked for `scale_si` (so that a range or a value and its limit
+/// share one unit), with `digits` significant digits.
+pub fn readable_as(value_si: f64, scale_si: f64, dim: Dim, digits: usize) -> String {
+    let (unit, factor) = display_unit(scale_si, dim);
+    let n = sig(value_si / factor, digits);
+    if unit.is_empty() {
+        n
+    } else {
+        format!("{n} {unit}")
+    }
+}
+
+/// Significant digits that show `value` to `resolution` (at least 4): a stop coordinate
+/// near 0.4 m against a 2 mm tolerance needs its hundredths of a millimetre.
+pub fn digits_for(value: f64, resolution: f64) -> usize {
+    if !(value.is_finite() && resolution.is_finite() && value != 0.0 && resolution > 0.0) {
+        return 4;
+    }
+    let d = value.abs().log10().floor() - resolution.log10().floor() + 1.0;
+    (d.clamp(4.0, 15.0)) as usize
+}
+
+/// A CSV cell: the shortest text that reads back as `x` rounded to 12 significant digits
+/// (`293.15`, not `293.15000000000003`), exponent form outside [1e-5, 1e15).
+pub fn csv_number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return if x == 0.0 { "0".into() } else { format!("{x}") };
+    }
+    let r: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    if (1e-5..1e15).contains(&r.abs()) {
+        format!("{r}")
+    } else {
+        format!("{r:e}")
+    }
+}
+
 /// One unit: `si = value * factor + offset (+ ambient if gauge)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Unit {
@@ -882,5 +963,56 @@ mod tests {
         assert_eq!(format_value(630_000.0, Dim::Pressure), "630000 Pa");
         assert_eq!(format_value(1.71e-4, Dim::Volume), "1.71e-4 m3");
         assert_eq!(format_value(0.35, Dim::Dimensionless), "0.35");
+    }
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(0.6557999999999999, 4), "0.6558");
+        assert_eq!(sig(200596.2663, 4), "200600");
+        assert_eq!(sig(9.9996, 4), "10.00");
+        assert_eq!(sig(-1.23456, 3), "-1.23");
+        assert_eq!(sig(1.5e-9, 4), "1.500e-9");
+        assert_eq!(sig(0.0, 4), "0");
+    }
+
+    #[test]
+    fn readable_units() {
+        assert_eq!(readable(200596.2663, Dim::Pressure), "200.6 kPa");
+        assert_eq!(readable(1101325.0, Dim::Pressure), "1101 kPa");
+        assert_eq!(readable(101325.0, Dim::Pressure), "101.3 kPa");
+        assert_eq!(readable(0.6557999999999999, Dim::Length), "655.8 mm");
+        assert_eq!(readable(1.5, Dim::Length), "1.500 m");
+        assert_eq!(readable(3.083e-5, Dim::Volume), "30.83 cm3");
+        assert_eq!(readable(1.6161e-3, Dim::Mass), "1.616 g");
+        assert_eq!(readable(34.0, Dim::Mass), "34.00 kg");
+        assert_eq!(readable(0.7, Dim::Time), "0.7000 s");
+        assert_eq!(readable(0.005, Dim::Time), "5.000 ms");
+        assert_eq!(readable(0.35, Dim::Dimensionless), "0.3500");
+        // A range in one unit: the scale picks it.
+        assert_eq!(readable_as(0.9, 1.2, Dim::Length, 4), "0.9000 m");
+        assert_eq!(digits_for(0.399999, 2e-5), 5);
+        assert_eq!(digits_for(0.4, 1e-3), 4);
+        // What is shown parses back to the value, to the digits shown.
+        for (v, d) in [
+            (200596.2663, Dim::Pressure),
+            (3.083e-5, Dim::Volume),
+            (0.1855, Dim::Length),
+        ] {
+            let back = parse_quantity(&readable(v, d), d, AMB).unwrap();
+            assert!((back - v).abs() <= 5e-4 * v, "{v}: {back}");
+        }
+    }
+
+    #[test]
+    fn csv_cells_are_short_and_round_trip_to_12_digits() {
+        assert_eq!(csv_number(293.15000000000003), "293.15");
+        assert_eq!(csv_number(101325.0), "101325");
+        assert_eq!(csv_number(0.0), "0");
+        assert_eq!(csv_number(1.515351002848654e-8), "1.51535100285e-8");
+        assert_eq!(csv_number(-0.008456794434758495), "-0.00845679443476");
+        for x in [0.1 + 0.2, 1.0 / 3.0, 6.02e23, -2.5e-7] {
+            let back: f64 = csv_number(x).parse().unwrap();
+            assert!((back - x).abs() <= 1e-11 * x.abs(), "{x}: {back}");
+        }
     }
 }
