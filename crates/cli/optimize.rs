@@ -20,7 +20,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     }
     let result = d.optimizer()?.optimize(&problem).map_err(|e| {
         let err = match d.millimetre_hint(&problem).filter(|_| e.is_input_error()) {
-            Some(hint) => InputError(anyhow::anyhow!("{e}; {hint}")).into(),
+            Some(hint) => InputError(anyhow::anyhow!("{e}; --target-x: {hint}")).into(),
             None => anyhow::Error::new(e),
         };
         err.context(format!("optimising {}", args.config.display()))

@@ -228,12 +228,13 @@ impl DesignProblem {
     }
 
     /// For a target given as a bare number (metres) beyond the stroke: the hint that it reads
-    /// as millimetres within the stroke ("did you mean 400 mm?"), if it does.
+    /// as millimetres within the stroke ("did you mean 400 mm?"), if it does. Numbers below
+    /// 1 (0.7 for a 0.66 m stroke) are plainly metres and get none.
     pub fn millimetre_hint(&self, bare_number: f64) -> Option<String> {
         let x0 = self.base.machine.coordinate_offset_m;
         let x1 = x0 + self.base.cylinder.stroke_m;
         let as_mm = bare_number * 1e-3;
-        (bare_number > x1 && (x0..=x1).contains(&as_mm)).then(|| {
+        (bare_number > x1.max(1.0) && (x0..=x1).contains(&as_mm)).then(|| {
             format!("did you mean {bare_number} mm? A number without a unit is read as metres")
         })
     }
