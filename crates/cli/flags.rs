@@ -404,7 +404,7 @@ impl FromStr for Fraction {
         };
         match num.parse::<f64>() {
             Ok(v) if v.is_finite() && v >= 0.0 => Ok(Fraction(v * scale)),
-            _ => Err("allowed: a number >= 0, a fraction (0.01) or a percentage (1%)".into()),
+            _ => Err("allowed: a tolerance >= 0, a fraction (0.01) or a percentage (1%)".into()),
         }
     }
 }
