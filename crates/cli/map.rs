@@ -7,21 +7,14 @@ use std::time::Instant;
 
 use anyhow::Context;
 use recovol_inverse::studies::map::{self, DesignMap, MapStudy};
-use recovol_inverse::studies::GridAxis;
 use recovol_model::config;
-use recovol_model::units::Dim;
 
-use crate::flags::MapArgs;
-use crate::optimize::parse_number_or;
+use crate::flags::{pairs, MapArgs};
 use crate::output::{to_json, write_atomic};
-use crate::simulate::parse_overrides;
 use crate::InputError;
 
 pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
-    let overrides = parse_overrides(&args.set)?;
-    let params = config::load(&args.config, &overrides)?;
-    let precharge = parse_axis(&args.precharge, Dim::Pressure, "--precharge")?;
-    let volume = parse_axis(&args.volume, Dim::Volume, "--volume")?;
+    let params = config::load(&args.config, &pairs(&args.set))?;
     let input = |e: recovol_inverse::InverseError| -> anyhow::Error {
         if e.is_input_error() {
             InputError(e.into()).into()
@@ -29,13 +22,12 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
             e.into()
         }
     };
+    let (precharge, volume) = (args.precharge, args.volume);
     let mut study = MapStudy::new(params, precharge, volume);
     if args.solve_switch {
-        let target = match &args.target_x {
-            Some(t) => Some(parse_number_or(t, Dim::Length, "--target-x")?),
-            None => None,
-        };
-        study = study.with_solved_switch(target).map_err(input)?;
+        study = study
+            .with_solved_switch(args.target_x.map(|x| x.m))
+            .map_err(input)?;
     }
     let total = precharge.n * volume.n;
     let started = Instant::now();
@@ -76,49 +68,6 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
         print!("{}", summary(args, &m, elapsed));
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// `LO..HI:N` (N evenly spaced values, both ends included) or one value; each end a bare SI
-/// number or a string with a unit.
-pub fn parse_axis(text: &str, dim: Dim, flag: &str) -> anyhow::Result<GridAxis> {
-    let syntax = |why: &str| -> anyhow::Error {
-        InputError(anyhow::anyhow!(
-            "{flag} {text:?}: {why}; write LO..HI:N, e.g. {}",
-            match dim {
-                Dim::Pressure => "100kPa..700kPa:50",
-                _ => "10cm3..200cm3:50",
-            }
-        ))
-        .into()
-    };
-    let t = text.trim();
-    let (lo, hi, n) = match t.split_once("..") {
-        None => {
-            if t.contains(':') {
-                return Err(syntax("a point count needs a range LO..HI"));
-            }
-            let v = parse_number_or(t, dim, flag)?;
-            (v, v, 1)
-        }
-        Some((lo, rest)) => {
-            let (hi, n) = rest
-                .rsplit_once(':')
-                .ok_or_else(|| syntax("the number of points `:N` is missing"))?;
-            let n: usize = n
-                .trim()
-                .parse()
-                .map_err(|_| syntax(&format!("N = {:?} is not a whole number", n.trim())))?;
-            if lo.trim().is_empty() || hi.trim().is_empty() {
-                return Err(syntax("LO or HI is empty"));
-            }
-            (
-                parse_number_or(lo, dim, flag)?,
-                parse_number_or(hi, dim, flag)?,
-                n,
-            )
-        }
-    };
-    GridAxis::new(flag, dim.si_unit(), lo, hi, n).map_err(|e| InputError(e.into()).into())
 }
 
 /// How many points are feasible and how many break each configured limit.
