@@ -208,7 +208,7 @@ pub struct MapArgs {
     /// The machine config (TOML).
     pub config: PathBuf,
     /// The precharge axis p_PB: LO..HI:N is N evenly spaced values from LO to HI, both
-    /// included ("100kPa..700kPa:50"; absolute unless a gauge unit, bare numbers are Pa); one
+    /// included ("0barg..6barg:50", "110kPa..700kPa:50"; absolute unless a gauge unit, bare numbers are Pa); one
     /// value is a single point.
     #[arg(long, value_name = "LO..HI:N", allow_hyphen_values = true, value_parser = parse_precharge_axis)]
     pub precharge: GridAxis,
@@ -526,7 +526,7 @@ fn parse_alpha(text: &str) -> Result<f64, String> {
 
 /// `--precharge` of `map`: a pressure axis (bare numbers are Pa).
 fn parse_precharge_axis(text: &str) -> Result<GridAxis, String> {
-    parse_axis(text, Dim::Pressure, "100kPa..700kPa:50")
+    parse_axis(text, Dim::Pressure, "0barg..6barg:50")
 }
 
 /// `--volume` of `map`: a volume axis (bare numbers are m3).
