@@ -97,29 +97,105 @@ fn venting_exhaust_follows_eq4() {
     assert!(n > 5, "too few venting samples: {n}");
 }
 
-/// Kinetic + internal energy change equals the enthalpy, work and heat across the boundary.
-#[test]
-fn energy_balance_closes() {
-    for heat in [false, true] {
-        let mut p = reference_params();
-        p.heat = heat.then_some(recovol_model::params::Heat {
-            coefficient_w_m2_k: 50.0,
-            wall_temperature_k: 293.15,
-        });
-        let d = run(&p).diagnostics.balances.expect("balances asked for");
-        let rel = d.energy_residual_j.abs() / d.energy_in_j;
-        assert!(rel < 1e-6, "energy residual {rel:e} relative (heat {heat})");
+/// The textbook mu-f law of line 1 (MODEL.md "Orifice flow", written out here, not the
+/// crate's): G = mu f p_M sqrt(2k/((k-1) R T_M)) sqrt(phi(max(sigma, beta))), sigma = p_W / p_M,
+/// and in the linear band (1 - sigma < band) the straight line from the band edge to zero.
+fn textbook_line1(p: &Params, p_w: f64) -> f64 {
+    let (pm, band) = (p.supply.pressure_pa, p.solver.linear_band);
+    if pm - p_w < band * pm {
+        return textbook_line1(p, pm * (1.0 - band)) * (pm - p_w) / (band * pm);
     }
+    let recovol_model::orifice::Orifice::MuF {
+        area_m2,
+        flow_coefficient,
+    } = p.lines.supply
+    else {
+        panic!("the reference supply line is mu-f");
+    };
+    let (k, r) = (p.gas.adiabatic_index, p.gas.gas_constant_j_kg_k);
+    let tm = p.supply.temperature_k;
+    let beta = (2.0 / (k + 1.0)).powf(k / (k - 1.0));
+    let s = (p_w / pm).max(beta);
+    let phi = s.powf(2.0 / k) - s.powf((k + 1.0) / k);
+    flow_coefficient * area_m2 * pm * (2.0 * k / ((k - 1.0) * r * tm)).sqrt() * phi.sqrt()
 }
 
+/// The trajectory, sampled at every step of a tight run.
+fn fine_run(p: &Params) -> Stroke {
+    let mut p = p.clone();
+    p.solver.rtol = 1e-10;
+    p.solver.atol = 1e-13;
+    run(&p)
+}
+
+/// The first law for the working cavity, from the trajectory alone: W is adiabatic and only
+/// line 1 brings air, at T_M, so c_p T_M m_in = Delta(p_W V_W)/(k-1) + F_p int p_W dx at every
+/// sample (m_in the supply air; the work by the trapezoid rule over the samples). Independent
+/// of the enthalpy quadrature the balance diagnostics use (which integrates the same G T_up as
+/// the chambers and so closes for any law); catches T_W for T_M at the inflow, a wrong k or a
+/// wrong dV/dt term in dp_W/dt, and mass that does not follow line 1.
 #[test]
-fn mass_balance_closes() {
-    let d = run(&reference_params())
-        .diagnostics
-        .balances
-        .expect("balances asked for");
-    let rel = d.mass_residual_kg.abs() / d.gas_mass_kg;
-    assert!(rel < 1e-10, "mass residual {rel:e} relative");
+fn working_cavity_first_law_from_the_trajectory() {
+    let p = reference_params();
+    let s = fine_run(&p);
+    let (k, r) = (p.gas.adiabatic_index, p.gas.gas_constant_j_kg_k);
+    let cp = k * r / (k - 1.0);
+    let fp = p.cylinder.piston_area_m2();
+    let vw = |x: f64| p.cylinder.dead_volume_work_m3 + fp * x;
+    let q0 = s.trajectory[0];
+    let u0 = q0.p_w_pa * vw(q0.x_m) / (k - 1.0);
+    let mut work = 0.0;
+    let mut worst = 0.0f64;
+    for w in s.trajectory.windows(2) {
+        work += fp * 0.5 * (w[0].p_w_pa + w[1].p_w_pa) * (w[1].x_m - w[0].x_m);
+        let q = w[1];
+        let rhs = q.p_w_pa * vw(q.x_m) / (k - 1.0) - u0 + work;
+        let lhs = cp * p.supply.temperature_k * q.supply_air_kg;
+        worst = worst.max((lhs - rhs).abs() / lhs.max(1e-3));
+    }
+    println!(
+        "first law of W: worst residual {worst:.1e} of c_p T_M m_in over {} samples",
+        s.trajectory.len()
+    );
+    // Measured 3.7e-7 (the trapezoid rule's error on the work at rtol 1e-10 steps).
+    assert!(worst < 1e-5, "first law of W off by {worst:e}");
+}
+
+/// Mass: the air W gained (from its p V / (R T) on the trajectory) against the textbook flow
+/// of line 1 at the sampled states, integrated by the trapezoid rule. The balance diagnostics'
+/// mass residual integrates the same G_1 and G_2 as the chambers, so it closes for any orifice
+/// law; this does not. Catches a wrong flow law or choke ratio on line 1, mass that does not
+/// follow the flow, line 1 left open after the switch.
+#[test]
+fn supply_air_is_the_integrated_textbook_flow() {
+    let p = reference_params();
+    let s = fine_run(&p);
+    let r = p.gas.gas_constant_j_kg_k;
+    let fp = p.cylinder.piston_area_m2();
+    let vw = |x: f64| p.cylinder.dead_volume_work_m3 + fp * x;
+    let t_sw = s.result.t_switch_s.unwrap();
+    let mass = |q: &recovol_model::Sample| q.p_w_pa * vw(q.x_m) / (r * q.t_w_k);
+    let m0 = mass(&s.trajectory[0]);
+    let mut integral = 0.0;
+    let mut worst = 0.0f64;
+    for w in s.trajectory.windows(2) {
+        if w[1].t_s <= t_sw {
+            let g = |q: &recovol_model::Sample| textbook_line1(&p, q.p_w_pa);
+            integral += 0.5 * (g(&w[0]) + g(&w[1])) * (w[1].t_s - w[0].t_s);
+        }
+        let gained = mass(&w[1]) - m0;
+        assert!((gained - w[1].supply_air_kg).abs() < 1e-12 * gained.max(1e-9));
+        worst = worst.max((gained - integral).abs() / gained.max(1e-9));
+    }
+    println!("supply air vs integrated textbook flow: worst {worst:.1e} relative");
+    // Measured 7.6e-5: the trapezoid rule across the law's kinks (beta, the band edge); a wrong
+    // choke ratio or upstream temperature moves it by percents.
+    assert!(
+        worst < 3e-4,
+        "supply air off the textbook flow by {worst:e}"
+    );
+    let end = s.trajectory.last().unwrap();
+    assert!(end.supply_air_kg > 0.0 && end.t_s > t_sw);
 }
 
 /// The bookkeeping quadratures change nothing: with and without them, every method takes the
@@ -361,15 +437,23 @@ fn large_line3_tends_to_adiabatic_mixing() {
 }
 
 /// The paper's eq 8 closed form runs and lands near the orifice model (it is a different
-/// model: isentropic parcels without mixing loss).
+/// model: isentropic parcels without mixing loss): on the reference machine it stops
+/// 7.7 mm beyond the orifice connection.
 #[test]
 fn paper_eq8_connection_runs() {
     let mut p = reference_params();
     p.recovery.connection = Connection::PaperEq8;
     let x8 = x_stop(&p);
     let x = x_stop(&reference_params());
-    assert!((x8 - x).abs() < 0.05, "eq8 {x8} vs orifice {x}");
+    println!("eq 8 {x8} m, orifice {x} m: gap {:.3} mm", (x8 - x) * 1e3);
+    assert!(
+        ((x8 - x) * 1e3 - GAP_EQ8_MM).abs() < 0.05,
+        "eq8 {x8} vs orifice {x}"
+    );
 }
+
+/// x_stop(eq 8) - x_stop(orifice) on the reference machine, mm.
+const GAP_EQ8_MM: f64 = 7.7;
 
 #[test]
 fn precharge_from_supply_costs_air() {
@@ -400,14 +484,22 @@ fn outcomes_end_of_stroke_and_no_motion() {
     assert_eq!(r.outcome, Outcome::NoMotion);
 }
 
-/// A valve delay moves the switch later: the table travels further.
+/// A valve delay moves the switch later by exactly the delay: the motion up to x_SP is the
+/// same, so t_switch(delay) - t_switch(0) = delay to the event location's accuracy, and the
+/// table travels further.
 #[test]
 fn valve_delay_shifts_the_switch() {
-    let x0 = x_stop(&reference_params());
+    let s0 = run(&reference_params());
     let mut p = reference_params();
-    p.recovery.valve_delay_s = 0.01;
+    let delay = 0.01;
+    p.recovery.valve_delay_s = delay;
     let s = run(&p);
-    assert!(s.result.x_stop_m.unwrap() > x0);
+    let shift = s.result.t_switch_s.unwrap() - s0.result.t_switch_s.unwrap();
+    assert!(
+        (shift - delay).abs() < 1e-9,
+        "switch moved by {shift} s for a {delay} s delay"
+    );
+    assert!(s.result.x_stop_m.unwrap() > s0.result.x_stop_m.unwrap() + 1e-3);
 }
 
 /// x_stop is smooth in the design: a fine scan of x_SP has no steps (second differences
@@ -496,7 +588,7 @@ fn tiny_actuator(stroke_m: f64, switch_at_m: f64) -> Params {
 }
 
 /// Found by the property tests: a slow actuator (1.5 bar, 1 mm2 orifices, 229 N s/m) takes
-/// tens of seconds; that is a result, not a timeout.
+/// tens of seconds; that is a result, not a timeout: it stops, after more than 10 s.
 #[test]
 fn regression_slow_actuator_finishes() {
     let mut p = tiny_actuator(0.419, 0.303);
@@ -505,7 +597,12 @@ fn regression_slow_actuator_finishes() {
     let r = simulate(&p, &SimOptions::default())
         .expect("finishes")
         .result;
-    assert!(r.t_stop_s.unwrap_or(f64::INFINITY) > 10.0 || r.outcome != Outcome::Stopped);
+    println!(
+        "slow actuator: {:?} at t = {:?} s, x = {:?} m",
+        r.outcome, r.t_stop_s, r.x_stop_m
+    );
+    assert_eq!(r.outcome, Outcome::Stopped, "{r:?}");
+    assert!(r.t_stop_s.unwrap() > 10.0, "{r:?}");
 }
 
 /// Found by calibration: without dry friction the start is balanced to round-off, and a

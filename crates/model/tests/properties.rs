@@ -1,6 +1,11 @@
 //! Property tests over machines drawn from wide physical ranges (bore 10-200 mm, mass
 //! 0.1-500 kg, pressures 1.5-16 bar, orifices spanning 100x, volumes 1 cm3-10 l): every stroke
-//! ends with an outcome within its step budget, conserves mass, balances energy and has no NaN.
+//! ends with an outcome within its step budget, has no NaN, fills W at constant volume before
+//! breakaway by the first law (m_W - m_W0 = (p_W - p_W0) V_W0 / (k R T_M), whatever the
+//! orifice law), compresses the sealed W isentropically after the switch, and closes the
+//! energy bookkeeping. (The mass residual of the balance diagnostics is not asserted: it
+//! integrates the same G_1 and G_2 as the chambers, so it closes for any orifice law; the
+//! independent mass checks are in `independent.rs` and `physics.rs`.)
 //!
 //! CI runs 256 cases per property; `PROPTEST_CASES=5000 cargo test --release -p recovol-model
 //! --test properties` is the long run.
@@ -130,13 +135,55 @@ fn finite_fields(r: &SimResult) -> Result<(), String> {
     Ok(())
 }
 
+/// The two laws that hold whatever the flow law: before breakaway (x = 0, v = 0) W fills at
+/// constant volume from line 1 at T_M, so m_W - m_W0 = (p_W - p_W0) V_W0 / (k R T_M); after
+/// the switch W is sealed, so p_W V_W^k is constant (to the integration tolerance).
+fn stick_and_sealed_laws(p: &Params, s: &recovol_model::Stroke) -> Result<(), String> {
+    let (k, r) = (p.gas.adiabatic_index, p.gas.gas_constant_j_kg_k);
+    let fp = p.cylinder.piston_area_m2();
+    let vw = |x: f64| p.cylinder.dead_volume_work_m3 + fp * x;
+    let p_w0 = p.ambient.pressure_pa;
+    let scale = p.supply.pressure_pa * vw(p.cylinder.stroke_m) / (r * p.supply.temperature_k);
+    for q in s
+        .trajectory
+        .iter()
+        .take_while(|q| q.v_m_s == 0.0 && q.x_m == 0.0)
+    {
+        let first_law = (q.p_w_pa - p_w0) * vw(0.0) / (k * r * p.supply.temperature_k);
+        if (q.supply_air_kg - first_law).abs() > 1e-9 * scale {
+            return Err(format!(
+                "stick at t = {}: m_W - m_W0 = {:e}, first law {first_law:e}",
+                q.t_s, q.supply_air_kg
+            ));
+        }
+    }
+    if let Some(t_sw) = s.result.t_switch_s {
+        let pvk: Vec<f64> = s
+            .trajectory
+            .iter()
+            .filter(|q| q.t_s >= t_sw)
+            .map(|q| q.p_w_pa * vw(q.x_m - p.machine.coordinate_offset_m).powf(k))
+            .collect();
+        if let Some(first) = pvk.first() {
+            let drift = pvk
+                .iter()
+                .map(|v| ((v - first) / first).abs())
+                .fold(0.0, f64::max);
+            if drift > 1e-4 {
+                return Err(format!("sealed W: p V^k drifted by {drift:e}"));
+            }
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     #[test]
     fn every_stroke_ends_conserves_and_balances(m in machine()) {
         let p = params(&m);
-        let s = simulate(&p, &SimOptions { balances: true, ..Default::default() });
+        let s = simulate(&p, &SimOptions { balances: true, trajectory: true, ..Default::default() });
         let s = match s {
             Ok(s) => s,
             Err(e) => return Err(TestCaseError::fail(format!("{e:#}"))),
@@ -150,8 +197,9 @@ proptest! {
         let Some(d) = &s.diagnostics.balances else {
             return Err(TestCaseError::fail("no balances"));
         };
-        let mass = d.mass_residual_kg.abs() / d.gas_mass_kg;
-        prop_assert!(mass < 1e-9, "mass residual {mass:e}");
+        if let Err(e) = stick_and_sealed_laws(&p, &s) {
+            return Err(TestCaseError::fail(e));
+        }
         if !m.eq8 && d.energy_in_j > 0.0 {
             let energy = d.energy_residual_j.abs() / d.energy_in_j.max(1e-12);
             prop_assert!(energy < 1e-5, "energy residual {energy:e} of {} J", d.energy_in_j);
