@@ -43,11 +43,13 @@ fn bench(c: &mut Criterion) {
     let t = Instant::now();
     let r = calibrate(&p, &data, &keys, &opts).expect("the reference calibrates");
     eprintln!(
-        "reference calibration: {} simulations, {} starts, RMS {:.3} mm, {:.3} s wall (one run)",
+        "reference calibration: {} simulations, {} starts, RMS {:.3} mm, {:.3} s wall (one run; \
+         {:.2} of the 2 s target)",
         r.simulations,
         r.starts.len(),
         r.rms_m * 1e3,
-        t.elapsed().as_secs_f64()
+        t.elapsed().as_secs_f64(),
+        t.elapsed().as_secs_f64() / 2.0
     );
     let mut g = c.benchmark_group("calibrate");
     g.sample_size(10);

@@ -4,6 +4,7 @@
 
 use std::hint::black_box;
 use std::path::Path;
+use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use recovol_model::config;
@@ -25,13 +26,35 @@ fn bench(c: &mut Criterion) {
         .collect();
     eprintln!("map 50 x 50: {}", counts.join(", "));
 
+    let pools: Vec<rayon::ThreadPool> = [1, 2]
+        .iter()
+        .map(|&n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        })
+        .collect();
+    let wall: Vec<f64> = pools
+        .iter()
+        .map(|pool| {
+            let t = Instant::now();
+            pool.install(|| compute(&params, &spec, None).unwrap());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    eprintln!(
+        "map 50 x 50, one run each: {:.3} s on 1 thread, {:.3} s on 2 ({:.2} of the 1.5 s target), \
+         speed-up {:.2} (target >= 1.7)",
+        wall[0],
+        wall[1],
+        wall[1] / 1.5,
+        wall[0] / wall[1]
+    );
+
     let mut g = c.benchmark_group("map");
     g.sample_size(10);
-    for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+    for (threads, pool) in [1, 2].into_iter().zip(&pools) {
         g.bench_function(format!("50x50_{threads}_threads"), |b| {
             b.iter(|| pool.install(|| compute(black_box(&params), &spec, None).unwrap()))
         });

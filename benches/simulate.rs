@@ -41,9 +41,10 @@ fn bench(c: &mut Criterion) {
         let st = &s.diagnostics.stats;
         let x = s.result.x_stop_m.expect("stops");
         eprintln!(
-            "{name}: x_stop {x} m ({:+.2e} m from rtol 1e-12), steps {}, rejected {}, rhs {}, \
-             jacobians {}, LU {}",
+            "{name}: x_stop {x} m ({:+.2e} m from rtol 1e-12: {:.2} of the 1e-6 m target), steps {}, \
+             rejected {}, rhs {}, jacobians {}, LU {}",
             x - x_ref,
+            (x - x_ref).abs() / 1e-6,
             st.steps,
             st.rejected,
             st.rhs_evals,

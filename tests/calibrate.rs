@@ -338,8 +338,13 @@ fn bad_data_exit_2_naming_the_row_and_column() {
     );
 }
 
-/// The acceptance criterion: the calibrated reference fits Table 2's six rows no worse than
-/// the paper's theory column does, and the replicates pass Cochran's test.
+/// The reference calibration of README "Calibration of the reference machine", figure by
+/// figure: the fitted values, the RMS, Cochran's and Fisher's tests, what the starts reach, and
+/// the written config.
+///
+/// The fitted values are asserted to the spread of the starts that converged (the solver stops
+/// on a relative cost reduction, and in this flat valley that leaves the parameters spread by
+/// 0.04 N, 0.05 N s/m, 0.05 mm and 0.07 mm between starts): 0.1 of each unit.
 #[test]
 fn reference_calibration_on_table2() {
     let dir = tempfile::tempdir().unwrap();
@@ -355,17 +360,6 @@ fn reference_calibration_on_table2() {
         out_cfg.to_str().unwrap(),
         "--json",
     ]);
-    for key in [
-        "fitted",
-        "std_error",
-        "correlation",
-        "residuals_m",
-        "rms_m",
-        "adequacy",
-        "simulations",
-    ] {
-        assert!(j.get(key).is_some(), "`{key}` missing");
-    }
     // The paper's theory column, from the file itself.
     let rows = table2_rows();
     let ss: f64 = rows
@@ -375,25 +369,97 @@ fn reference_calibration_on_table2() {
     let theory_rms = (ss / rows.len() as f64).sqrt();
     let rms = f(&j, "rms_m");
     println!("calibrated RMS {rms} m, paper theory RMS {theory_rms} m");
-    assert!(rms <= theory_rms, "{rms} > {theory_rms}");
     close(f(&j["reference_rms_m"], "x_theory"), theory_rms, 1e-12);
-    let residuals = j["residuals_m"].as_array().unwrap();
+    assert!(
+        (theory_rms - 3.78e-3).abs() < 5e-6,
+        "theory RMS {theory_rms}"
+    );
+    // README: RMS 3.07 mm (3.073 mm printed).
+    assert!((rms - 3.073e-3).abs() < 5e-7, "RMS {rms}");
+    let fitted = &j["fitted"];
+    for (key, readme, tol) in [
+        ("machine.dry_friction", 134.5, 0.1),
+        ("machine.viscous_friction", 210.2, 0.1),
+        ("recovery.switch_at", 0.1855, 1e-4),
+        ("cylinder.stroke", 0.6558, 1e-4),
+    ] {
+        let v = f(fitted, key);
+        assert!((v - readme).abs() <= tol, "{key} = {v}, README {readme}");
+    }
+    assert_eq!(fitted.as_object().unwrap().len(), 4);
+    // README's residuals: +2.1, +0.1, +3.6, +0.9, -6.2, -0.6 mm.
+    let residuals: Vec<f64> = j["residuals_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (r, readme) in residuals.iter().zip([2.1, 0.1, 3.6, 0.9, -6.2, -0.6]) {
+        assert!((r * 1e3 - readme).abs() <= 0.05, "{residuals:?}");
+    }
     assert_eq!(residuals.len(), 6);
+    // Cochran's G = 0.478 <= 0.616: homogeneous; Fisher's F = 5.44 > F_crit(2, 12) = 3.89,
+    // p = 0.02: not adequate.
     let a = &j["adequacy"];
+    close(f(a, "cochran_g"), 0.478, 1e-3);
+    close(f(a, "cochran_g_crit"), 0.616, 1e-3);
     assert_eq!(a["homogeneous"], true);
-    assert!(f(a, "cochran_g") <= f(a, "cochran_g_crit"));
+    close(f(a, "fisher_f"), 5.44, 1e-3);
+    close(f(a, "fisher_f_crit"), 3.89, 2e-3);
+    assert!((f(a, "p_value") - 0.02).abs() < 0.005, "{a}");
+    assert_eq!(a["adequate"], false);
     assert_eq!(a["df_adequacy"], 2);
-    assert!(j["simulations"].as_u64().unwrap() > 0);
-    let fitted = j["fitted"].as_object().unwrap();
-    let mut keys: Vec<&str> = fitted.keys().map(String::as_str).collect();
-    let mut expected: Vec<&str> = REFERENCE_FIT.split(',').collect();
-    keys.sort();
-    expected.sort();
-    assert_eq!(keys, expected);
+    assert_eq!(a["df_reproducibility"], 12);
+    // README: "about 1 s" for 3180 simulations; the count depends on the starts.
+    let sims = j["simulations"].as_u64().unwrap();
+    assert!((2000..5000).contains(&sims), "{sims} simulations");
+
+    // The starts: every one that converged reached the same minimum (RMS to 1e-6 mm, values
+    // to the tolerances above). The command counts `local_minima` over all starts, so a start
+    // that ran out of iterations in the valley (as one of the four does, at RMS 4.02 mm) shows
+    // as a second "minimum": assert that every extra minimum is such a start.
+    let starts = j["starts"].as_array().unwrap();
+    assert_eq!(starts.len(), 4);
+    let converged: Vec<&Value> = starts
+        .iter()
+        .filter(|s| s["termination"] == "relative cost reduction below tolerance")
+        .collect();
+    assert!(converged.len() >= 3, "{starts:?}");
+    for s in &converged {
+        assert!((f(s, "rms_m") - rms).abs() < 1e-9, "{s}");
+        for (key, tol) in [
+            ("machine.dry_friction", 0.1),
+            ("machine.viscous_friction", 0.1),
+            ("recovery.switch_at", 1e-4),
+            ("cylinder.stroke", 1e-4),
+        ] {
+            let (a, b) = (f(&s["end"], key), f(fitted, key));
+            assert!((a - b).abs() <= tol, "{key}: start ends at {a}, fit {b}");
+        }
+    }
+    let unconverged = starts.len() - converged.len();
+    let minima = j["local_minima"].as_u64().unwrap() as usize;
+    assert!(
+        minima <= 1 + unconverged,
+        "{minima} minima with {unconverged} unconverged starts"
+    );
+    for s in starts.iter().filter(|s| (f(s, "rms_m") - rms).abs() > 1e-9) {
+        assert_eq!(
+            s["termination"], "iteration limit reached before convergence",
+            "a converged start at another minimum: {s}"
+        );
+    }
+    let keys: Vec<&str> = REFERENCE_FIT.split(',').collect();
     for k in &keys {
-        assert!(j["std_error"].get(k).is_some());
+        assert!(f(&j["std_error"], k) > 0.0);
         close(f(&j["correlation"][k], k), 1.0, 1e-12);
     }
+    // The linearised dry/viscous correlation the README quotes: -0.97.
+    let c = f(
+        &j["correlation"]["machine.dry_friction"],
+        "machine.viscous_friction",
+    );
+    assert!((c + 0.97).abs() < 0.01, "correlation {c}");
 
     // The written config keeps the reference's comments and gives the calibrated stops.
     let written = std::fs::read_to_string(&out_cfg).unwrap();
@@ -413,4 +479,62 @@ fn reference_calibration_on_table2() {
     // Nothing but the written file in the directory (the write was atomic).
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(names.len(), 1);
+}
+
+/// The RMS the reference config's comments quote (3.07 mm, and 3.78 mm for the paper's theory
+/// column) is what the config gives: each Table 2 row simulated with `recovol simulate`, the
+/// stop against the replicate mean.
+#[test]
+fn reference_config_comment_quotes_its_own_rms() {
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let at = text.find("(RMS ").expect("the config quotes its RMS");
+    let quoted: Vec<f64> = text[at + 5..]
+        .split(" mm")
+        .take(2)
+        .map(|part| {
+            let num = part.rsplit(' ').next().unwrap();
+            num.parse()
+                .unwrap_or_else(|_| panic!("no number in {part:?}"))
+        })
+        .collect();
+    let csv = std::fs::read_to_string(TABLE2).unwrap();
+    let mut ss = 0.0;
+    let mut ss_theory = 0.0;
+    let mut n = 0.0;
+    for line in csv.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let v: Vec<&str> = line.split(',').map(str::trim).collect();
+        let x = f(
+            &json_of(&[
+                "simulate",
+                REFERENCE,
+                "--set",
+                &format!("recovery.volume={}cm3", v[0]),
+                "--set",
+                &format!("recovery.precharge={}Pa", v[1]),
+                "--json",
+            ]),
+            "x_stop_m",
+        );
+        let mean = v[2..5]
+            .iter()
+            .map(|c| c.parse::<f64>().unwrap())
+            .sum::<f64>()
+            / 3.0;
+        ss += (x - mean).powi(2);
+        ss_theory += (v[5].parse::<f64>().unwrap() - mean).powi(2);
+        n += 1.0;
+    }
+    assert_eq!(n, 6.0);
+    let (rms, theory) = ((ss / n).sqrt() * 1e3, (ss_theory / n).sqrt() * 1e3);
+    println!("config RMS {rms:.4} mm, theory {theory:.4} mm; quoted {quoted:?}");
+    assert!(
+        (rms - quoted[0]).abs() <= 0.005,
+        "config gives {rms} mm, comment says {}",
+        quoted[0]
+    );
+    assert!(
+        (theory - quoted[1]).abs() <= 0.005,
+        "theory {theory} mm, comment says {}",
+        quoted[1]
+    );
 }

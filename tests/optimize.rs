@@ -108,8 +108,70 @@ fn a_payload_range_holds_at_both_ends_and_the_middle() {
     assert!(xs.len() >= 5);
 }
 
+/// Half the spread of x_stop over the payload range's ends (x_stop is monotone in the mass) for
+/// (p_PB, V_A) with x_SP solved by bisection to centre the range on the target, and whether
+/// that design meets the config's limits at both ends. `None` when no x_SP in the box centres it.
+fn centred_spread(
+    base: &recovol_model::Params,
+    pb: f64,
+    va: f64,
+    masses: [f64; 2],
+) -> Option<(f64, bool)> {
+    use recovol_model::{simulate, Outcome, SimOptions};
+    let design = base.design.as_ref().expect("[design]");
+    let at = |x_sp: f64| {
+        let runs: Vec<_> = masses
+            .iter()
+            .map(|&m| {
+                let mut p = base.clone();
+                p.recovery.precharge_pa = pb;
+                p.recovery.volume_m3 = va;
+                p.recovery.switch_at_m = x_sp;
+                p.machine.mass_kg = m;
+                simulate(&p, &SimOptions::default())
+                    .expect("simulates")
+                    .result
+            })
+            .collect();
+        let stopped = runs.iter().all(|r| r.outcome == Outcome::Stopped);
+        let mid = if stopped {
+            0.5 * (runs[0].x_stop_m.unwrap() + runs[1].x_stop_m.unwrap())
+        } else {
+            f64::INFINITY
+        };
+        (mid, runs)
+    };
+    let (mut lo, mut hi) = (design.switch_at_m.lo, design.switch_at_m.hi);
+    if at(lo).0 > design.target_x_m || at(hi).0 < design.target_x_m {
+        return None;
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid).0 < design.target_x_m {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let (_, runs) = at(0.5 * (lo + hi));
+    let l = &design.limits;
+    let feasible = runs.iter().all(|r| {
+        l.peak_deceleration_m_s2
+            .is_none_or(|d| r.peak_deceleration_m_s2 <= d)
+            && l.peak_pressure_pa
+                .is_none_or(|pp| r.peak_pressure_exhaust_pa <= pp)
+            && l.stroke_time_s.is_none_or(|t| r.t_stop_s.unwrap() <= t)
+            && (!l.must_hold || r.holds == Some(true))
+    });
+    Some((
+        0.5 * (runs[1].x_stop_m.unwrap() - runs[0].x_stop_m.unwrap()).abs(),
+        feasible,
+    ))
+}
+
 /// When no design holds the range within tolerance the answer says so and is the design with
-/// the smallest spread.
+/// the smallest spread: its neighbours in (p_PB, V_A), each re-simulated with x_SP solved to
+/// centre the range, spread x_stop more or break a limit.
 #[test]
 fn an_impossible_payload_range_returns_the_smallest_spread() {
     let (v, _) = optimize(&["--payload", "30kg..38kg"], None);
@@ -121,6 +183,52 @@ fn an_impossible_payload_range_returns_the_smallest_spread() {
         .find(|l| l["name"] == "tolerance")
         .unwrap();
     assert!(tol["margin"].as_f64().unwrap() < 0.0, "{tol}");
+    let spread = tol["value"].as_f64().unwrap();
+    let base = recovol_model::config::load(std::path::Path::new(REFERENCE), &[]).unwrap();
+    let (pb, va) = (
+        v["settings"]["precharge_pa"].as_f64().unwrap(),
+        v["settings"]["volume_m3"].as_f64().unwrap(),
+    );
+    let (own, ok) = centred_spread(&base, pb, va, [30.0, 38.0]).expect("the answer centres");
+    assert!(ok, "the answer breaks a limit");
+    assert!(
+        (own - spread).abs() < 1e-5,
+        "re-simulated spread {own} vs reported {spread}"
+    );
+    let box_ = base.design.as_ref().unwrap();
+    let mut compared = 0;
+    for (fp, fv) in [
+        (0.97, 1.0),
+        (1.03, 1.0),
+        (1.0, 0.95),
+        (1.0, 1.05),
+        (0.97, 0.95),
+        (0.97, 1.05),
+    ] {
+        let (p2, v2) = (pb * fp, va * fv);
+        if p2 > box_.precharge_pa.hi
+            || p2 < box_.precharge_pa.lo
+            || v2 > box_.volume_m3.hi
+            || v2 < box_.volume_m3.lo
+        {
+            continue;
+        }
+        let Some((s2, feasible)) = centred_spread(&base, p2, v2, [30.0, 38.0]) else {
+            continue;
+        };
+        println!("neighbour p_PB x{fp}, V_A x{fv}: spread {s2:.6} m, feasible {feasible} (answer {own:.6} m)");
+        if feasible {
+            compared += 1;
+            assert!(
+                s2 >= own * (1.0 - 1e-3),
+                "neighbour p_PB x{fp}, V_A x{fv} spreads {s2} < {own}"
+            );
+        }
+    }
+    assert!(
+        compared >= 2,
+        "only {compared} feasible neighbours to compare with"
+    );
     recovol()
         .args(["optimize", REFERENCE, "--payload", "30kg..38kg"])
         .assert()

@@ -1,6 +1,7 @@
 //! Fuzzing of the three parsers that read user files, as property tests: the config parser,
 //! the unit parser and the measurement CSV parser never panic, whatever bytes they get, and
-//! what they accept is valid. (cargo-fuzz needs a nightly toolchain for its sanitizer flags; see
+//! what they accept round-trips (a config written back parses to the same parameters; every
+//! key reads back what was set). (cargo-fuzz needs a nightly toolchain for its sanitizer flags; see
 //! README "Development" for the long runs.) CI runs 256 cases each;
 //! `PROPTEST_CASES=20000 cargo test --release -p recovol-inverse --test parser_fuzz` is the long run.
 
@@ -63,13 +64,23 @@ fn mutate(text: &str, edits: &[(u8, f64, char)]) -> String {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
-    /// A mutated reference config parses or is refused; what parses validates and simulates
-    /// (or fails with an error), never a panic.
+    /// A mutated reference config parses or is refused; what parses is written back by
+    /// `to_toml_string` and parses to the same parameters, every numeric key reads back what
+    /// `set_si` stored, and it simulates (or fails with an error), never a panic.
     #[test]
     fn config_parser_never_panics(e in edits()) {
         let text = mutate(&reference_config(), &e);
         if let Ok(p) = config::parse_str(&text, &[]) {
-            prop_assert!(p.validate().is_ok());
+            let written = config::to_toml_string(&p);
+            let back = config::parse_str(&written, &[]);
+            prop_assert!(matches!(&back, Ok(q) if *q == p), "written back: {back:?}\n{written}");
+            for key in config::param_keys() {
+                if let Ok(v) = p.get_si(key) {
+                    let mut q = p.clone();
+                    prop_assert!(q.set_si(key, v).is_ok(), "{key} = {v} refused");
+                    prop_assert_eq!(&q, &p, "{} = {} changed the params", key, v);
+                }
+            }
             let _ = simulate(&p, &SimOptions::default());
         }
     }
