@@ -414,10 +414,9 @@ fn reference_calibration_on_table2() {
     let sims = j["simulations"].as_u64().unwrap();
     assert!((2000..5000).contains(&sims), "{sims} simulations");
 
-    // The starts: every one that converged reached the same minimum (RMS to 1e-6 mm, values
-    // to the tolerances above). The command counts `local_minima` over all starts, so a start
-    // that ran out of iterations in the valley (as one of the four does, at RMS 4.02 mm) shows
-    // as a second "minimum": assert that every extra minimum is such a start.
+    // The starts: every one that converged reached the same minimum (RMS to 1e-9 m, values
+    // to the tolerances above); one of the four runs out of iterations in the valley (RMS
+    // 4.02 mm), which is no minimum: the calibration reports one, and warns of that start.
     let starts = j["starts"].as_array().unwrap();
     assert_eq!(starts.len(), 4);
     let converged: Vec<&Value> = starts
@@ -438,11 +437,13 @@ fn reference_calibration_on_table2() {
         }
     }
     let unconverged = starts.len() - converged.len();
-    let minima = j["local_minima"].as_u64().unwrap() as usize;
-    assert!(
-        minima <= 1 + unconverged,
-        "{minima} minima with {unconverged} unconverged starts"
-    );
+    assert_eq!(j["local_minima"], 1, "{}", j["warnings"]);
+    let warned = j["warnings"].as_array().unwrap().iter().any(|w| {
+        w.as_str()
+            .unwrap()
+            .starts_with(&format!("{unconverged} of 4 starts stopped"))
+    });
+    assert_eq!(warned, unconverged > 0, "{}", j["warnings"]);
     for s in starts.iter().filter(|s| (f(s, "rms_m") - rms).abs() > 1e-9) {
         assert_eq!(
             s["termination"], "iteration limit reached before convergence",

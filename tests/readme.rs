@@ -2,7 +2,7 @@
 //! follows a line `<!-- output of: recovol ARGS -->` is the output of that command, run here
 //! from the repository root and compared line by line. A README line ending in `...` matches
 //! any output line that starts with the text before it (for the figures that vary from run to
-//! run, such as times).
+//! run, such as times). `RECOVOL_BLESS=1` rewrites the quoted blocks from the commands.
 
 use std::path::PathBuf;
 
@@ -69,6 +69,8 @@ fn every_quoted_output_is_what_the_command_prints() {
         "the README quotes {} command outputs; expected the main job's and the calibration's",
         blocks.len()
     );
+    let bless = std::env::var_os("RECOVOL_BLESS").is_some();
+    let mut blessed = readme.clone();
     for q in blocks {
         let out = Command::cargo_bin("recovol")
             .unwrap()
@@ -85,6 +87,19 @@ fn every_quoted_output_is_what_the_command_prints() {
             q.line,
             q.args
         );
+        if bless {
+            let old = q.lines.join("\n");
+            let new: Vec<String> = actual
+                .iter()
+                .zip(q.lines.iter().map(Some).chain(std::iter::repeat(None)))
+                .map(|(a, w)| match w {
+                    Some(w) if w.ends_with("...") && matches(w, a) => w.clone(),
+                    _ => a.to_string(),
+                })
+                .collect();
+            blessed = blessed.replacen(&old, &new.join("\n"), 1);
+            continue;
+        }
         for (k, want) in q.lines.iter().enumerate() {
             let got = actual.get(k).copied().unwrap_or("<no line>");
             assert!(
@@ -105,5 +120,8 @@ fn every_quoted_output_is_what_the_command_prints() {
             q.args.join(" "),
             actual.len()
         );
+    }
+    if bless {
+        std::fs::write(root.join("README.md"), blessed).unwrap();
     }
 }

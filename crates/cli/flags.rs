@@ -10,9 +10,9 @@ use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand};
 use recovol_inverse::design::{Optimizer, Payload};
+use recovol_inverse::studies::GridAxis;
 use recovol_model::config;
 use recovol_model::units::{parse_quantity, readable, Dim, STANDARD_ATMOSPHERE_PA};
-use recovol_inverse::studies::GridAxis;
 
 /// Design back-pressure braking with energy recovery for pneumatic actuators.
 ///

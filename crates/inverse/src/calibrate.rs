@@ -1108,7 +1108,8 @@ impl<'a> Problem<'a> {
         })
     }
 
-    /// The distinct RMS levels the starts reached (whose rows all stop), and the keys that
+    /// The distinct RMS levels the converged starts reached (whose rows all stop: a start
+    /// that ran out of iterations on a slope is no minimum), and the keys that
     /// differ between the starts at the best level: a valley the data do not pin down.
     fn levels(
         &self,
@@ -1120,7 +1121,8 @@ impl<'a> Problem<'a> {
         let mut order: Vec<(usize, &lsq::Solution)> = solutions
             .iter()
             .enumerate()
-            .filter_map(|(i, s)| s.as_ref().ok().filter(|s| all_stop(s)).map(|s| (i, s)))
+            .filter_map(|(i, s)| s.as_ref().ok().map(|s| (i, s)))
+            .filter(|(_, s)| all_stop(s) && s.termination.converged())
             .collect();
         order.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost).then(a.0.cmp(&b.0)));
         let mut minima: Vec<f64> = Vec::new();
@@ -1182,6 +1184,22 @@ impl Warnings<'_> {
             w.push(format!(
                 "the best start stopped at the iteration limit ({}) before converging",
                 self.opts.max_iterations
+            ));
+        }
+        let unconverged: Vec<String> = self
+            .starts
+            .iter()
+            .filter(|s| s.termination.as_deref() == Some(Termination::MaxIterations.reason()))
+            .filter_map(|s| s.rms_m.map(|r| format!("{:.3} mm", r * 1e3)))
+            .collect();
+        if self.best.termination.converged() && !unconverged.is_empty() {
+            w.push(format!(
+                "{} of {} starts stopped at the iteration limit ({}) before converging (RMS {}); \
+                 they are not counted as minima",
+                unconverged.len(),
+                self.starts.len(),
+                self.opts.max_iterations,
+                unconverged.join(", ")
             ));
         }
         let failed = self.starts.iter().filter(|s| s.error.is_some()).count();
