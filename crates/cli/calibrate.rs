@@ -58,19 +58,6 @@ fn dim_of(key: &str) -> Dim {
     key_dim(key).unwrap_or(Dim::Dimensionless)
 }
 
-/// `x` with `sig` significant digits, plain.
-fn sig(x: f64, sig: i32) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let mag = x.abs().log10().floor() as i32;
-    if !(-4..7).contains(&mag) {
-        return format!("{:.*e}", (sig - 1).max(0) as usize, x);
-    }
-    let decimals = (sig - 1 - mag).max(0) as usize;
-    format!("{x:.decimals$}")
-}
-
 /// `x` (SI) of `key` for a person: `digits` significant digits in a readable unit.
 fn with_unit(x: f64, key: &str, digits: i32) -> String {
     units::readable_as(x, x, dim_of(key), digits.max(1) as usize)
@@ -246,7 +233,7 @@ fn write_config(
             .flatten()
             .map(|s| match unit {
                 Some(u) if !u.name.is_empty() => {
-                    format!(" +- {} {}", sig(s / u.factor, 2), u.name)
+                    format!(" +- {} {}", units::sig(s / u.factor, 2), u.name)
                 }
                 _ => format!(" +- {}", with_unit(s, k, 2)),
             })

@@ -567,15 +567,7 @@ impl Problem<'_> {
     }
 
     fn evaluate_row(&self, fitted: &Params, row: &Row) -> Result<RowEval, InverseError> {
-        let mut p = fitted.clone();
-        for (k, v) in &row.settings {
-            p.set_si(k, *v)
-                .map_err(|e| CalibrationError::BadRowSetting {
-                    line: row.line,
-                    key: k.clone(),
-                    error: e.to_string(),
-                })?;
-        }
+        let p = with_row_settings(fitted, row)?;
         self.simulations.fetch_add(1, Ordering::Relaxed);
         let mean = row.mean_m();
         let end = p.machine.coordinate_offset_m + p.cylinder.stroke_m;
@@ -765,6 +757,97 @@ pub fn calibrate(
     })
 }
 
+/// `params` with a measurement row's settings set (validated), or the row's error.
+fn with_row_settings(params: &Params, row: &Row) -> Result<Params, InverseError> {
+    let mut p = params.clone();
+    for (k, v) in &row.settings {
+        p.set_si(k, *v)
+            .map_err(|e| CalibrationError::BadRowSetting {
+                line: row.line,
+                key: k.clone(),
+                error: e.to_string(),
+            })?;
+    }
+    Ok(p)
+}
+
+/// One measured row against the config as it is (for a report's re-check of a calibration).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RecheckRow {
+    pub settings: Vec<(String, f64)>,
+    pub replicates_m: Vec<f64>,
+    pub mean_m: f64,
+    /// The model's stop; None when the row does not stop (or its settings are refused).
+    pub model_m: Option<f64>,
+}
+
+/// A calibrated config re-checked on its data: every row simulated as the config is, the
+/// RMS and the paper's adequacy test with `fitted_keys` as D.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recheck {
+    pub rows: Vec<RecheckRow>,
+    pub rms_m: Option<f64>,
+    pub adequacy: Option<AdequacyReport>,
+    /// Why the RMS or the test could not be computed.
+    pub error: Option<String>,
+}
+
+/// Re-check `params` on `data` (rows in parallel, results in file order).
+pub fn recheck(params: &Params, data: &Measurements, fitted_keys: usize, alpha: f64) -> Recheck {
+    let rows: Vec<RecheckRow> = data
+        .rows
+        .par_iter()
+        .map(|row| {
+            let model_m = with_row_settings(params, row)
+                .ok()
+                .and_then(|p| simulate(&p, &SimOptions::default()).ok())
+                .and_then(|s| s.result.x_stop_m);
+            RecheckRow {
+                settings: row.settings.clone(),
+                replicates_m: row.replicates_m.clone(),
+                mean_m: row.mean_m(),
+                model_m,
+            }
+        })
+        .collect();
+    let mut out = Recheck {
+        rows,
+        rms_m: None,
+        adequacy: None,
+        error: None,
+    };
+    let Some(model) = out
+        .rows
+        .iter()
+        .map(|r| r.model_m)
+        .collect::<Option<Vec<f64>>>()
+    else {
+        out.error = Some(
+            "a measured row does not stop in the model with the config as it is: no adequacy \
+             test"
+                .into(),
+        );
+        return out;
+    };
+    let ss: f64 = out
+        .rows
+        .iter()
+        .zip(&model)
+        .map(|(r, x)| (x - r.mean_m).powi(2))
+        .sum();
+    out.rms_m = Some((ss / model.len() as f64).sqrt());
+    let reps: Vec<&[f64]> = data
+        .rows
+        .iter()
+        .map(|r| r.replicates_m.as_slice())
+        .collect();
+    match adequacy_test(&reps, &model, fitted_keys, alpha) {
+        Ok(a) => out.adequacy = Some(a),
+        Err(e) => out.error = Some(format!("adequacy test: {e}")),
+    }
+    out
+}
+
 /// RMS of a residual vector over `m` rows from the solver's cost (half the sum of squares).
 fn rms_of_cost(cost: f64, m: usize) -> f64 {
     (2.0 * cost / m as f64).sqrt()
@@ -944,15 +1027,7 @@ impl<'a> Problem<'a> {
     /// Every row's settings must be acceptable on their own (named errors before any work).
     fn check_row_settings(&self) -> Result<(), InverseError> {
         for row in &self.data.rows {
-            let mut p = self.base.clone();
-            for (k, v) in &row.settings {
-                p.set_si(k, *v)
-                    .map_err(|e| CalibrationError::BadRowSetting {
-                        line: row.line,
-                        key: k.clone(),
-                        error: e.to_string(),
-                    })?;
-            }
+            with_row_settings(&self.base, row)?;
         }
         Ok(())
     }

@@ -249,6 +249,18 @@ pub struct Settings {
     pub switch_at_m: f64,
 }
 
+impl Settings {
+    /// `params` with these recovery settings (everything else, the mass included, as
+    /// `params` has it).
+    pub fn applied_to(&self, params: &Params) -> Params {
+        let mut p = params.clone();
+        p.recovery.precharge_pa = self.precharge_pa;
+        p.recovery.volume_m3 = self.volume_m3;
+        p.recovery.switch_at_m = self.switch_at_m;
+        p
+    }
+}
+
 /// x_stop at the nominal payload, or at each payload point of a range.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -443,10 +455,12 @@ impl<'a> Evaluator<'a> {
     }
 
     fn params(&self, p_pb: f64, v_a: f64, x_sp: f64, mass: f64) -> Params {
-        let mut p = self.problem.base.clone();
-        p.recovery.precharge_pa = p_pb;
-        p.recovery.volume_m3 = v_a;
-        p.recovery.switch_at_m = x_sp;
+        let settings = Settings {
+            precharge_pa: p_pb,
+            volume_m3: v_a,
+            switch_at_m: x_sp,
+        };
+        let mut p = settings.applied_to(&self.problem.base);
         p.machine.mass_kg = mass;
         p
     }

@@ -182,8 +182,14 @@ pub fn format_value(value_si: f64, dim: Dim) -> String {
     }
 }
 
-/// A number, compactly: plain in [1e-3, 1e7), exponent form outside.
+/// A number, compactly, rounded to 12 significant digits (so a computed bound reads
+/// `0.6558`, not `0.6557999999999999`): plain in [1e-3, 1e7), exponent form outside.
 pub fn format_number(x: f64) -> String {
+    let x = if x.is_finite() && x != 0.0 {
+        format!("{x:.11e}").parse().unwrap_or(x)
+    } else {
+        x
+    };
     let a = x.abs();
     if x == 0.0 || !x.is_finite() || (1e-3..1e7).contains(&a) {
         format!("{x}")

@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 
 use recovol_inverse::design::StopCoordinates;
 use recovol_model::config::key_dim;
-use recovol_model::units::Dim;
+use recovol_model::units::{self, Dim};
 use recovol_model::Outcome;
 
 use crate::plots::{self, Bar, Cell, Curve, Event, HeatMap, Level, Tradeoff};
@@ -65,41 +65,12 @@ fn fmt(value: Option<f64>, scale: f64, dec: usize) -> String {
     }
 }
 
-/// A config key's SI value in the unit an engineer reads it in, 4 significant digits:
-/// `700 kPa`, `42 cm³`, `61.53 N`, `0.6558`.
+/// A config key's SI value as the terminal shows it ([`units::readable`]: 4 significant
+/// digits in a readable unit), with the unit's powers as superscripts: `700.0 kPa`,
+/// `42.00 cm³`, `61.53 N`.
 fn readable(key: &str, v: f64) -> String {
-    let (scale, unit) = match key_dim(key) {
-        Some(Dim::Pressure) => (1e-3, "kPa"),
-        Some(Dim::Volume) => (1e6, "cm³"),
-        Some(Dim::Area) => (1e6, "mm²"),
-        Some(Dim::Length) => (1e3, "mm"),
-        Some(dim) => (1.0, dim.si_unit()),
-        None => (1.0, ""),
-    };
-    let n = sig_digits(v * scale, 4);
-    if unit.is_empty() {
-        n
-    } else {
-        format!("{n} {unit}")
-    }
-}
-
-/// `v` rounded to `digits` significant digits, trailing zeros dropped.
-fn sig_digits(v: f64, digits: i32) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    let a = v.abs();
-    if !(1e-4..1e7).contains(&a) {
-        return format!("{v:.*e}", (digits - 1) as usize);
-    }
-    let dec = (digits - 1 - a.log10().floor() as i32).max(0) as usize;
-    let s = format!("{v:.dec$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
+    let text = units::readable(v, key_dim(key).unwrap_or(Dim::Dimensionless));
+    text.replace("m3", "m³").replace("m2", "m²")
 }
 
 const CSS: &str = r#"
@@ -1457,16 +1428,11 @@ mod tests {
         assert!(s.contains(">192.3<"));
         assert!(num("/x", f64::NAN, 1.0, 2).contains("&#8212;"));
         assert_eq!(fmt(Some(-0.01), 1.0, 1), "0.0");
-        assert_eq!(sig_digits(0.6557999999999999, 4), "0.6558");
-        assert_eq!(sig_digits(700000.0, 4), "700000");
-        assert_eq!(sig_digits(2.5e7, 4), "2.500e7");
-        assert_eq!(sig_digits(134.5, 4), "134.5");
-        assert_eq!(sig_digits(0.000042, 4), "4.200e-5");
-        assert_eq!(readable("recovery.precharge", 700000.0), "700 kPa");
-        assert_eq!(readable("recovery.volume", 0.000042), "42 cm³");
+        assert_eq!(readable("recovery.precharge", 700000.0), "700.0 kPa");
+        assert_eq!(readable("recovery.volume", 0.000042), "42.00 cm³");
         assert_eq!(readable("machine.dry_friction", 61.53421), "61.53 N");
         assert_eq!(readable("recovery.switch_at", 0.1855), "185.5 mm");
-        assert_eq!(sig_digits(0.65579, 4), "0.6558");
+        assert_eq!(readable("lines.supply.area", 7.85e-5), "78.50 mm²");
         assert_eq!(fmt(Some(-0.06), 1.0, 1), "-0.1");
         assert_eq!(
             esc("<a href=\"x\">&'"),

@@ -24,22 +24,22 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rayon::prelude::*;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use recovol_inverse::adequacy::{adequacy_test, AdequacyReport};
+use recovol_inverse::adequacy::AdequacyReport;
+use recovol_inverse::calibrate;
 use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload};
 use recovol_inverse::measurements;
 use recovol_inverse::studies::map::{MapPoint as StudyPoint, MapStudy};
 use recovol_inverse::studies::robustness::RobustnessStudy;
 use recovol_inverse::studies::traces::TracesStudy;
 use recovol_inverse::studies::tradeoff::TradeoffStudy;
-use recovol_inverse::studies::{with_settings, GridAxis};
+use recovol_inverse::studies::GridAxis;
 use recovol_inverse::InverseError;
 use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::orifice::anr_density;
-use recovol_model::{simulate, Outcome, Params, SimOptions};
+use recovol_model::{Outcome, Params};
 
 pub use recovol_inverse::studies::robustness::{Factor, PayloadStop, Perturbed, Robustness};
 pub use recovol_inverse::studies::traces::Traces;
@@ -309,13 +309,7 @@ pub struct CalibrationCheck {
     pub error: Option<String>,
 }
 
-#[derive(Clone, Debug, Serialize)]
-pub struct CalibrationRow {
-    pub settings: Vec<(String, f64)>,
-    pub replicates_m: Vec<f64>,
-    pub mean_m: f64,
-    pub model_m: Option<f64>,
-}
+pub use recovol_inverse::calibrate::RecheckRow as CalibrationRow;
 
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Timing {
@@ -414,7 +408,7 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
     let nominal_mass = nominal_mass(&design, inputs.payload);
     let mut at_nominal = params.clone();
     at_nominal.machine.mass_kg = nominal_mass;
-    let at_design = with_settings(&at_nominal, &design.settings);
+    let at_design = design.settings.applied_to(&at_nominal);
     let traces = TracesStudy::new(at_design.clone(), &design).run()?;
     timing.traces_s = lap.elapsed().as_secs_f64();
 
@@ -539,7 +533,7 @@ fn design_map(
     )?;
     let va = GridAxis::spanning("design.volume", "m3", d.volume_m3.lo, d.volume_m3.hi, n)?;
     let names = ("design.precharge", "design.volume");
-    let at_switch = with_settings(at_nominal, &design.settings);
+    let at_switch = design.settings.applied_to(at_nominal);
     let fixed = MapStudy::new(at_switch, pa, va)
         .with_axis_names(names.0, names.1)
         .run(None)?;
@@ -813,54 +807,11 @@ fn calibration_check(
             return check;
         }
     };
-    let models: Vec<Option<f64>> = m
-        .rows
-        .par_iter()
-        .map(|row| {
-            let mut p = params.clone();
-            for (k, v) in &row.settings {
-                p.set_si(k, *v).ok()?;
-            }
-            let r = simulate(&p, &SimOptions::default()).ok()?.result;
-            r.x_stop_m
-        })
-        .collect();
-    check.rows = m
-        .rows
-        .iter()
-        .zip(&models)
-        .map(|(r, x)| CalibrationRow {
-            settings: r.settings.clone(),
-            replicates_m: r.replicates_m.clone(),
-            mean_m: r.mean_m(),
-            model_m: *x,
-        })
-        .collect();
-    if models.iter().any(Option::is_none) {
-        check.error = Some(
-            "a measured row does not stop in the model with the config as it is: no adequacy \
-             test"
-                .into(),
-        );
-        return check;
-    }
-    let model: Vec<f64> = models.into_iter().flatten().collect();
-    let n = model.len() as f64;
-    check.rms_m = Some(
-        (check
-            .rows
-            .iter()
-            .zip(&model)
-            .map(|(r, x)| (x - r.mean_m).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt(),
-    );
-    let reps: Vec<&[f64]> = m.rows.iter().map(|r| r.replicates_m.as_slice()).collect();
-    match adequacy_test(&reps, &model, check.fitted.len(), alpha) {
-        Ok(a) => check.adequacy = Some(a),
-        Err(e) => check.error = Some(format!("adequacy test: {e}")),
-    }
+    let recheck = calibrate::recheck(params, &m, check.fitted.len(), alpha);
+    check.rows = recheck.rows;
+    check.rms_m = recheck.rms_m;
+    check.adequacy = recheck.adequacy;
+    check.error = recheck.error;
     check
 }
 

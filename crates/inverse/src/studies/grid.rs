@@ -4,9 +4,8 @@
 use serde::Serialize;
 
 use recovol_model::params::Limits;
-use recovol_model::{Outcome, Params, SimResult};
+use recovol_model::{Outcome, SimResult};
 
-use crate::design::Settings;
 use crate::error::InverseError;
 
 /// Most points per axis (and so at most 1000 x 1000 strokes).
@@ -82,16 +81,6 @@ impl GridAxis {
             })
             .collect()
     }
-}
-
-/// `params` with the recovery settings of a design point (everything else, the mass
-/// included, as `params` has it).
-pub fn with_settings(params: &Params, s: &Settings) -> Params {
-    let mut p = params.clone();
-    p.recovery.precharge_pa = s.precharge_pa;
-    p.recovery.volume_m3 = s.volume_m3;
-    p.recovery.switch_at_m = s.switch_at_m;
-    p
 }
 
 /// The configured limits a stroke breaks, in a fixed order (`peak_pressure`,

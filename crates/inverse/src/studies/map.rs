@@ -25,7 +25,7 @@ use recovol_model::params::Limits;
 use recovol_model::units::{format_value, Dim};
 use recovol_model::{simulate, Outcome, Params, SimOptions, SimResult};
 
-use super::grid::{broken_limits, with_settings, GridAxis, LIMIT_NAMES};
+use super::grid::{broken_limits, GridAxis, LIMIT_NAMES};
 use crate::design::{DesignProblem, Evaluated, Optimizer, Payload, Settings};
 use crate::error::InverseError;
 
@@ -351,10 +351,7 @@ impl MapStudy {
             evaluated,
             ..empty(i, j, pre, vol, Some(x_sp))
         };
-        match simulate(
-            &with_settings(&self.params, &settings),
-            &SimOptions::default(),
-        ) {
+        match simulate(&settings.applied_to(&self.params), &SimOptions::default()) {
             Ok(s) => from_result(base, &s.result, &self.limits()),
             Err(e) => MapPoint {
                 outcome: "error".into(),

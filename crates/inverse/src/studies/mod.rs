@@ -14,4 +14,4 @@ pub mod robustness;
 pub mod traces;
 pub mod tradeoff;
 
-pub use grid::{broken_limits, with_settings, GridAxis, MAX_POINTS_PER_AXIS};
+pub use grid::{broken_limits, GridAxis, MAX_POINTS_PER_AXIS};

@@ -159,7 +159,7 @@ fn new_value(
             Ok((_, unit)) => in_unit(si, &unit, ambient_pa),
             Err(_) => in_si(si, dim),
         },
-        Some(Value::Integer(_) | Value::Float(_)) => sig(si, 7),
+        Some(Value::Integer(_) | Value::Float(_)) => units::sig(si, 7),
         _ => in_si(si, dim),
     };
     text.parse::<Value>()
@@ -171,29 +171,16 @@ fn in_unit(si: f64, unit: &Unit, ambient_pa: f64) -> String {
     let base = if unit.gauge { si - ambient_pa } else { si };
     let v = (base - unit.offset) / unit.factor;
     match unit.name {
-        "" => sig(v, 7),
-        name => format!("\"{} {name}\"", sig(v, 7)),
+        "" => units::sig(v, 7),
+        name => format!("\"{} {name}\"", units::sig(v, 7)),
     }
 }
 
 fn in_si(si: f64, dim: Dim) -> String {
     match dim.si_unit() {
-        "" => sig(si, 7),
-        u => format!("\"{} {u}\"", sig(si, 7)),
+        "" => units::sig(si, 7),
+        u => format!("\"{} {u}\"", units::sig(si, 7)),
     }
-}
-
-/// `x` with `digits` significant digits, plain (exponent form outside 1e-4..1e7).
-fn sig(x: f64, digits: i32) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let mag = x.abs().log10().floor() as i32;
-    if !(-4..7).contains(&mag) {
-        return format!("{:.*e}", (digits - 1).max(0) as usize, x);
-    }
-    let decimals = (digits - 1 - mag).max(0) as usize;
-    format!("{x:.decimals$}")
 }
 
 /// The unit a config text writes `key` in, when it writes it as a string with a unit.

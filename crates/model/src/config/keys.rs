@@ -765,18 +765,48 @@ pub fn param_keys() -> Vec<&'static str> {
 }
 
 pub(crate) fn unknown_param(key: &str) -> ConfigError {
-    let last = key.rsplit('.').next().unwrap_or(key);
-    let similar: Vec<&str> = param_keys()
-        .into_iter()
-        .filter(|k| k.rsplit('.').next() == Some(last))
-        .collect();
-    let advice = if similar.is_empty() {
-        format!("the parameter keys are: {}", param_keys().join(", "))
-    } else {
-        format!("did you mean {}?", similar.join(" or "))
+    let keys = param_keys();
+    let advice = match closest(key, &keys).as_slice() {
+        [] => format!("the parameter keys are: {}", grouped(&keys)),
+        close => format!(
+            "did you mean {}? (the parameter keys are: {})",
+            close.join(" or "),
+            grouped(&keys)
+        ),
     };
     ConfigError::UnknownParam {
         key: key.to_string(),
         advice,
     }
+}
+
+/// The candidates a misspelt `word` most likely means: the same last segment of a dotted
+/// key, or an edit distance of at most a fifth of its length (at least 2); the nearest first.
+pub(crate) fn closest<'a>(word: &str, candidates: &[&'a str]) -> Vec<&'a str> {
+    let last = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
+    let limit = (word.chars().count() / 5).max(2);
+    let mut near: Vec<(usize, &str)> = candidates
+        .iter()
+        .map(|c| (strsim::levenshtein(word, c), *c))
+        .filter(|(d, c)| *d <= limit || (last(c) == last(word) && word.contains('.')))
+        .collect();
+    near.sort();
+    near.into_iter().take(3).map(|(_, c)| c).collect()
+}
+
+/// Dotted keys grouped by their table: `machine: mass, dry_friction; cylinder: bore, ...`.
+fn grouped(keys: &[&str]) -> String {
+    let mut groups: Vec<(&str, Vec<&str>)> = Vec::new();
+    for k in keys {
+        let (table, name) = k.rsplit_once('.').unwrap_or(("", k));
+        match groups.iter_mut().find(|(t, _)| *t == table) {
+            Some((_, names)) => names.push(name),
+            None => groups.push((table, vec![name])),
+        }
+    }
+    groups
+        .iter()
+        .map(|(t, names)| format!("{t}: {}", names.join(", ")))
+        .collect::<Vec<_>>()
+        .join("; ")
 }

@@ -176,10 +176,14 @@ impl<'a> Ctx<'a> {
         };
         let key = join_key(path, name);
         let list = one_of(&allowed);
+        let hint = match super::keys::closest(name, &allowed).first() {
+            Some(near) => format!("did you mean `{near}`? "),
+            None => String::new(),
+        };
         let advice = if path.is_empty() {
-            format!("a config has the tables {list}; check the spelling")
+            format!("{hint}a config has the tables {list}; check the spelling")
         } else {
-            format!("[{path}] takes the keys {list}; check the spelling")
+            format!("{hint}[{path}] takes the keys {list}; check the spelling")
         };
         Err(ConfigError::UnknownKey {
             location: self.location(&key),

@@ -340,8 +340,8 @@ fn unknown_key_lists_the_allowed_keys() {
     let e = err_text(&format!("{BASE}\n[ambient]\npressur = 1e5\n"));
     assert_eq!(
         e.to_string(),
-        "unknown key `ambient.pressur` (line 32): [ambient] takes the keys `pressure` or \
-         `temperature`; check the spelling"
+        "unknown key `ambient.pressur` (line 32): did you mean `pressure`? [ambient] takes the \
+         keys `pressure` or `temperature`; check the spelling"
     );
     let e = err_text(&BASE.replace("volume = \"42 cm3\"", "vol = \"42 cm3\""));
     assert_eq!(
@@ -914,4 +914,30 @@ fn key_dims() {
         assert!(key_dim(k).is_some());
         assert!(!keys[..i].contains(k), "{k} twice");
     }
+}
+
+/// A misspelt key gets the nearest allowed one, and a misspelt parameter key (`--fit`,
+/// `get_si`) the nearest parameter keys, with the whole list grouped by table.
+#[test]
+fn misspelt_keys_get_a_did_you_mean() {
+    let text = BASE.replace("dry_friction = \"60 N\"", "dry_fricton = \"60 N\"");
+    says(
+        &err_text(&text),
+        &["machine.dry_fricton", "did you mean `dry_friction`?"],
+    );
+    let p = parse_str(BASE, &[]).unwrap();
+    let e = p.get_si("machine.dry_fricton").unwrap_err();
+    says(
+        &e,
+        &[
+            "did you mean machine.dry_friction?",
+            "machine: mass, dry_friction, viscous_friction",
+            "; cylinder: bore",
+        ],
+    );
+    let e = p.get_si("recovery.volum").unwrap_err();
+    says(&e, &["did you mean recovery.volume?"]);
+    let e = p.get_si("zzz.qqq").unwrap_err();
+    assert!(!e.to_string().contains("did you mean"), "{e}");
+    says(&e, &["the parameter keys are: machine: mass"]);
 }
