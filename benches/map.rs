@@ -1,6 +1,6 @@
 //! The design map of the reference machine (`configs/alur-1500.toml`): 50 x 50 points over
-//! precharge 101.325 (ambient)..700 kPa and volume 10..200 cm3 at the config's switching point, on 1 and 2
-//! threads (its parallel speed-up). Target: under 1.5 s on 2 threads, speed-up >= 1.7.
+//! precharge 101.325 (ambient)..700 kPa and volume 10..200 cm3 at the config's switching
+//! point, on 1 and 2 threads (its parallel speed-up). Target: under 1.5 s on 2 threads, speed-up >= 1.7.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -40,7 +40,7 @@ fn bench(c: &mut Criterion) {
         .iter()
         .map(|pool| {
             let t = Instant::now();
-            pool.install(|| compute(&params, &spec, None).unwrap());
+            pool.install(|| study.run(None).unwrap());
             t.elapsed().as_secs_f64()
         })
         .collect();
