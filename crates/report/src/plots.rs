@@ -906,4 +906,54 @@ mod tests {
         .unwrap();
         assert!(s.contains("t [s]") && s.contains("x [m]"));
     }
+
+    /// The target is a solid black labelled line; the plain-cylinder curve is dashed grey:
+    /// the two can no longer be taken for each other.
+    #[test]
+    fn the_target_line_differs_from_the_plain_cylinder_curve() {
+        let plain = Curve {
+            label: "no recovery".into(),
+            points: vec![(0.0, 0.0), (1.0, 0.5)],
+            color: RGBColor(128, 128, 128),
+            dashed: true,
+            width: 2,
+        };
+        let s = trace_panel(
+            "x",
+            "x [m]",
+            &[plain],
+            &[],
+            Some((0.4, "target 0.4 m")),
+            1.0,
+        )
+        .unwrap();
+        assert!(s.contains("target 0.4 m"), "the target is labelled");
+        let lines: Vec<&str> = s.split('<').filter(|e| e.starts_with("polyline")).collect();
+        let black = lines
+            .iter()
+            .filter(|l| l.contains("stroke=\"#000000\""))
+            .count();
+        assert!(black >= 1, "no solid black target line in {lines:?}");
+        assert!(
+            lines
+                .iter()
+                .filter(|l| l.contains("#808080"))
+                .all(|l| !l.contains("#000000")),
+            "the plain curve is grey, the target black"
+        );
+    }
+
+    /// A mark on the edge of the data range gets its radius of room: the axis widens by 10 px
+    /// each side where needed and not where the mark is inside.
+    #[test]
+    fn marks_at_the_edge_stay_inside_the_plot() {
+        let r = room_for_marks(0.0, 1.0, [1.0].into_iter(), 420.0);
+        let per_px = 1.0 / 400.0;
+        assert!((r.end - (1.0 + 10.0 * per_px)).abs() < 1e-12, "{r:?}");
+        assert_eq!(r.start, 0.0);
+        let r = room_for_marks(0.0, 1.0, [0.5].into_iter(), 420.0);
+        assert_eq!((r.start, r.end), (0.0, 1.0));
+        let r = room_for_marks(0.0, 1.0, [0.0].into_iter(), 420.0);
+        assert!(r.start < 0.0 && r.end == 1.0, "{r:?}");
+    }
 }

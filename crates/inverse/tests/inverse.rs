@@ -1,0 +1,5 @@
+//! The inverse layer on the plant: design, numerical faults and the parsers under fuzzing.
+
+mod design;
+mod numerical_faults;
+mod parser_fuzz;

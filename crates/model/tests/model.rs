@@ -1,0 +1,6 @@
+//! The plant against independent checks, balances, limits and wide machine ranges
+//! (`no_alloc` stays its own binary: it installs a counting global allocator).
+
+mod independent;
+mod physics;
+mod properties;

@@ -1,0 +1,14 @@
+//! The `recovol` binary end to end. Every file of this folder is a module of this one test
+//! binary, so that the suite links once (`cargo test --release --test cli MODULE::` runs one).
+
+mod bad_inputs;
+mod calibrate;
+mod golden;
+mod interrupt;
+mod map;
+mod optimize;
+mod readme;
+mod regress;
+mod report;
+mod simulate;
+mod terminal;
