@@ -106,8 +106,8 @@ fn set_overrides_a_key_with_units() {
     );
 }
 
-#[test]
-fn trajectory_csv_has_a_header_and_rows() {
+/// The reference stroke's `--trajectory` CSV (shared with the terminal-format tests).
+pub(crate) fn reference_trajectory() -> String {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("traj.csv");
     recovol()
@@ -115,7 +115,12 @@ fn trajectory_csv_has_a_header_and_rows() {
         .arg(&path)
         .assert()
         .success();
-    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::read_to_string(&path).unwrap()
+}
+
+#[test]
+fn trajectory_csv_has_a_header_and_rows() {
+    let text = reference_trajectory();
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     for col in [

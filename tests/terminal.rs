@@ -66,14 +66,7 @@ fn simulate_prints_readable_units_and_short_numbers() {
 
 #[test]
 fn trajectory_cells_are_rounded_to_12_digits() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("traj.csv");
-    recovol()
-        .args(["simulate", REFERENCE, "--trajectory"])
-        .arg(&path)
-        .assert()
-        .success();
-    let text = std::fs::read_to_string(&path).unwrap();
+    let text = crate::simulate::reference_trajectory();
     assert!(!text.contains("293.15000000000003"), "unrounded cell");
     let mut rows = text.lines();
     assert!(rows.next().unwrap().starts_with("t_s,x_m,"));

@@ -15,7 +15,7 @@
 //! [`crate::lsq`]'s bounded trust-region Gauss-Newton method (clarabel solves the step
 //! subproblem; see that module for why the step is trustworthy), with forward-difference
 //! Jacobian columns in parallel. The surface has several local minima when friction, switching
-//! point and geometry are fitted together (MODEL.md), so the solver runs from several starting
+//! point and geometry are fitted together (docs/model.md), so the solver runs from several starting
 //! points in parallel: the config's own values (clamped into the box) and a Halton sequence
 //! over the box; the best converged one wins (ties to the lower start index). Every parallel
 //! result is collected in input order, so the answer does not depend on the thread count.

@@ -1,5 +1,5 @@
 //! The plant: a double-acting pneumatic cylinder whose stroke is braked by back-pressure into an
-//! additional volume (MODEL.md). Config types and units, orifice laws, chambers, motion, the
+//! additional volume (docs/model.md). Config types and units, orifice laws, chambers, motion, the
 //! integrator and its events.
 // No panic reachable from user input: library code neither unwraps nor expects (tests may).
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]

@@ -1,4 +1,4 @@
-//! Orifice flow through a pneumatic line (MODEL.md "Orifice flow"): the paper's mu-f law and
+//! Orifice flow through a pneumatic line (docs/model.md "Orifice flow"): the paper's mu-f law and
 //! ISO 6358, both with the linearised band below sigma = 1, flow in either direction, and the
 //! partial derivatives the Rosenbrock integrator's analytic Jacobian needs.
 
@@ -79,7 +79,7 @@ pub fn matched_iso(area_m2: f64, flow_coefficient: f64, gas: &Gas) -> Orifice {
 impl Orifice {
     /// Precompute everything `flow` needs that does not depend on the state.
     ///
-    /// `band` is the width of the linearised band below sigma = 1 (MODEL.md: 1 - sigma < band);
+    /// `band` is the width of the linearised band below sigma = 1 (docs/model.md: 1 - sigma < band);
     /// it must lie in (0, 1), since without it both laws have an infinite slope at sigma = 1.
     pub fn prepare(&self, gas: &Gas, band: f64) -> PreparedOrifice {
         assert!(

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::orifice::Orifice;
 
-/// Air as an ideal gas (MODEL.md "Chambers").
+/// Air as an ideal gas (docs/model.md "Chambers").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Gas {
     /// k, the ratio of specific heats (1.4 for air).
@@ -75,7 +75,7 @@ pub struct Reservoir {
     pub temperature_k: f64,
 }
 
-/// `[lines]`: the three pneumatic lines of MODEL.md.
+/// `[lines]`: the three pneumatic lines of docs/model.md.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Lines {
     /// Line 1, supply S -> working cavity W.
@@ -86,7 +86,7 @@ pub struct Lines {
     pub recovery: Orifice,
 }
 
-/// Where the additional volume's precharge comes from (MODEL.md "Air drawn").
+/// Where the additional volume's precharge comes from (docs/model.md "Air drawn").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PrechargeSource {
@@ -137,7 +137,8 @@ pub struct Solver {
     pub rtol: f64,
     /// Absolute tolerance on the scaled state (default 1e-9).
     pub atol: f64,
-    /// Step budget for one stroke (default 100_000): beyond it the run is an error.
+    /// Step budget of each integration segment of a stroke (each friction mode and phase
+    /// between events; default 100_000): beyond it the run is an error.
     pub max_steps: usize,
     /// Width of the band below sigma = 1 where orifice laws are linearised (default 1e-3).
     pub linear_band: f64,

@@ -1,5 +1,5 @@
 //! The plant's right-hand side: three adiabatic chambers, three lines and the table's motion
-//! (MODEL.md "Chambers", "Motion"), with the analytic Jacobian the Rosenbrock method needs.
+//! (docs/model.md "Chambers", "Motion"), with the analytic Jacobian the Rosenbrock method needs.
 //!
 //! The state is scaled to order one (pressures by the supply pressure, masses by each chamber's
 //! mass at supply pressure, energies by `p_M V_W(s)`), so one scalar `atol` fits every component.
@@ -287,7 +287,7 @@ impl<const N: usize> Plant<N> {
         z.component_div(&self.scale)
     }
 
-    /// The physical state at the start of a stroke (MODEL.md "The stroke, as events", 1).
+    /// The physical state at the start of a stroke (docs/model.md "The stroke, as events", 1).
     pub fn initial_state(&self, p: &Params) -> State<N> {
         let mut z = State::<N>::zeros();
         let p_w = self.ambient_pressure_pa;

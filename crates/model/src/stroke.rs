@@ -1,6 +1,6 @@
-//! One stroke as a sequence of modes switched by events (MODEL.md "The stroke, as events"):
+//! One stroke as a sequence of modes switched by events (docs/model.md "The stroke, as events"):
 //! stick until breakaway, drive, switch at x_SP (optionally after a valve delay), brake, stop.
-//! Also the air drawn, the throttled baseline and the savings (MODEL.md "Air drawn").
+//! Also the air drawn, the throttled baseline and the savings (docs/model.md "Air drawn").
 
 use serde::Serialize;
 
@@ -112,7 +112,7 @@ pub struct Diagnostics {
     pub balances: Option<Balances>,
 }
 
-/// Mass and energy balances over the stroke (MODEL.md "Chambers"; the first law over W + E + A).
+/// Mass and energy balances over the stroke (docs/model.md "Chambers"; the first law over W + E + A).
 #[derive(Clone, Copy, Debug)]
 pub struct Balances {
     /// Energy balance: change of kinetic + internal energy minus the work and heat that crossed
@@ -254,7 +254,7 @@ struct Run<'a, const N: usize> {
 }
 
 impl<'a, const N: usize> Run<'a, N> {
-    /// MODEL.md "The stroke, as events", step 1 (Start): the initial state, stuck in phase
+    /// docs/model.md "The stroke, as events", step 1 (Start): the initial state, stuck in phase
     /// drive; `no_motion` at once if the full supply force cannot beat static friction.
     fn start(
         params: &'a Params,
@@ -320,7 +320,7 @@ impl<'a, const N: usize> Run<'a, N> {
         }
     }
 
-    /// One mode (steps 1-3 of MODEL.md "The stroke, as events"): a due switch or a stop in
+    /// One mode (steps 1-3 of docs/model.md "The stroke, as events"): a due switch or a stop in
     /// the brake first, then integrate to the mode's first event and act on it.
     fn next_mode(&mut self) -> Result<(), ModelError> {
         if matches!(self.pending, Some(EventKind::SwitchTime(ts)) if ts <= self.t) {
@@ -508,7 +508,7 @@ impl<'a, const N: usize> Run<'a, N> {
         self.motion = Motion::Stick;
     }
 
-    /// The result (step 3: `holds`; step 4: `no_motion`) and the air drawn (MODEL.md "Air
+    /// The result (step 3: `holds`; step 4: `no_motion`) and the air drawn (docs/model.md "Air
     /// drawn").
     fn finish(mut self) -> Stroke {
         let outcome = self.outcome.unwrap_or(Outcome::NoMotion);
@@ -574,7 +574,7 @@ fn first_switch(params: &Params, opts: &SimOptions) -> Option<EventKind> {
     }
 }
 
-/// Air drawn to precharge the additional volume from the supply, kg (MODEL.md "Air drawn").
+/// Air drawn to precharge the additional volume from the supply, kg (docs/model.md "Air drawn").
 fn precharge_air<const N: usize>(params: &Params, plant: &Plant<N>) -> f64 {
     let p_b = plant.ambient_pressure_pa;
     match params.recovery.precharge_source {
@@ -593,7 +593,7 @@ fn baseline_air<const N: usize>(plant: &Plant<N>, x: f64) -> f64 {
         / (plant.gas_constant_j_kg_k * plant.ambient_temperature_k)
 }
 
-/// Balances (MODEL.md "Chambers"; energy per the first law over W + E + A) from `z0` to `z`,
+/// Balances (docs/model.md "Chambers"; energy per the first law over W + E + A) from `z0` to `z`,
 /// from the quadratures, which only the full plant carries; no energy balance under eq 8.
 fn balances<const N: usize>(plant: &Plant<N>, z0: &State<N>, z: &State<N>, eq8: bool) -> Balances {
     let ke = |z: &State<N>| 0.5 * plant.mass_kg * z[V] * z[V];

@@ -25,7 +25,7 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 // ------------------------------------------------------------------------------------------
-// The textbook flow laws, written out (MODEL.md "Orifice flow")
+// The textbook flow laws, written out (docs/model.md "Orifice flow")
 // ------------------------------------------------------------------------------------------
 
 /// Mass flow from an upstream (pu, tu) to a downstream pd <= pu, kg/s, outside the linear band.
@@ -487,7 +487,7 @@ fn whole_stroke_matches_an_independent_rk4() {
 // Air drawn: baseline, savings, free air
 // ------------------------------------------------------------------------------------------
 
-/// MODEL.md "Air drawn": the throttled baseline fills V_W from p_B to p_M over the same travel,
+/// docs/model.md "Air drawn": the throttled baseline fills V_W from p_B to p_M over the same travel,
 /// m_base = (p_M V_W(x_stop) - p_B V_W(0)) / (R T_B); a "supply" precharge costs
 /// (p_PB - p_B) V_A / (R T_B), a "recovered" one nothing; savings = 1 - (stroke + precharge)
 /// / m_base; free air = mass / rho_ANR (100 kPa, 293.15 K), in litres. Catches: T_M for T_B,

@@ -1,4 +1,4 @@
-//! Physical claims of MODEL.md, each as a test that can fail.
+//! Physical claims of docs/model.md, each as a test that can fail.
 
 use recovol_model::params::{Connection, Params, PrechargeSource};
 use recovol_model::testing::reference_params;
@@ -97,7 +97,7 @@ fn venting_exhaust_follows_eq4() {
     assert!(n > 5, "too few venting samples: {n}");
 }
 
-/// The textbook mu-f law of line 1 (MODEL.md "Orifice flow", written out here, not the
+/// The textbook mu-f law of line 1 (docs/model.md "Orifice flow", written out here, not the
 /// crate's): G = mu f p_M sqrt(2k/((k-1) R T_M)) sqrt(phi(max(sigma, beta))), sigma = p_W / p_M,
 /// and in the linear band (1 - sigma < band) the straight line from the band edge to zero.
 fn textbook_line1(p: &Params, p_w: f64) -> f64 {
@@ -370,7 +370,7 @@ fn table2_trends() {
 }
 
 /// As line 3 grows the orifice connection tends to instantaneous adiabatic mixing at the
-/// switch followed by isentropic compression of E + A (MODEL.md, line 3). The limit is
+/// switch followed by isentropic compression of E + A (docs/model.md, line 3). The limit is
 /// computed here independently: a 2-state motion with closed-form pressures, RK4 on a fine grid.
 #[test]
 fn large_line3_tends_to_adiabatic_mixing() {

@@ -648,7 +648,7 @@ fn air_section(o: &mut String, s: &SignOff) {
     };
     let _ = writeln!(
         o,
-        "<p class=\"note\">{source} The baseline is MODEL.md's: a conventional actuator moving the \
+        "<p class=\"note\">{source} The baseline is docs/model.md's: a conventional actuator moving the \
          same table the same travel fills its working cavity to the supply pressure, \
          m = (p_M V_W(x_stop) - p_B V_W(0)) / (R T_B). Savings = 1 - (supply + precharge) / baseline.</p>"
     );

@@ -577,7 +577,7 @@ static KEYS: &[Key] = &[
         plant(
             Dim::Time,
             POS,
-            "the longest simulated time of one stroke must be positive; the default is 10 s",
+            "the longest simulated time of one stroke must be positive; the default is 1000 s",
         ),
         Fill::Value(1000.0),
         at!(p => p.solver.max_time_s),
