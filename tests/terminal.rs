@@ -313,3 +313,26 @@ fn a_failed_run_exits_1_and_writes_nothing() {
     assert!(!path.exists(), "a failed run wrote {}", path.display());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
+
+/// A misspelt `--fit` key names the key it probably is, and lists the keys by table instead
+/// of fifty on one line.
+#[test]
+fn a_misspelt_fit_key_gets_a_did_you_mean() {
+    let err = bad(
+        &[
+            "calibrate",
+            REFERENCE,
+            "--data",
+            "data/table2-calibration.csv",
+            "--fit",
+            "machine.dry_fricton",
+        ],
+        &[
+            "machine.dry_fricton",
+            "did you mean machine.dry_friction?",
+            "machine: mass, dry_friction,",
+            "; recovery: volume,",
+        ],
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
