@@ -130,6 +130,30 @@ pub struct Heat {
     pub wall_temperature_k: f64,
 }
 
+/// `[cycle]`: the return stroke on the recovered air and the two dwells (docs/model.md
+/// "The cycle").
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Cycle {
+    /// Dwell at the stop before the main valve reverses, s (default 0).
+    pub dwell_stop_s: f64,
+    /// Dwell at home before the next forward stroke, s (default 0.5).
+    pub dwell_home_s: f64,
+    /// x_R, the return switch, machine coordinates like `recovery.switch_at_m`, m (default:
+    /// the home position `machine.coordinate_offset_m`, so the recovered air drives the table
+    /// all the way home). Line 3 closes there and A keeps the next cycle's precharge.
+    pub return_switch_at_m: f64,
+}
+
+impl Default for Cycle {
+    fn default() -> Self {
+        Cycle {
+            dwell_stop_s: 0.0,
+            dwell_home_s: 0.5,
+            return_switch_at_m: 0.0,
+        }
+    }
+}
+
 /// `[solver]`: integrator settings.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Solver {
@@ -177,6 +201,10 @@ pub struct Limits {
     pub stroke_time_s: Option<f64>,
     /// The table must hold at the stop (no rebound).
     pub must_hold: bool,
+    /// Longest allowed cycle time (forward, dwells, return), s.
+    pub cycle_time_s: Option<f64>,
+    /// Highest allowed speed of the table when the return reaches home (the end cap), m/s.
+    pub return_impact_velocity_m_s: Option<f64>,
 }
 
 /// `[design]`: the inverse problem's target and search box.
@@ -190,6 +218,9 @@ pub struct Design {
     pub volume_m3: Bounds,
     /// Switching coordinate bounds (machine coordinates), m.
     pub switch_at_m: Bounds,
+    /// Return switch x_R bounds (machine coordinates), m: when given, the optimiser chooses
+    /// x_R as well; otherwise `cycle.return_switch_at_m` is kept.
+    pub return_switch_at_m: Option<Bounds>,
     pub limits: Limits,
 }
 
@@ -226,6 +257,7 @@ pub struct Params {
     pub gas: Gas,
     pub heat: Option<Heat>,
     pub solver: Solver,
+    pub cycle: Cycle,
     pub design: Option<Design>,
     pub economics: Option<Economics>,
     pub calibration: Option<Calibration>,

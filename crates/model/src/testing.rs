@@ -55,6 +55,7 @@ pub fn reference_params() -> Params {
         gas: Gas::default(),
         heat: None,
         solver: Solver::default(),
+        cycle: Cycle::default(),
         design: None,
         economics: None,
         calibration: None,

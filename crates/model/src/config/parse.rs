@@ -620,6 +620,7 @@ fn blank_params() -> Params {
         gas: Gas::default(),
         heat: None,
         solver: Solver::default(),
+        cycle: Cycle::default(),
         design: None,
         economics: None,
         calibration: None,
@@ -644,6 +645,7 @@ fn blank_design() -> Design {
         precharge_pa: b,
         volume_m3: b,
         switch_at_m: b,
+        return_switch_at_m: None,
         limits: Limits::default(),
     }
 }

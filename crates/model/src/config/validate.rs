@@ -110,6 +110,7 @@ impl Params {
             gas: self.gas,
             heat: self.heat.clone(),
             solver: self.solver.clone(),
+            cycle: self.cycle.clone(),
             design: None,
             economics: None,
             calibration: None,
