@@ -620,7 +620,7 @@ fn blank_params() -> Params {
         gas: Gas::default(),
         heat: None,
         solver: Solver::default(),
-        cycle: Cycle::default(),
+        cycle: crate::params::Cycle::default(),
         design: None,
         economics: None,
         calibration: None,
