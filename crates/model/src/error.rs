@@ -28,4 +28,9 @@ pub enum ModelError {
          the dry friction is close to the driving force; lower machine.dry_friction or raise supply.pressure"
     )]
     StickSlip { segments: usize, t_s: f64, x_m: f64 },
+    #[error(
+        "no periodic steady state within {cycles} cycles: the last cycle still changed the carried \
+         state by {residual:.3e} (relative; 1e-8 needed); check cycle.dwell_home and the friction"
+    )]
+    NoSteadyState { cycles: usize, residual: f64 },
 }

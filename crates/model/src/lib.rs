@@ -6,6 +6,7 @@
 
 pub mod cancel;
 pub mod config;
+pub mod cycle;
 pub mod error;
 pub mod ode;
 pub mod orifice;

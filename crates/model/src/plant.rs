@@ -40,8 +40,8 @@ pub const ME: usize = 5;
 /// Additional volume pressure and mass.
 pub const PA: usize = 6;
 pub const MA: usize = 7;
-/// Quadratures: mass through line 1 (S -> W), friction work, enthalpy in through line 1,
-/// enthalpy out through line 2, heat into the chambers, mass out through line 2 (E -> B).
+/// Quadratures: mass drawn from the supply S, friction work, enthalpy in from S, enthalpy out
+/// to the atmosphere B, heat into the chambers, mass out to B (over whichever lines lead there).
 pub const MSUP: usize = 8;
 pub const WFR: usize = 9;
 pub const H1: usize = 10;
@@ -59,13 +59,55 @@ fn unit(i: usize) -> Grad {
     g
 }
 
-/// Which lines are open.
+/// Which lines are open, and to what (docs/model.md "The stroke, as events", "The cycle").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
-    /// Lines 1 (S -> W) and 2 (E -> B) open, line 3 closed.
+    /// Lines 1 (S -> W) and 2 (E -> B) open, line 3 closed: the forward drive.
     Drive,
-    /// Lines 1 and 2 closed, line 3 (E <-> A) open: the brake.
+    /// Lines 1 and 2 closed, line 3 (E <-> A) open: the brake (and the dwell at the stop).
     Brake,
+    /// R1, the recovered drive: line 1 W <-> B, line 3 E <-> A, line 2 closed.
+    Recovered,
+    /// R2, the supplied drive (and the dwell at home): line 1 W <-> B, line 2 S <-> E,
+    /// line 3 closed.
+    Supplied,
+}
+
+/// A reservoir at the far end of a line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Port {
+    /// The supply S at (p_M, T_M).
+    Supply,
+    /// The atmosphere B at (p_B, T_B).
+    Ambient,
+}
+
+impl Phase {
+    /// Where line 1 (from W) leads, if open.
+    #[inline]
+    pub fn line1(self) -> Option<Port> {
+        match self {
+            Phase::Drive => Some(Port::Supply),
+            Phase::Brake => None,
+            Phase::Recovered | Phase::Supplied => Some(Port::Ambient),
+        }
+    }
+
+    /// Where line 2 (from E) leads, if open.
+    #[inline]
+    pub fn line2(self) -> Option<Port> {
+        match self {
+            Phase::Drive => Some(Port::Ambient),
+            Phase::Supplied => Some(Port::Supply),
+            Phase::Brake | Phase::Recovered => None,
+        }
+    }
+
+    /// Whether line 3 (E <-> A) is open.
+    #[inline]
+    pub fn line3(self) -> bool {
+        matches!(self, Phase::Brake | Phase::Recovered)
+    }
 }
 
 /// The friction mode.
@@ -109,6 +151,8 @@ pub enum EventKind {
     EndOfStroke,
     /// x returns to the start while sliding back.
     StartReached,
+    /// x falls to the return switch x_R while sliding back (piston coordinate, m).
+    ReturnAt(f64),
     /// Net pressure force exceeds static friction forward.
     BreakawayForward,
     /// Net pressure force exceeds static friction backward.
@@ -263,6 +307,15 @@ impl<const N: usize> Plant<N> {
         1e-9 * self.supply_pressure_pa * self.piston_area_m2
     }
 
+    /// Pressure and temperature of a reservoir, Pa and K.
+    #[inline]
+    pub fn port(&self, port: Port) -> (f64, f64) {
+        match port {
+            Port::Supply => (self.supply_pressure_pa, self.supply_temperature_k),
+            Port::Ambient => (self.ambient_pressure_pa, self.ambient_temperature_k),
+        }
+    }
+
     /// Working cavity volume V_W(x), m^3.
     #[inline]
     pub fn vol_w(&self, x: f64) -> f64 {
@@ -302,9 +355,9 @@ impl<const N: usize> Plant<N> {
         z
     }
 
-    /// Net pressure force on the piston (positive forward), N, and its gradient.
+    /// Net pressure force on the piston (positive forward), N.
     #[inline]
-    fn net_force(&self, p_w: f64, p_e: f64) -> f64 {
+    pub fn net_force(&self, p_w: f64, p_e: f64) -> f64 {
         p_w * self.piston_area_m2
             - p_e * self.rod_side_area_m2
             - self.ambient_pressure_pa * (self.piston_area_m2 - self.rod_side_area_m2)
@@ -423,47 +476,47 @@ impl<const N: usize> Mode<'_, N> {
             g_ta[MA] = -ta / ma;
         }
 
-        let brake = self.phase == Phase::Brake;
-        let eq8 = brake && self.eq8.is_some();
+        let eq8 = self.phase == Phase::Brake && self.eq8.is_some();
 
-        // Line flows G (positive in the line's named direction) and upstream temperatures.
+        // Line flows G (line 1 into W, line 2 out of E, line 3 from E to A) and upstream
+        // temperatures.
         let zero = (Flow::default(), 0.0, Grad::zeros(), Grad::zeros());
         // (flow, upstream temperature, grad G, grad T_up)
-        let (g1, tup1, gg1, gtup1) = if brake {
-            zero
-        } else {
-            let f = pl
-                .line1
-                .flow(pl.supply_pressure_pa, pl.supply_temperature_k, pw, tw);
-            let gg = if jac {
-                f.dg_dp2 * unit(PW) + f.dg_dt2 * g_tw
-            } else {
-                Grad::zeros()
-            };
-            if f.g >= 0.0 {
-                (f, pl.supply_temperature_k, gg, Grad::zeros())
-            } else {
-                (f, tw, gg, g_tw)
+        let (g1, tup1, gg1, gtup1) = match self.phase.line1() {
+            None => zero,
+            Some(port) => {
+                let (p_o, t_o) = pl.port(port);
+                let f = pl.line1.flow(p_o, t_o, pw, tw);
+                let gg = if jac {
+                    f.dg_dp2 * unit(PW) + f.dg_dt2 * g_tw
+                } else {
+                    Grad::zeros()
+                };
+                if f.g >= 0.0 {
+                    (f, t_o, gg, Grad::zeros())
+                } else {
+                    (f, tw, gg, g_tw)
+                }
             }
         };
-        let (g2, tup2, gg2, gtup2) = if brake {
-            zero
-        } else {
-            let f = pl
-                .line2
-                .flow(pe, te, pl.ambient_pressure_pa, pl.ambient_temperature_k);
-            let gg = if jac {
-                f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te
-            } else {
-                Grad::zeros()
-            };
-            if f.g >= 0.0 {
-                (f, te, gg, g_te)
-            } else {
-                (f, pl.ambient_temperature_k, gg, Grad::zeros())
+        let (g2, tup2, gg2, gtup2) = match self.phase.line2() {
+            None => zero,
+            Some(port) => {
+                let (p_o, t_o) = pl.port(port);
+                let f = pl.line2.flow(pe, te, p_o, t_o);
+                let gg = if jac {
+                    f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te
+                } else {
+                    Grad::zeros()
+                };
+                if f.g >= 0.0 {
+                    (f, te, gg, g_te)
+                } else {
+                    (f, t_o, gg, Grad::zeros())
+                }
             }
         };
-        let (g3, tup3, gg3, gtup3) = if !brake || eq8 {
+        let (g3, tup3, gg3, gtup3) = if !self.phase.line3() || eq8 {
             zero
         } else {
             let f = pl.line3.flow(pe, te, pa, ta);
@@ -558,12 +611,13 @@ impl<const N: usize> Mode<'_, N> {
         // Quadratures.
         if quad {
             let fric = fric_sign * pl.dry_friction_n + pl.viscous_friction_n_s_per_m * v_eff;
-            dz[MSUP] = g1;
+            let [a1s, a1b, a2s, a2b] = port_signs(self.phase);
+            dz[MSUP] = a1s * g1 + a2s * g2;
             dz[WFR] = fric * v_eff;
-            dz[H1] = pl.cp_j_kg_k * e1;
-            dz[H2] = pl.cp_j_kg_k * e2;
+            dz[H1] = pl.cp_j_kg_k * (a1s * e1 + a2s * e2);
+            dz[H2] = pl.cp_j_kg_k * (a1b * e1 + a2b * e2);
             dz[QH] = qw + qe + qa;
-            dz[M2] = g2;
+            dz[M2] = a1b * g1 + a2b * g2;
         }
 
         if let Some(j) = jac_out {
@@ -615,11 +669,13 @@ impl<const N: usize> Mode<'_, N> {
                 }
             }
             if quad {
-                set_row(j, MSUP, &gg1);
-                set_row(j, H1, &(pl.cp_j_kg_k * ge1));
-                set_row(j, H2, &(pl.cp_j_kg_k * ge2));
+                let [a1s, a1b, a2s, a2b] = port_signs(self.phase);
+                let cp = pl.cp_j_kg_k;
+                set_row(j, MSUP, &(a1s * gg1 + a2s * gg2));
+                set_row(j, H1, &(cp * (a1s * ge1 + a2s * ge2)));
+                set_row(j, H2, &(cp * (a1b * ge1 + a2b * ge2)));
                 set_row(j, QH, &(gqw + gqe + gqa));
-                set_row(j, M2, &gg2);
+                set_row(j, M2, &(a1b * gg1 + a2b * gg2));
             }
         }
         dz
@@ -636,6 +692,7 @@ impl<const N: usize> Mode<'_, N> {
             EventKind::Creep(v_rest) => v_rest - z[V],
             EventKind::EndOfStroke => (z[X] - pl.stroke_m) / pl.stroke_m,
             EventKind::StartReached => -z[X] / pl.stroke_m,
+            EventKind::ReturnAt(xr) => (xr - z[X]) / pl.stroke_m,
             EventKind::BreakawayForward | EventKind::BreakawayBackward => {
                 let (pe, _) = self.exhaust_pressure(z);
                 let f = pl.net_force(z[PW], pe);
@@ -649,6 +706,21 @@ impl<const N: usize> Mode<'_, N> {
             }
         }
     }
+}
+
+/// Signs that turn the line flows (line 1 into W, line 2 out of E) into the bookkeeping's
+/// supply inflow and atmosphere outflow: `[line 1 from S, line 1 to B, line 2 from S, line 2
+/// to B]`, 0 where the line does not lead there.
+#[inline]
+fn port_signs(phase: Phase) -> [f64; 4] {
+    let is = |p: Option<Port>, want: Port| if p == Some(want) { 1.0 } else { 0.0 };
+    let (l1, l2) = (phase.line1(), phase.line2());
+    [
+        is(l1, Port::Supply),
+        -is(l1, Port::Ambient),
+        -is(l2, Port::Supply),
+        is(l2, Port::Ambient),
+    ]
 }
 
 impl<const N: usize> System<N> for Mode<'_, N> {
@@ -731,7 +803,12 @@ mod tests {
         let (full, core) = (Plant::<FULL>::new(&p), Plant::<CORE>::new(&p));
         let z = sample_state(&full, &p);
         let zc = State::<CORE>::from_fn(|i, _| z[i]);
-        for phase in [Phase::Drive, Phase::Brake] {
+        for phase in [
+            Phase::Drive,
+            Phase::Brake,
+            Phase::Recovered,
+            Phase::Supplied,
+        ] {
             for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
                 let (mf, mc) = (
                     Mode {
@@ -782,7 +859,12 @@ mod tests {
                 p_a_sp: 3e5,
                 t_a_sp: 293.0,
             };
-            for phase in [Phase::Drive, Phase::Brake] {
+            for phase in [
+                Phase::Drive,
+                Phase::Brake,
+                Phase::Recovered,
+                Phase::Supplied,
+            ] {
                 for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
                     for e8 in [None, Some(eq8)] {
                         let m = Mode {

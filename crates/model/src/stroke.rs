@@ -4,6 +4,7 @@
 
 use serde::Serialize;
 
+use crate::cycle::Leg;
 use crate::error::ModelError;
 use crate::ode::{Method, OdeError, Problem, Segment, Settings, Solver, Stats, MAX_EVENTS};
 use crate::orifice::anr_density;
@@ -149,20 +150,25 @@ const STIFF_STEPS: usize = 3000;
 /// does cross, this fires about 1e-7 s earlier, moving x_stop by ~v^2 / 2a, some 1e-13 m.
 const CREEP_SPEED_M_S: f64 = 1e-6;
 
+/// The forward stroke's peaks (drive and brake; a cycle's return legs do not count: they fill
+/// E to at most the supply pressure, and their acceleration is the return's, not a braking).
 #[derive(Clone, Copy, Default)]
-struct Peaks {
-    v_max: f64,
-    p_w: f64,
-    p_e: f64,
-    decel: f64,
+pub(crate) struct Peaks {
+    pub(crate) v_max: f64,
+    pub(crate) p_w: f64,
+    pub(crate) p_e: f64,
+    pub(crate) decel: f64,
 }
 
 impl Peaks {
     fn update(&mut self, d: &Derived, phase: Phase) {
+        if !matches!(phase, Phase::Drive | Phase::Brake) {
+            return;
+        }
         self.v_max = self.v_max.max(d.v_m_s);
         self.p_w = self.p_w.max(d.p_w_pa);
         self.p_e = self.p_e.max(d.p_e_pa);
-        if phase == Phase::Brake {
+        if phase.line3() {
             self.p_e = self.p_e.max(d.p_a_pa);
         }
         self.decel = self.decel.max(-d.a_m_s2);
@@ -180,90 +186,113 @@ pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError
 
 /// `simulate` with the plant of `N` states: mode after mode until an outcome.
 fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
-    if crate::cancel::requested() {
-        return Err(ModelError::Cancelled);
-    }
-    // Params built in code (not read from a config) get the same checks: a zero dead volume
-    // or a NaN would otherwise become a numerical fault deep in the integrator. The full
-    // validation allocates, so it runs only when this cheap screen fails.
-    if !sizes_are_sane(params) {
-        params.validate()?;
-    }
+    screen(params)?;
     let plant = Plant::<N>::new(params);
-    let mut run = Run::start(params, opts, &plant)?;
-    while run.outcome.is_none() {
-        run.next_mode()?;
-    }
+    let mut run = Run::start(params, opts, &plant, plant.initial_state(params))?;
+    run.forward()?;
     Ok(run.finish())
 }
 
+/// How a sample's `supply_air_kg` follows from the state: the supply air drawn so far is what
+/// the one chamber open to the supply gained since that line opened, plus what came before.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum SupplyBasis {
+    /// Earlier air plus what W gained since it held this mass, kg (the forward drive).
+    Work { before_kg: f64, m_w0_kg: f64 },
+    /// Earlier air plus what E gained since it held this mass, kg (the supplied return).
+    Exhaust { before_kg: f64, m_e0_kg: f64 },
+}
+
+impl SupplyBasis {
+    #[inline]
+    fn air<const N: usize>(&self, z: &State<N>) -> f64 {
+        match *self {
+            SupplyBasis::Work { before_kg, m_w0_kg } => before_kg + z[MW] - m_w0_kg,
+            SupplyBasis::Exhaust { before_kg, m_e0_kg } => before_kg + z[ME] - m_e0_kg,
+        }
+    }
+}
+
 /// The peaks and the trajectory, updated at every accepted step and event.
-struct Log<'a, const N: usize> {
+pub(crate) struct Log<'a, const N: usize> {
     plant: &'a Plant<N>,
     /// Whether to keep the samples (`SimOptions::trajectory`).
     keep: bool,
     offset: f64,
-    /// Mass in W at the start, kg: the supply air drawn is what W gained (line 1 only).
-    mw0: f64,
-    peaks: Peaks,
-    samples: Vec<Sample>,
+    pub(crate) supply: SupplyBasis,
+    pub(crate) peaks: Peaks,
+    pub(crate) samples: Vec<Sample>,
+    /// The cycle's leg now (`None`: a forward stroke, drive or brake by the phase).
+    pub(crate) leg: Option<Leg>,
+    /// The leg of each sample (kept with the samples).
+    pub(crate) legs: Vec<Leg>,
 }
 
 impl<const N: usize> Log<'_, N> {
     /// Note the (scaled) state `y` at `t` in `mode`.
     #[inline]
-    fn record(&mut self, mode: &Mode<N>, t: f64, y: &State<N>) {
+    pub(crate) fn record(&mut self, mode: &Mode<N>, t: f64, y: &State<N>) {
         let z = self.plant.unscale(y);
         let d = mode.derived(&z);
         self.peaks.update(&d, mode.phase);
         if self.keep {
-            self.samples
-                .push(sample(&d, t, z[MW] - self.mw0, self.offset));
+            let air = self.supply.air(&z);
+            self.samples.push(sample(&d, t, air, self.offset));
+            self.legs.push(self.leg.unwrap_or(match mode.phase {
+                Phase::Drive => Leg::Drive,
+                _ => Leg::Brake,
+            }));
         }
     }
 }
 
-/// One stroke between its events: the mode it is in and what it has seen so far.
-struct Run<'a, const N: usize> {
-    params: &'a Params,
+/// One stroke between its events: the mode it is in and what it has seen so far. A cycle
+/// (`cycle.rs`) goes on with the same value after the stroke.
+pub(crate) struct Run<'a, const N: usize> {
+    pub(crate) params: &'a Params,
     opts: &'a SimOptions,
-    plant: &'a Plant<N>,
+    pub(crate) plant: &'a Plant<N>,
     settings: Settings,
-    z0: State<N>,
-    offset: f64,
+    pub(crate) z0: State<N>,
+    pub(crate) offset: f64,
     /// Valve delay t_d, s.
     delay: f64,
-    stats: Stats,
-    log: Log<'a, N>,
-    t: f64,
+    pub(crate) stats: Stats,
+    pub(crate) log: Log<'a, N>,
+    pub(crate) t: f64,
     /// The scaled state at `t`.
-    y: State<N>,
+    pub(crate) y: State<N>,
+    /// End of the time span the next segment may integrate to, s.
+    pub(crate) t_end: f64,
     /// First step of the next segment (`None`: the integrator picks one).
-    h: Option<f64>,
-    phase: Phase,
-    eq8: Option<Eq8>,
-    t_switch: Option<f64>,
+    pub(crate) h: Option<f64>,
+    pub(crate) phase: Phase,
+    pub(crate) eq8: Option<Eq8>,
+    pub(crate) t_switch: Option<f64>,
     /// The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
     pending: Option<EventKind>,
-    motion: Motion,
-    segments: usize,
+    pub(crate) motion: Motion,
+    pub(crate) segments: usize,
     /// Whether DOPRI5 found the current mode stiff (Auto then runs it with Rodas4).
     stiff: bool,
-    outcome: Option<Outcome>,
-    impact: Option<f64>,
+    pub(crate) outcome: Option<Outcome>,
+    pub(crate) impact: Option<f64>,
+    /// Kinetic energy the end caps took when they stopped the table, J (the energy balance).
+    pub(crate) impact_energy_j: f64,
 }
 
 impl<'a, const N: usize> Run<'a, N> {
-    /// docs/model.md "The stroke, as events", step 1 (Start): the initial state, stuck in phase
-    /// drive; `no_motion` at once if the full supply force cannot beat static friction.
-    fn start(
+    /// docs/model.md "The stroke, as events", step 1 (Start): the physical state `z0` (the
+    /// configured one, or what the previous cycle left), stuck in phase drive; `no_motion` at
+    /// once if the full supply force cannot beat static friction.
+    pub(crate) fn start(
         params: &'a Params,
         opts: &'a SimOptions,
         plant: &'a Plant<N>,
+        z0: State<N>,
     ) -> Result<Self, ModelError> {
         let s = &params.solver;
         let settings = Settings::new(s.rtol, s.atol, s.max_steps, s.max_time_s)?;
-        let z0 = plant.initial_state(params);
         let offset = params.machine.coordinate_offset_m;
         let delay = params.recovery.valve_delay_s;
         let motion = rest_motion(plant, z0[PW], z0[PE], z0[X]);
@@ -275,13 +304,19 @@ impl<'a, const N: usize> Run<'a, N> {
         let stuck = motion == Motion::Stick && max_force <= plant.dry_friction_n;
         let keep = opts.trajectory;
         let (peaks, samples) = (Peaks::default(), Vec::new());
+        let supply = SupplyBasis::Work {
+            before_kg: 0.0,
+            m_w0_kg: z0[MW],
+        };
         let log = Log {
             plant,
             keep,
             offset,
-            mw0: z0[MW],
+            supply,
             peaks,
             samples,
+            leg: None,
+            legs: Vec::new(),
         };
         Ok(Run {
             params,
@@ -295,6 +330,7 @@ impl<'a, const N: usize> Run<'a, N> {
             log,
             t: 0.0,
             y: plant.rescale(&z0),
+            t_end: s.max_time_s,
             h: None,
             phase: Phase::Drive,
             eq8: None,
@@ -305,11 +341,20 @@ impl<'a, const N: usize> Run<'a, N> {
             stiff: false,
             outcome: stuck.then_some(Outcome::NoMotion),
             impact: None,
+            impact_energy_j: 0.0,
         })
     }
 
+    /// The forward stroke: mode after mode until an outcome.
+    pub(crate) fn forward(&mut self) -> Result<(), ModelError> {
+        while self.outcome.is_none() {
+            self.next_mode()?;
+        }
+        Ok(())
+    }
+
     /// The current mode, watching `events`.
-    fn mode(&self, events: [Option<EventKind>; MAX_EVENTS]) -> Mode<'a, N> {
+    pub(crate) fn mode(&self, events: [Option<EventKind>; MAX_EVENTS]) -> Mode<'a, N> {
         let (plant, phase, motion, eq8) = (self.plant, self.phase, self.motion, self.eq8);
         Mode {
             plant,
@@ -331,30 +376,39 @@ impl<'a, const N: usize> Run<'a, N> {
             self.outcome = Some(Outcome::Stopped);
             return Ok(());
         }
-        self.count_segment()?;
         let at_start = self.plant.unscale(&self.y)[X] <= 0.0;
         let mode = self.mode(mode_events(self.phase, self.motion, self.pending, at_start));
-        if self.segments == 1 {
-            self.log.record(&mode, self.t, &self.y);
-        }
-        let seg = self.integrate(&mode)?;
-        (self.t, self.y, self.h) = (seg.t, seg.y, Some(seg.h_next));
-        if seg.stiff {
+        let Some(kind) = self.advance(&mode)? else {
+            return Err(self.timeout());
+        };
+        self.on_event(kind, &mode);
+        Ok(())
+    }
+
+    /// Integrate `mode` to its first event (`Some`) or to `t_end` (`None`), going on with
+    /// Rodas4 where DOPRI5 finds the mode stiff.
+    pub(crate) fn advance(&mut self, mode: &Mode<'a, N>) -> Result<Option<EventKind>, ModelError> {
+        loop {
+            self.count_segment()?;
+            if self.segments == 1 {
+                self.log.record(mode, self.t, &self.y);
+            }
+            let seg = self.integrate(mode)?;
+            (self.t, self.y, self.h) = (seg.t, seg.y, Some(seg.h_next));
+            if !seg.stiff {
+                self.stiff = false;
+                return self.fired(&seg, &mode.events);
+            }
             tracing::trace!(t = self.t, "stiff: going on with Rodas4");
             self.stiff = true;
             // DOPRI5's last step was held by its stability limit, not by accuracy: Rodas4
             // picks its own first step (Hairer's heuristic, one evaluation of f).
             self.h = None;
-            return Ok(());
         }
-        self.stiff = false;
-        let kind = self.fired(&seg, &mode.events)?;
-        self.on_event(kind, &mode);
-        Ok(())
     }
 
     /// Step 4 (failures): more than `MAX_SEGMENTS` modes is a stick-slip loop.
-    fn count_segment(&mut self) -> Result<(), ModelError> {
+    pub(crate) fn count_segment(&mut self) -> Result<(), ModelError> {
         self.segments += 1;
         if self.segments > MAX_SEGMENTS {
             return Err(ModelError::StickSlip {
@@ -393,6 +447,7 @@ impl<'a, const N: usize> Run<'a, N> {
                 tracing::debug!(t = self.t, "stiff segment: switching from DOPRI5 to Rodas4");
                 self.log.peaks = peaks0;
                 self.log.samples.truncate(samples0);
+                self.log.legs.truncate(samples0);
                 Ok(self.solve(mode, Method::Rodas4, self.settings)?)
             }
             other => Ok(other?),
@@ -406,7 +461,7 @@ impl<'a, const N: usize> Run<'a, N> {
         method: Method,
         settings: Settings,
     ) -> Result<Segment<N>, OdeError> {
-        let problem = Problem::new(mode, self.t, self.y, self.params.solver.max_time_s)?;
+        let problem = Problem::new(mode, self.t, self.y, self.t_end)?;
         let problem = match self.h {
             Some(h) => problem.with_h0(h)?,
             None => problem,
@@ -417,28 +472,32 @@ impl<'a, const N: usize> Run<'a, N> {
             .solve(&problem, &mut self.stats, |t, y| log.record(mode, t, y))
     }
 
-    /// The event that ended `seg`; step 4 (failures): none is a time-out.
+    /// The event that ended `seg` (none: it reached `t_end`).
     fn fired(
         &self,
         seg: &Segment<N>,
         events: &[Option<EventKind>; MAX_EVENTS],
-    ) -> Result<EventKind, ModelError> {
+    ) -> Result<Option<EventKind>, ModelError> {
         let Some(i) = seg.event else {
-            return Err(ModelError::Timeout {
-                max_time_s: self.params.solver.max_time_s,
-                x_m: self.offset + self.plant.unscale(&self.y)[X],
-                v_m_s: self.plant.unscale(&self.y)[V],
-            });
+            return Ok(None);
         };
-        events
-            .get(i)
-            .copied()
-            .flatten()
+        let kind = events.get(i).copied().flatten();
+        kind.map(Some)
             .ok_or(ModelError::Ode(OdeError::InvalidSetting {
                 name: "event index",
                 value: i as f64,
                 requirement: "an event in use (internal error: please report)",
             }))
+    }
+
+    /// Step 4 (failures): a stroke still moving at `solver.max_time`.
+    fn timeout(&self) -> ModelError {
+        let z = self.plant.unscale(&self.y);
+        ModelError::Timeout {
+            max_time_s: self.params.solver.max_time_s,
+            x_m: self.offset + z[X],
+            v_m_s: z[V],
+        }
     }
 
     /// Act on the event `kind` that ended `mode`, and log the state in the mode that follows.
@@ -454,6 +513,8 @@ impl<'a, const N: usize> Run<'a, N> {
             }
             EventKind::EndOfStroke => self.end_of_stroke(),
             EventKind::StartReached => self.start_reached(),
+            // Not watched in a stroke (a cycle's return leg only).
+            EventKind::ReturnAt(_) => {}
             // Step 1 (Start), and after a stop in the drive: breakaway.
             EventKind::BreakawayForward => self.motion = Motion::Forward,
             EventKind::BreakawayBackward => self.motion = Motion::Backward,
@@ -485,14 +546,19 @@ impl<'a, const N: usize> Run<'a, N> {
     /// Step 3 (Stop): v = 0. In the brake that ends the stroke; in the drive the table is
     /// re-examined: it sticks, or slides on either way.
     fn stop(&mut self, mode: &Mode<'a, N>) {
-        self.y[V] = 0.0;
-        let z = self.plant.unscale(&self.y);
-        let (pe, _) = exhaust_of(mode, &z);
-        self.motion = rest_motion(self.plant, z[PW], pe, z[X]);
+        self.rest(mode);
         if self.phase == Phase::Brake {
             self.motion = Motion::Stick;
             self.outcome = Some(Outcome::Stopped);
         }
+    }
+
+    /// v = 0, and the friction mode the forces then give.
+    pub(crate) fn rest(&mut self, mode: &Mode<'a, N>) {
+        self.y[V] = 0.0;
+        let z = self.plant.unscale(&self.y);
+        let (pe, _) = exhaust_of(mode, &z);
+        self.motion = rest_motion(self.plant, z[PW], pe, z[X]);
     }
 
     /// Step 4 (`end_of_stroke`): x reaches the stroke end while still moving.
@@ -502,7 +568,9 @@ impl<'a, const N: usize> Run<'a, N> {
     }
 
     /// Step 3 (Stop), sliding back: the end cap at the start holds the piston.
-    fn start_reached(&mut self) {
+    pub(crate) fn start_reached(&mut self) {
+        let v = self.plant.unscale(&self.y)[V];
+        self.impact_energy_j += 0.5 * self.plant.mass_kg * v * v;
         self.y[X] = 0.0;
         self.y[V] = 0.0;
         self.motion = Motion::Stick;
@@ -550,7 +618,15 @@ impl<'a, const N: usize> Run<'a, N> {
             x_end_m: z[X],
             t_end_s: t,
             segments: self.segments,
-            balances: (N == FULL).then(|| balances(plant, &self.z0, &z, self.eq8.is_some())),
+            balances: (N == FULL).then(|| {
+                balances(
+                    plant,
+                    &self.z0,
+                    &z,
+                    self.eq8.is_some(),
+                    self.impact_energy_j,
+                )
+            }),
         };
         let trajectory = self.log.samples;
         Stroke {
@@ -595,7 +671,14 @@ fn baseline_air<const N: usize>(plant: &Plant<N>, x: f64) -> f64 {
 
 /// Balances (docs/model.md "Chambers"; energy per the first law over W + E + A) from `z0` to `z`,
 /// from the quadratures, which only the full plant carries; no energy balance under eq 8.
-fn balances<const N: usize>(plant: &Plant<N>, z0: &State<N>, z: &State<N>, eq8: bool) -> Balances {
+/// `impact_j`: the kinetic energy the end caps took on the way.
+pub(crate) fn balances<const N: usize>(
+    plant: &Plant<N>,
+    z0: &State<N>,
+    z: &State<N>,
+    eq8: bool,
+    impact_j: f64,
+) -> Balances {
     let ke = |z: &State<N>| 0.5 * plant.mass_kg * z[V] * z[V];
     let gas_mass = z[MW] + z[ME] + z[MA];
     let mass_residual = gas_mass - (z0[MW] + z0[ME] + z0[MA]) - (z[MSUP] - z[M2]);
@@ -610,7 +693,7 @@ fn balances<const N: usize>(plant: &Plant<N>, z0: &State<N>, z: &State<N>, eq8: 
                 + plant.load_force_n)
                 * z[X]
             + z[QH];
-        de - boundary
+        de - boundary + impact_j
     };
     Balances {
         energy_residual_j: energy_residual,
@@ -620,9 +703,22 @@ fn balances<const N: usize>(plant: &Plant<N>, z0: &State<N>, z: &State<N>, eq8: 
     }
 }
 
-fn exhaust_of<const N: usize>(mode: &Mode<N>, z: &State<N>) -> (f64, f64) {
+pub(crate) fn exhaust_of<const N: usize>(mode: &Mode<N>, z: &State<N>) -> (f64, f64) {
     let d = mode.derived(z);
     (d.p_e_pa, d.p_a_pa)
+}
+
+/// Params built in code (not read from a config) get the same checks: a zero dead volume or a
+/// NaN would otherwise become a numerical fault deep in the integrator. The full validation
+/// allocates, so it runs only when a cheap screen fails.
+pub(crate) fn screen(params: &Params) -> Result<(), ModelError> {
+    if crate::cancel::requested() {
+        return Err(ModelError::Cancelled);
+    }
+    if !sizes_are_sane(params) {
+        params.validate()?;
+    }
+    Ok(())
 }
 
 /// The sizes that, zero or non-finite, would make a chamber vanish or the motion undefined.
@@ -651,11 +747,8 @@ fn sizes_are_sane(p: &Params) -> bool {
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
 /// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
-fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
-    let f = p_w * plant.piston_area_m2
-        - p_e * plant.rod_side_area_m2
-        - plant.ambient_pressure_pa * (plant.piston_area_m2 - plant.rod_side_area_m2)
-        - plant.load_force_n;
+pub(crate) fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
+    let f = plant.net_force(p_w, p_e);
     let hold = plant.dry_friction_n + plant.force_eps();
     if f > hold {
         Motion::Forward
@@ -682,8 +775,8 @@ fn switch_state<const N: usize>(plant: &Plant<N>, z: &State<N>) -> Option<Eq8> {
     })
 }
 
-/// The events a mode watches.
-fn mode_events(
+/// The events a mode watches (in a cycle's return legs, `phase` is not `Drive`: the motion's).
+pub(crate) fn mode_events(
     phase: Phase,
     motion: Motion,
     pending: Option<EventKind>,

@@ -1,6 +1,7 @@
 //! The plant against independent checks, balances, limits and wide machine ranges
 //! (`no_alloc` stays its own binary: it installs a counting global allocator).
 
+mod cycle;
 mod independent;
 mod physics;
 mod properties;
