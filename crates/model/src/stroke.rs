@@ -86,6 +86,9 @@ pub struct SimResult {
 /// One row of `--trajectory`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Sample {
+    /// The cycle's leg (a cycle's trajectory only; no column for a stroke).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase: Option<Leg>,
     pub t_s: f64,
     /// Machine coordinate.
     pub x_m: f64,
@@ -222,10 +225,10 @@ pub(crate) struct Log<'a, const N: usize> {
     pub(crate) supply: SupplyBasis,
     pub(crate) peaks: Peaks,
     pub(crate) samples: Vec<Sample>,
-    /// The cycle's leg now (`None`: a forward stroke, drive or brake by the phase).
+    /// Whether samples name their leg (a cycle's trajectory).
+    pub(crate) tag: bool,
+    /// The cycle's leg after the forward stroke (`None`: drive or brake, by the phase).
     pub(crate) leg: Option<Leg>,
-    /// The leg of each sample (kept with the samples).
-    pub(crate) legs: Vec<Leg>,
 }
 
 impl<const N: usize> Log<'_, N> {
@@ -237,11 +240,13 @@ impl<const N: usize> Log<'_, N> {
         self.peaks.update(&d, mode.phase);
         if self.keep {
             let air = self.supply.air(&z);
-            self.samples.push(sample(&d, t, air, self.offset));
-            self.legs.push(self.leg.unwrap_or(match mode.phase {
+            let leg = self.leg.unwrap_or(match mode.phase {
                 Phase::Drive => Leg::Drive,
                 _ => Leg::Brake,
-            }));
+            });
+            let mut s = sample(&d, t, air, self.offset);
+            s.phase = self.tag.then_some(leg);
+            self.samples.push(s);
         }
     }
 }
@@ -315,8 +320,8 @@ impl<'a, const N: usize> Run<'a, N> {
             supply,
             peaks,
             samples,
+            tag: false,
             leg: None,
-            legs: Vec::new(),
         };
         Ok(Run {
             params,
@@ -447,7 +452,6 @@ impl<'a, const N: usize> Run<'a, N> {
                 tracing::debug!(t = self.t, "stiff segment: switching from DOPRI5 to Rodas4");
                 self.log.peaks = peaks0;
                 self.log.samples.truncate(samples0);
-                self.log.legs.truncate(samples0);
                 Ok(self.solve(mode, Method::Rodas4, self.settings)?)
             }
             other => Ok(other?),
@@ -817,6 +821,7 @@ pub(crate) fn mode_events(
 
 fn sample(d: &Derived, t: f64, supply: f64, offset: f64) -> Sample {
     Sample {
+        phase: None,
         t_s: t,
         x_m: offset + d.x_m,
         v_m_s: d.v_m_s,

@@ -126,6 +126,7 @@ fn cut_at(mut traj: Vec<Sample>, x_stop: Option<f64>) -> (Vec<Sample>, Option<Sa
 fn lerp_sample(a: &Sample, b: &Sample, f: f64) -> Sample {
     let l = |x: f64, y: f64| x + (y - x) * f;
     Sample {
+        phase: a.phase,
         t_s: l(a.t_s, b.t_s),
         x_m: l(a.x_m, b.x_m),
         v_m_s: l(a.v_m_s, b.v_m_s),

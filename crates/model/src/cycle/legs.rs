@@ -11,8 +11,8 @@ use crate::stroke::{
 };
 
 use super::{
-    Carried, Cycle, CycleAir, CycleOutcome, CycleResult, CycleSample, Leg, ReturnSwitch,
-    SwitchReason, RETURN_CAP_S,
+    Carried, Cycle, CycleAir, CycleOutcome, CycleResult, Leg, ReturnSwitch, SwitchReason,
+    RETURN_CAP_S,
 };
 
 /// Simulate one cycle with the plant of `N` states.
@@ -23,7 +23,8 @@ pub(super) fn cycle<const N: usize>(
 ) -> Result<Cycle, ModelError> {
     screen(params)?;
     let plant = Plant::<N>::new(params);
-    let run = Run::start(params, opts, &plant, start.state::<N>())?;
+    let mut run = Run::start(params, opts, &plant, start.state::<N>())?;
+    run.log.tag = true;
     let mut legs = Legs {
         run,
         start: *start,
@@ -342,14 +343,7 @@ impl<'a, const N: usize> Legs<'a, N> {
             let eq8 = params.recovery.connection == crate::params::Connection::PaperEq8;
             balances(pl, &self.run.z0, &z, eq8, self.run.impact_energy_j)
         });
-        let trajectory = self
-            .run
-            .log
-            .legs
-            .iter()
-            .zip(self.run.log.samples.iter())
-            .map(|(&phase, &sample)| CycleSample { phase, sample })
-            .collect();
+        let trajectory = self.run.log.samples;
         Cycle {
             result,
             end,

@@ -49,7 +49,7 @@ pub enum SwitchReason {
 }
 
 /// The parts of a cycle, as the trajectory's `phase` column names them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Leg {
     Drive,
@@ -199,14 +199,6 @@ pub struct CycleResult {
     pub rhs_evaluations: usize,
 }
 
-/// One row of a cycle's trajectory: the stroke's sample and the leg it belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct CycleSample {
-    pub phase: Leg,
-    #[serde(flatten)]
-    pub sample: Sample,
-}
-
 /// A simulated cycle.
 #[derive(Clone, Debug)]
 pub struct Cycle {
@@ -215,8 +207,8 @@ pub struct Cycle {
     pub end: Carried,
     /// Balances over the cycle ([`SimOptions::balances`]; before the regulator's top-up).
     pub balances: Option<Balances>,
-    /// Empty unless [`SimOptions::trajectory`].
-    pub trajectory: Vec<CycleSample>,
+    /// Empty unless [`SimOptions::trajectory`]; every sample names its leg (`phase`).
+    pub trajectory: Vec<Sample>,
 }
 
 /// Simulate one cycle of `params` from `start`.
