@@ -128,6 +128,10 @@ pub struct Balances {
     pub mass_residual_kg: f64,
     /// Total gas mass at the end, kg.
     pub gas_mass_kg: f64,
+    /// Mass drawn from the supply, kg (the bookkeeping's integral of every flow from S).
+    pub supply_in_kg: f64,
+    /// Mass let out to the atmosphere, kg.
+    pub atmosphere_out_kg: f64,
 }
 
 /// A simulated stroke.
@@ -704,6 +708,8 @@ pub(crate) fn balances<const N: usize>(
         energy_in_j: z[H1],
         mass_residual_kg: mass_residual,
         gas_mass_kg: gas_mass,
+        supply_in_kg: z[MSUP],
+        atmosphere_out_kg: z[M2],
     }
 }
 
