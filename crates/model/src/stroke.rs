@@ -587,6 +587,33 @@ impl<'a, const N: usize> Run<'a, N> {
     /// The result (step 3: `holds`; step 4: `no_motion`) and the air drawn (docs/model.md "Air
     /// drawn").
     fn finish(mut self) -> Stroke {
+        let result = self.result();
+        let z = self.plant.unscale(&self.y);
+        let diagnostics = Diagnostics {
+            stats: self.stats,
+            x_end_m: z[X],
+            t_end_s: self.t,
+            segments: self.segments,
+            balances: (N == FULL).then(|| {
+                balances(
+                    self.plant,
+                    &self.z0,
+                    &z,
+                    self.eq8.is_some(),
+                    self.impact_energy_j,
+                )
+            }),
+        };
+        let trajectory = self.log.samples;
+        Stroke {
+            result,
+            diagnostics,
+            trajectory,
+        }
+    }
+
+    /// The stroke's result where it ended (also a cycle's forward stroke, before it goes on).
+    pub(crate) fn result(&mut self) -> SimResult {
         let outcome = self.outcome.unwrap_or(Outcome::NoMotion);
         let (plant, t, y) = (self.plant, self.t, self.y);
         let z = plant.unscale(&y);
@@ -602,7 +629,7 @@ impl<'a, const N: usize> Run<'a, N> {
         let drawn = supply_air_kg + precharge_air_kg;
         let baseline = stopped.then(|| baseline_air(plant, z[X]));
         let peaks = self.log.peaks;
-        let result = SimResult {
+        SimResult {
             outcome,
             holds,
             x_stop_m: stopped.then_some(self.offset + z[X]),
@@ -620,27 +647,6 @@ impl<'a, const N: usize> Run<'a, N> {
             savings: baseline.map(|b| 1.0 - drawn / b),
             steps: self.stats.steps,
             rhs_evaluations: self.stats.rhs_evals,
-        };
-        let diagnostics = Diagnostics {
-            stats: self.stats,
-            x_end_m: z[X],
-            t_end_s: t,
-            segments: self.segments,
-            balances: (N == FULL).then(|| {
-                balances(
-                    plant,
-                    &self.z0,
-                    &z,
-                    self.eq8.is_some(),
-                    self.impact_energy_j,
-                )
-            }),
-        };
-        let trajectory = self.log.samples;
-        Stroke {
-            result,
-            diagnostics,
-            trajectory,
         }
     }
 }

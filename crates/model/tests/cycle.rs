@@ -35,13 +35,10 @@ fn first_forward_stroke_is_the_stroke() {
         .unwrap()
         .result;
     assert_eq!(c.outcome, CycleOutcome::Stopped);
+    assert_eq!(c.forward, s);
     assert_eq!(c.x_stop_m, s.x_stop_m);
     assert_eq!(c.t_stop_s, s.t_stop_s);
-    assert_eq!(c.t_switch_s, s.t_switch_s);
-    assert_eq!(c.holds, s.holds);
     assert_eq!(c.air.forward_supply_kg, s.supply_air_kg);
-    assert_eq!(c.peak_pressure_exhaust_pa, s.peak_pressure_exhaust_pa);
-    assert_eq!(c.peak_deceleration_m_s2, s.peak_deceleration_m_s2);
     assert_eq!(c.precharge_pa, p.recovery.precharge_pa);
 }
 

@@ -7,7 +7,8 @@ use crate::orifice::anr_density;
 use crate::params::{Params, PrechargeSource};
 use crate::plant::*;
 use crate::stroke::{
-    balances, exhaust_of, mode_events, rest_motion, screen, Outcome, Run, SimOptions, SupplyBasis,
+    balances, exhaust_of, mode_events, rest_motion, screen, Outcome, Run, SimOptions, SimResult,
+    SupplyBasis,
 };
 
 use super::{
@@ -28,11 +29,9 @@ pub(super) fn cycle<const N: usize>(
     let mut legs = Legs {
         run,
         start: *start,
+        forward: None,
         forward_air: 0.0,
         x_stop: None,
-        t_stop: None,
-        holds: None,
-        t_switch: None,
         switch: None,
         home: None,
     };
@@ -44,13 +43,12 @@ pub(super) fn cycle<const N: usize>(
 struct Legs<'a, const N: usize> {
     run: Run<'a, N>,
     start: Carried,
+    /// The forward stroke's result.
+    forward: Option<SimResult>,
     /// Supply air of the forward stroke, kg.
     forward_air: f64,
-    /// Forward stop: piston displacement, m, and time, s.
+    /// Forward stop: piston displacement, m.
     x_stop: Option<f64>,
-    t_stop: Option<f64>,
-    holds: Option<bool>,
-    t_switch: Option<f64>,
     switch: Option<ReturnSwitch>,
     /// Home: time, s, and impact speed, m/s.
     home: Option<(f64, f64)>,
@@ -81,19 +79,17 @@ impl<'a, const N: usize> Legs<'a, N> {
     /// 1. The forward stroke; then the stop is re-examined: a net force beyond P0 rebounds.
     fn forward(&mut self) -> Result<Option<CycleOutcome>, ModelError> {
         self.run.forward()?;
-        match self.run.outcome {
-            Some(Outcome::Stopped) => {}
-            Some(Outcome::EndOfStroke) => return Ok(Some(CycleOutcome::EndOfStroke)),
-            _ => return Ok(Some(CycleOutcome::NoMotion)),
+        let forward = self.forward.insert(self.run.result());
+        self.forward_air = forward.supply_air_kg;
+        match forward.outcome {
+            Outcome::Stopped => {}
+            Outcome::EndOfStroke => return Ok(Some(CycleOutcome::EndOfStroke)),
+            Outcome::NoMotion => return Ok(Some(CycleOutcome::NoMotion)),
         }
         let z = self.z();
         let mode = self.run.mode([None; MAX_EVENTS]);
         let (p_e, _) = exhaust_of(&mode, &z);
-        let f = self.run.plant.net_force(z[PW], p_e);
-        self.holds = Some(f.abs() <= self.run.plant.dry_friction_n);
-        self.forward_air = z[MW] - self.start.m_w_kg;
-        (self.x_stop, self.t_stop) = (Some(z[X]), Some(self.run.t));
-        self.t_switch = self.run.t_switch;
+        self.x_stop = Some(z[X]);
         self.run.motion = rest_motion(self.run.plant, z[PW], p_e, z[X]);
         self.run.log.supply = SupplyBasis::Work {
             before_kg: self.forward_air,
@@ -287,7 +283,7 @@ impl<'a, const N: usize> Legs<'a, N> {
     }
 
     /// The result, the state handed on (A topped up by the regulator for the supply source).
-    fn finish(self, outcome: CycleOutcome) -> Cycle {
+    fn finish(mut self, outcome: CycleOutcome) -> Cycle {
         let params = self.params();
         let pl = self.run.plant;
         let z = self.z();
@@ -317,27 +313,27 @@ impl<'a, const N: usize> Legs<'a, N> {
             .filter(|_| stopped)
             .map(|x| super::baseline_with(pl, x));
         let peaks = self.run.log.peaks;
+        let forward = match self.forward.take() {
+            Some(f) => f,
+            None => self.run.result(),
+        };
         let result = CycleResult {
             outcome,
             precharge_pa: self.start.p_a_pa,
             precharge_temperature_k: self.start.precharge_temperature_k(params),
-            t_switch_s: self.t_switch,
-            x_stop_m: self.x_stop.map(|x| self.run.offset + x),
-            t_stop_s: self.t_stop,
-            holds: self.holds,
+            x_stop_m: forward.x_stop_m,
+            t_stop_s: forward.t_stop_s,
             return_switch: self.switch,
             home_time_s: self.home.map(|h| h.0),
             return_impact_velocity_m_s: self.home.map(|h| h.1),
             cycle_time_s: stopped.then_some(self.run.t),
-            v_max_m_s: peaks.v_max,
-            peak_pressure_work_pa: peaks.p_w,
             peak_pressure_exhaust_pa: peaks.p_e,
-            peak_deceleration_m_s2: peaks.decel,
             air,
             baseline_cycle_kg: baseline,
             savings: baseline.map(|b| 1.0 - total / b),
             steps: self.run.stats.steps,
             rhs_evaluations: self.run.stats.rhs_evals,
+            forward,
         };
         let balances = (N == FULL).then(|| {
             let eq8 = params.recovery.connection == crate::params::Connection::PaperEq8;

@@ -12,7 +12,7 @@ use serde::Serialize;
 use crate::error::ModelError;
 use crate::params::Params;
 use crate::plant::{Plant, State, CORE, FULL, MA, ME, MW, PA, PE, PW};
-use crate::stroke::{Balances, Sample, SimOptions};
+use crate::stroke::{Balances, Sample, SimOptions, SimResult};
 
 mod legs;
 mod steady;
@@ -170,26 +170,17 @@ pub struct CycleResult {
     /// A at the start of the forward stroke: the precharge this cycle ran with.
     pub precharge_pa: f64,
     pub precharge_temperature_k: f64,
-    /// Forward switch time (null if the valves never switched).
-    pub t_switch_s: Option<f64>,
     pub x_stop_m: Option<f64>,
     pub t_stop_s: Option<f64>,
-    /// Whether static friction holds the table at the forward stop.
-    pub holds: Option<bool>,
     pub return_switch: Option<ReturnSwitch>,
     pub home_time_s: Option<f64>,
     /// |v| when the return reaches home (the end cap), m/s.
     pub return_impact_velocity_m_s: Option<f64>,
     /// Home time + dwell at home.
     pub cycle_time_s: Option<f64>,
-    /// Highest forward speed.
-    pub v_max_m_s: f64,
-    /// Highest pressure in W during the forward stroke.
-    pub peak_pressure_work_pa: f64,
     /// Highest pressure in E (and A once connected) during the forward stroke and the dwell at
     /// the stop: what the brake produces (the return fills E to at most the supply).
     pub peak_pressure_exhaust_pa: f64,
-    pub peak_deceleration_m_s2: f64,
     pub air: CycleAir,
     /// The conventional cycle over the same travel (stopped only).
     pub baseline_cycle_kg: Option<f64>,
@@ -197,6 +188,8 @@ pub struct CycleResult {
     pub savings: Option<f64>,
     pub steps: usize,
     pub rhs_evaluations: usize,
+    /// The forward stroke as `simulate` reports a stroke (its air and savings the stroke's).
+    pub forward: SimResult,
 }
 
 /// A simulated cycle.
