@@ -31,11 +31,13 @@ use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use recovol_model::cycle::{baseline_cycle_air, Carried};
 use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
 use recovol_model::units::{readable, readable_as, Dim};
-use recovol_model::{simulate, Outcome, SimOptions, SimResult};
+use recovol_model::{Outcome, SimResult};
 
 use crate::error::InverseError;
+use crate::judge::{judge, Judge, Point, SteadyCycle};
 
 /// The moving mass: one value, or a range the design must hold over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -178,6 +180,7 @@ pub struct DesignProblem {
     base: Params,
     design: Design,
     payload: Payload,
+    judge: Judge,
 }
 
 impl DesignProblem {
@@ -211,7 +214,24 @@ impl DesignProblem {
             base,
             design,
             payload,
+            judge: Judge::Cycle,
         })
+    }
+
+    /// Judge designs by one stroke (`Judge::Stroke`, the paper's view) instead of the
+    /// periodic steady cycle (the default).
+    pub fn with_judge(mut self, judge: Judge) -> Self {
+        self.judge = judge;
+        self
+    }
+
+    pub fn judge(&self) -> Judge {
+        self.judge
+    }
+
+    /// Whether the precharge is searched over (not under the cycle with `"recovered"`).
+    fn precharge_is_variable(&self) -> bool {
+        self.judge.precharge_is_variable(&self.base)
     }
 
     /// Replace the target stop coordinate (machine coordinates), m.
@@ -243,13 +263,32 @@ impl DesignProblem {
 /// The chosen settings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Settings {
+    /// The configured precharge p_PB: under the cycle with `"recovered"` only the first
+    /// cycle's (the steady one is `steady_precharge_pa`).
     pub precharge_pa: f64,
     pub volume_m3: f64,
     /// Machine coordinates.
     pub switch_at_m: f64,
+    /// The precharge of the steady cycle at the nominal payload (null under `--stroke-only`).
+    #[serde(default)]
+    pub steady_precharge_pa: Option<f64>,
+    /// The return switch x_R, machine coordinates (null when it is not a design variable).
+    #[serde(default)]
+    pub return_switch_at_m: Option<f64>,
 }
 
 impl Settings {
+    /// The three recovery inputs (nothing steady known yet).
+    pub fn inputs(precharge_pa: f64, volume_m3: f64, switch_at_m: f64) -> Settings {
+        Settings {
+            precharge_pa,
+            volume_m3,
+            switch_at_m,
+            steady_precharge_pa: None,
+            return_switch_at_m: None,
+        }
+    }
+
     /// `params` with these recovery settings (everything else, the mass included, as
     /// `params` has it).
     pub fn applied_to(&self, params: &Params) -> Params {
@@ -327,8 +366,13 @@ pub struct DesignResult {
     pub air_tolerance_kg: f64,
     pub simulations: usize,
     pub wall_time_s: f64,
-    /// The full `simulate` result of the answer at the nominal payload.
+    /// The full `simulate` result of the answer at the nominal payload (under the cycle: the
+    /// steady cycle's forward stroke).
     pub simulate: SimResult,
+    /// What the design was judged by.
+    pub judged_by: Judge,
+    /// The steady cycle at the nominal payload (null under `--stroke-only`).
+    pub steady: Option<SteadyCycle>,
 }
 
 /// One evaluated (p_PB, V_A) with its solved switching point.
@@ -339,7 +383,7 @@ struct Candidate {
     /// None when no switching point in the bounds reaches the target.
     switch_at_m: Option<f64>,
     /// Per payload point, at the switching point (or the closest bound).
-    results: Vec<SimResult>,
+    results: Vec<Point>,
     air_kg: f64,
     /// Half the spread of x_stop over the payloads, m (0 for one payload).
     spread_m: f64,
@@ -360,7 +404,7 @@ struct Probe {
     g: f64,
     lo: f64,
     hi: f64,
-    results: Vec<SimResult>,
+    results: Vec<Point>,
 }
 
 /// Where the root search stands: a probe on the root, one that misses, or a bracket.
@@ -438,9 +482,14 @@ impl<'a> Evaluator<'a> {
         let fp = b.cylinder.piston_area_m2();
         let x01 = b.cylinder.dead_volume_work_m3 / fp;
         let travel = (design.target_x_m - b.machine.coordinate_offset_m).max(1e-3);
-        let air_ref = (b.supply.pressure_pa * fp * (x01 + travel)
-            - b.ambient.pressure_pa * fp * x01)
-            / (b.gas.gas_constant_j_kg_k * b.ambient.temperature_k);
+        // The conventional air over the travel to the target: a scale for the cost.
+        let air_ref = match problem.judge {
+            Judge::Stroke => {
+                (b.supply.pressure_pa * fp * (x01 + travel) - b.ambient.pressure_pa * fp * x01)
+                    / (b.gas.gas_constant_j_kg_k * b.ambient.temperature_k)
+            }
+            Judge::Cycle => baseline_cycle_air(b, travel),
+        };
         Evaluator {
             problem,
             design,
@@ -455,23 +504,19 @@ impl<'a> Evaluator<'a> {
     }
 
     fn params(&self, p_pb: f64, v_a: f64, x_sp: f64, mass: f64) -> Params {
-        let settings = Settings {
-            precharge_pa: p_pb,
-            volume_m3: v_a,
-            switch_at_m: x_sp,
-        };
-        let mut p = settings.applied_to(&self.problem.base);
+        let mut p = Settings::inputs(p_pb, v_a, x_sp).applied_to(&self.problem.base);
         p.machine.mass_kg = mass;
         p
     }
 
-    fn run(&self, p: &Params) -> Result<SimResult, InverseError> {
+    /// One design point as judged; `warm`: a neighbouring point's steady state.
+    fn run(&self, p: &Params, warm: Option<&Carried>) -> Result<Point, InverseError> {
         if self.sims.fetch_add(1, Ordering::Relaxed) >= self.budget {
             return Err(InverseError::Runaway {
                 budget: self.budget,
             });
         }
-        Ok(simulate(p, &SimOptions::default())?.result)
+        judge(p, self.problem.judge, warm)
     }
 
     /// The stop coordinate as a continuous "how far" for the root finder.
@@ -488,13 +533,22 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// Simulate every payload at one switching point.
-    fn at_switch(&self, p_pb: f64, v_a: f64, x_sp: f64) -> Result<Probe, InverseError> {
+    /// Simulate every payload at one switching point, each warm-started from the same
+    /// payload of `near` (a probe of the same (p_PB, V_A): a deterministic sequence, whatever
+    /// the thread count).
+    fn at_switch(
+        &self,
+        p_pb: f64,
+        v_a: f64,
+        x_sp: f64,
+        near: Option<&Probe>,
+    ) -> Result<Probe, InverseError> {
         let mut results = Vec::with_capacity(self.payloads.len());
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &m in &self.payloads {
-            let r = self.run(&self.params(p_pb, v_a, x_sp, m))?;
-            let x = self.reach_of(&r);
+        for (i, &m) in self.payloads.iter().enumerate() {
+            let warm = near.and_then(|q| q.results.get(i)).and_then(Point::warm);
+            let r = self.run(&self.params(p_pb, v_a, x_sp, m), warm.as_ref())?;
+            let x = self.reach_of(&r.stroke);
             lo = lo.min(x);
             hi = hi.max(x);
             results.push(r);
@@ -546,8 +600,8 @@ impl<'a> Evaluator<'a> {
             solved = self.bracket_near(p_pb, v_a, h, &mut memo)?;
         }
         if solved.is_none() {
-            let p_lo = self.at_switch(p_pb, v_a, s_lo)?;
-            let p_hi = self.at_switch(p_pb, v_a, s_hi)?;
+            let p_lo = self.at_switch(p_pb, v_a, s_lo, nearest(&memo, s_lo))?;
+            let p_hi = self.at_switch(p_pb, v_a, s_hi, Some(&p_lo))?;
             reach = (p_lo.lo, p_hi.hi);
             let (g_lo, g_hi) = (p_lo.g, p_hi.g);
             // After any probes of a warm start that did not bracket the root.
@@ -614,8 +668,7 @@ impl<'a> Evaluator<'a> {
             reach,
             slope,
         };
-        let nominal = &cand.results[self.nominal_index];
-        cand.air_kg = nominal.supply_air_kg + nominal.precharge_air_kg;
+        cand.air_kg = cand.results[self.nominal_index].air_kg();
         let limits = self.violation(&cand);
         let spread_excess = (cand.spread_m / self.design.tolerance_m - 1.0).max(0.0);
         // Under the spread objective the tolerance is what is minimised, not a constraint.
@@ -654,7 +707,7 @@ impl<'a> Evaluator<'a> {
         let mut x = h.x_sp.clamp(lo, hi);
         let mut slope = h.slope;
         for _ in 0..4 {
-            let q = self.at_switch(p_pb, v_a, x)?;
+            let q = self.at_switch(p_pb, v_a, x, memo.last())?;
             let g = q.g;
             memo.push(q);
             let k = memo.len() - 1;
@@ -710,7 +763,11 @@ impl<'a> Evaluator<'a> {
                     .map(|q| q.g);
                 let g = match known {
                     Some(g) => g,
-                    None => match self.ev.at_switch(self.p_pb, self.v_a, *x) {
+                    None => match {
+                        let memo = self.memo.borrow();
+                        self.ev
+                            .at_switch(self.p_pb, self.v_a, *x, nearest(&memo, *x))
+                    } {
                         Ok(q) => {
                             let g = q.g;
                             self.memo.borrow_mut().push(q);
@@ -785,7 +842,7 @@ impl<'a> Evaluator<'a> {
     fn violation(&self, c: &Candidate) -> f64 {
         let mut v = 0.0;
         for r in &c.results {
-            if r.outcome != Outcome::Stopped {
+            if r.stroke.outcome != Outcome::Stopped || !r.returns() {
                 v += 1.0;
                 continue;
             }
@@ -797,8 +854,14 @@ impl<'a> Evaluator<'a> {
     }
 }
 
+/// The probe whose switching point lies closest to `x` (the warm start for a probe at `x`).
+fn nearest(memo: &[Probe], x: f64) -> Option<&Probe> {
+    memo.iter()
+        .min_by(|a, b| (a.x_sp - x).abs().total_cmp(&(b.x_sp - x).abs()))
+}
+
 /// Each configured limit's worst value over `results` and its margin.
-fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
+fn limit_values(design: &Design, results: &[Point]) -> Vec<LimitReport> {
     let l = &design.limits;
     let mut out = Vec::new();
     let mut push = |name: &str, value: f64, limit: f64, unit: &'static str| {
@@ -810,11 +873,11 @@ fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
             margin: 1.0 - value / limit,
         });
     };
-    let worst = |f: fn(&SimResult) -> f64| results.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    let worst = |f: fn(&Point) -> f64| results.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
     if let Some(lim) = l.peak_pressure_pa {
         push(
             "peak_pressure",
-            worst(|r| r.peak_pressure_exhaust_pa),
+            worst(|r| r.stroke.peak_pressure_exhaust_pa),
             lim,
             "Pa",
         );
@@ -822,7 +885,7 @@ fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
     if let Some(lim) = l.peak_deceleration_m_s2 {
         push(
             "peak_deceleration",
-            worst(|r| r.peak_deceleration_m_s2),
+            worst(|r| r.stroke.peak_deceleration_m_s2),
             lim,
             "m/s2",
         );
@@ -830,13 +893,36 @@ fn limit_values(design: &Design, results: &[SimResult]) -> Vec<LimitReport> {
     if let Some(lim) = l.stroke_time_s {
         push(
             "stroke_time",
-            worst(|r| r.t_stop_s.unwrap_or(f64::INFINITY)),
+            worst(|r| r.stroke.t_stop_s.unwrap_or(f64::INFINITY)),
             lim,
             "s",
         );
     }
+    // The cycle's own limits (a stroke-only judgement has no cycle: they do not apply).
+    let of_cycle = |f: fn(&SteadyCycle) -> Option<f64>| {
+        move |r: &Point| {
+            r.cycle
+                .as_ref()
+                .map_or(Some(0.0), f)
+                .unwrap_or(f64::INFINITY)
+        }
+    };
+    if let Some(lim) = l.cycle_time_s {
+        let v = results
+            .iter()
+            .map(of_cycle(|c| c.result.cycle_time_s))
+            .fold(f64::NEG_INFINITY, f64::max);
+        push("cycle_time", v, lim, "s");
+    }
+    if let Some(lim) = l.return_impact_velocity_m_s {
+        let v = results
+            .iter()
+            .map(of_cycle(|c| c.result.return_impact_velocity_m_s))
+            .fold(f64::NEG_INFINITY, f64::max);
+        push("return_impact_velocity", v, lim, "m/s");
+    }
     if l.must_hold {
-        let held = results.iter().all(|r| r.holds == Some(true));
+        let held = results.iter().all(|r| r.stroke.holds == Some(true));
         // 1 when held, 2 when not: margin 0 or -1.
         push("must_hold", if held { 1.0 } else { 2.0 }, 1.0, "");
     }
@@ -981,6 +1067,7 @@ fn local_search(
 /// and bounds bind. A payload tolerance no design meets is the objective, not a binding limit.
 fn binding_items(
     opt: &Optimizer,
+    problem: &DesignProblem,
     design: &Design,
     best: &Candidate,
     reports: &[LimitReport],
@@ -1011,7 +1098,9 @@ fn binding_items(
             out.push((format!("{name}.hi"), "bound", b.hi, unit));
         }
     };
-    bound("precharge", best.precharge_pa, design.precharge_pa, "Pa");
+    if problem.precharge_is_variable() {
+        bound("precharge", best.precharge_pa, design.precharge_pa, "Pa");
+    }
     bound("volume", best.volume_m3, design.volume_m3, "m3");
     if let Some(x) = best.switch_at_m {
         bound("switch_at", x, design.switch_at_m, "m");
@@ -1108,7 +1197,7 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        let axes = axes_of(design);
+        let axes = axes_of(problem, design);
 
         // Global stage: the coarse grid, in parallel.
         let grid = self.grid_stage(&ev, axes);
@@ -1171,7 +1260,7 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m)?;
+        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m, None)?;
         let spread = 0.5 * (check.hi - check.lo);
         if spread > design.tolerance_m * (1.0 + 1e-9) {
             within_tolerance = false;
@@ -1197,7 +1286,7 @@ impl Optimizer {
         } else {
             Objective::Spread
         };
-        let items = binding_items(self, design, &best, &reports, within_tolerance);
+        let items = binding_items(self, problem, design, &best, &reports, within_tolerance);
         let binding: Vec<Binding> = items
             .par_iter()
             .map(|item| self.marginal(problem, &search_payloads, &best, item, objective, &sims))
@@ -1205,21 +1294,24 @@ impl Optimizer {
 
         interrupted_or_spent(&sims, self.max_simulations)?;
         let x_stop = if results.len() == 1 {
-            StopCoordinates::One(nominal.x_stop_m.unwrap_or(f64::NAN))
+            StopCoordinates::One(nominal.stroke.x_stop_m.unwrap_or(f64::NAN))
         } else {
             StopCoordinates::Each(
                 results
                     .iter()
-                    .map(|r| r.x_stop_m.unwrap_or(f64::NAN))
+                    .map(|r| r.stroke.x_stop_m.unwrap_or(f64::NAN))
                     .collect(),
             )
         };
-        let air = nominal.supply_air_kg + nominal.precharge_air_kg;
+        let air = nominal.air_kg();
+        let Point {
+            stroke: nominal,
+            cycle: steady,
+        } = nominal;
         Ok(DesignResult {
             settings: Settings {
-                precharge_pa: best.precharge_pa,
-                volume_m3: best.volume_m3,
-                switch_at_m,
+                steady_precharge_pa: steady.as_ref().map(|c| c.start.p_a_pa),
+                ..Settings::inputs(best.precharge_pa, best.volume_m3, switch_at_m)
             },
             target_x_m: design.target_x_m,
             tolerance_m: design.tolerance_m,
@@ -1238,6 +1330,8 @@ impl Optimizer {
             simulations: sims.load(Ordering::Relaxed),
             wall_time_s: started.elapsed().as_secs_f64(),
             simulate: nominal,
+            judged_by: problem.judge,
+            steady,
         })
     }
 
@@ -1331,7 +1425,7 @@ impl Optimizer {
         let ev = Evaluator::new(problem, &d, payloads.to_vec(), self, objective, sims);
         let (b, _) = local_search(
             &ev,
-            axes_of(&d),
+            axes_of(problem, &d),
             best,
             self.max_iters / 2,
             self.sd_tolerance,
@@ -1405,7 +1499,7 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        self.grid_stage(&ev, axes_of(&problem.design))
+        self.grid_stage(&ev, axes_of(problem, &problem.design))
             .into_iter()
             .map(|c| Evaluated {
                 precharge_pa: c.precharge_pa,
@@ -1430,12 +1524,17 @@ fn interrupted_or_spent(sims: &AtomicUsize, budget: usize) -> Result<(), Inverse
     Ok(())
 }
 
-fn axes_of(d: &Design) -> [Axis; 2] {
+/// The search axes over `d`'s box; the precharge fixed at the configured first state where
+/// the cycle makes it (it then only starts the iteration: the fixed point does not depend on it).
+fn axes_of(problem: &DesignProblem, d: &Design) -> [Axis; 2] {
+    let p0 = problem.base.recovery.precharge_pa;
+    let (lo, hi) = if problem.precharge_is_variable() {
+        (d.precharge_pa.lo, d.precharge_pa.hi)
+    } else {
+        (p0, p0)
+    };
     [
-        Axis {
-            lo: d.precharge_pa.lo,
-            hi: d.precharge_pa.hi,
-        },
+        Axis { lo, hi },
         Axis {
             lo: d.volume_m3.lo,
             hi: d.volume_m3.hi,

@@ -5,6 +5,7 @@ pub mod adequacy;
 pub mod calibrate;
 pub mod design;
 pub mod error;
+pub mod judge;
 pub mod lsq;
 pub mod measurements;
 pub mod studies;

@@ -342,11 +342,7 @@ impl MapStudy {
         x_sp: f64,
         evaluated: Option<Evaluated>,
     ) -> MapPoint {
-        let settings = Settings {
-            precharge_pa: pre,
-            volume_m3: vol,
-            switch_at_m: x_sp,
-        };
+        let settings = Settings::inputs(pre, vol, x_sp);
         let base = MapPoint {
             evaluated,
             ..empty(i, j, pre, vol, Some(x_sp))

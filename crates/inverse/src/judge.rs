@@ -1,0 +1,105 @@
+//! What a design is judged by (docs/model.md "The cycle"): its periodic steady cycle, the
+//! default, or one stroke from the configured state (`--stroke-only`, the paper's view).
+//!
+//! In the cycle a `"recovered"` precharge is an output of the design (what its own brake and
+//! return switch leave in A), so the optimiser does not search over it; a `"supply"` precharge
+//! stays a variable and its regulator top-up counts in the air per cycle.
+
+use serde::Serialize;
+
+use recovol_model::cycle::{steady_state, Carried, CycleOutcome, CycleResult, SteadyOptions};
+use recovol_model::params::{Params, PrechargeSource};
+use recovol_model::{simulate, SimOptions, SimResult};
+
+use crate::error::InverseError;
+
+/// How designs are judged.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Judge {
+    /// By the periodic steady cycle: air per cycle, the precharge the cycle makes.
+    #[default]
+    Cycle,
+    /// By one stroke from the configured state (the precharge an input).
+    Stroke,
+}
+
+impl Judge {
+    /// Whether the precharge is a design variable under this judgement for `params`.
+    pub fn precharge_is_variable(self, params: &Params) -> bool {
+        self == Judge::Stroke || params.recovery.precharge_source == PrechargeSource::Supply
+    }
+}
+
+/// The steady cycle of one design point at one payload.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SteadyCycle {
+    /// Cycles evaluated to reach it.
+    pub cycles: usize,
+    /// Its largest relative change of a carried value (null when a cycle broke).
+    pub residual: Option<f64>,
+    /// The steady state: W, E, A at the start of the forward stroke.
+    pub start: Carried,
+    #[serde(flatten)]
+    pub result: CycleResult,
+}
+
+/// One design point at one payload, as judged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    /// The stroke (under the cycle: the steady cycle's forward stroke).
+    pub stroke: SimResult,
+    /// The steady cycle (cycle judgement only).
+    pub cycle: Option<SteadyCycle>,
+}
+
+impl Point {
+    /// The air a design is judged by, kg: per cycle (forward + return + top-up), or per
+    /// stroke (supply + precharge).
+    pub fn air_kg(&self) -> f64 {
+        match &self.cycle {
+            Some(c) => c.result.air.total_kg,
+            None => self.stroke.supply_air_kg + self.stroke.precharge_air_kg,
+        }
+    }
+
+    /// False when the cycle did not complete though the stroke stopped (`no_return`).
+    pub fn returns(&self) -> bool {
+        self.cycle
+            .as_ref()
+            .is_none_or(|c| c.result.outcome != CycleOutcome::NoReturn)
+    }
+
+    /// The steady state to warm-start a neighbouring design from.
+    pub fn warm(&self) -> Option<Carried> {
+        self.cycle
+            .as_ref()
+            .filter(|c| c.result.outcome == CycleOutcome::Stopped)
+            .map(|c| c.start)
+    }
+}
+
+/// Judge `params`; `warm` is a neighbouring design's steady state to start the iteration from
+/// (the fixed point is the same; it takes fewer cycles).
+pub fn judge(params: &Params, judge: Judge, warm: Option<&Carried>) -> Result<Point, InverseError> {
+    let opts = SimOptions::default();
+    match judge {
+        Judge::Stroke => Ok(Point {
+            stroke: simulate(params, &opts)?.result,
+            cycle: None,
+        }),
+        Judge::Cycle => {
+            let s = steady_state(params, &opts, &SteadyOptions::default(), warm)?;
+            let result = s.steady.result;
+            Ok(Point {
+                stroke: result.forward.clone(),
+                cycle: Some(SteadyCycle {
+                    cycles: s.cycles,
+                    residual: s.residual.is_finite().then_some(s.residual),
+                    start: s.start,
+                    result,
+                }),
+            })
+        }
+    }
+}
