@@ -481,6 +481,9 @@ pub fn apply_fitted(base: &Params, fitted: &KeyMap<f64>) -> Result<Params, Confi
 fn apply(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError> {
     let mut p = base.clone();
     // The coordinate keys are checked against each other: write them together, validate once.
+    // A return switch at home (its default) stays at home when the offset moves, as under
+    // `set_si`.
+    let home = p.cycle.return_switch_at_m == p.machine.coordinate_offset_m;
     let mut coords = false;
     for (k, v) in values {
         match k.as_str() {
@@ -490,6 +493,9 @@ fn apply(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError>
             _ => continue,
         }
         coords = true;
+    }
+    if home {
+        p.cycle.return_switch_at_m = p.machine.coordinate_offset_m;
     }
     if coords {
         p.validate()?;
@@ -1463,10 +1469,12 @@ mod tests {
         // Offset and switch fitted together: the switch is fitted as travel internally.
         let mut t = truth();
         t.machine.coordinate_offset_m = 0.2;
+        t.cycle.return_switch_at_m = 0.2;
         t.recovery.switch_at_m = 0.2 + 0.12;
         let data = synthetic(&t, &[0.0; 6]);
         let mut base = base();
         base.machine.coordinate_offset_m = 0.15;
+        base.cycle.return_switch_at_m = 0.15;
         base.recovery.switch_at_m = 0.15 + 0.06;
         base.machine.dry_friction_n = 80.0;
         let k = keys(&[

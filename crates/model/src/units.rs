@@ -28,6 +28,8 @@ pub enum Dim {
     Temperature,
     /// s.
     Time,
+    /// m/s.
+    Velocity,
     /// ISO 6358 sonic conductance C, m^3/(s Pa).
     SonicConductance,
     /// m/s^2.
@@ -43,7 +45,7 @@ pub enum Dim {
 }
 
 /// Every dimension, in the order `guess` tries them.
-pub const ALL_DIMS: [Dim; 15] = [
+pub const ALL_DIMS: [Dim; 16] = [
     Dim::Mass,
     Dim::Force,
     Dim::ViscousFriction,
@@ -53,6 +55,7 @@ pub const ALL_DIMS: [Dim; 15] = [
     Dim::Pressure,
     Dim::Temperature,
     Dim::Time,
+    Dim::Velocity,
     Dim::SonicConductance,
     Dim::Acceleration,
     Dim::HeatTransfer,
@@ -74,6 +77,7 @@ impl Dim {
             Dim::Pressure => "pressure",
             Dim::Temperature => "temperature",
             Dim::Time => "time",
+            Dim::Velocity => "velocity",
             Dim::SonicConductance => "sonic conductance (ISO 6358)",
             Dim::Acceleration => "acceleration",
             Dim::HeatTransfer => "heat transfer coefficient",
@@ -95,6 +99,7 @@ impl Dim {
             Dim::Pressure => "Pa",
             Dim::Temperature => "K",
             Dim::Time => "s",
+            Dim::Velocity => "m/s",
             Dim::SonicConductance => "m3/(s Pa)",
             Dim::Acceleration => "m/s2",
             Dim::HeatTransfer => "W/(m2 K)",
@@ -116,6 +121,7 @@ impl Dim {
             Dim::Pressure => "\"630 kPa\" (absolute) or \"5.3 barg\" (gauge)",
             Dim::Temperature => "\"293.15 K\" or \"20 degC\"",
             Dim::Time => "\"5 ms\"",
+            Dim::Velocity => "\"0.3 m/s\"",
             Dim::SonicConductance => "\"0.5 dm3/(s*bar)\"",
             Dim::Acceleration => "\"50 m/s2\" or \"5 g\"",
             Dim::HeatTransfer => "\"20 W/(m2*K)\"",
@@ -392,6 +398,7 @@ static TEMPERATURE: [Unit; 2] = [
     },
 ];
 static TIME: [Unit; 4] = [u("s", 1.0), u("ms", 1e-3), a("us", 1e-6), u("min", 60.0)];
+static VELOCITY: [Unit; 3] = [u("m/s", 1.0), u("mm/s", 1e-3), u("m/min", 1.0 / 60.0)];
 static CONDUCTANCE: [Unit; 11] = [
     u("m3/(s*Pa)", 1.0),
     a("m3/s/Pa", 1.0),
@@ -427,6 +434,7 @@ fn units_of(dim: Dim) -> &'static [Unit] {
         Dim::Pressure => &PRESSURE,
         Dim::Temperature => &TEMPERATURE,
         Dim::Time => &TIME,
+        Dim::Velocity => &VELOCITY,
         Dim::SonicConductance => &CONDUCTANCE,
         Dim::Acceleration => &ACCELERATION,
         Dim::HeatTransfer => &HEAT,
@@ -796,6 +804,18 @@ mod tests {
             &[("5 ms", 0.005), ("0.2 s", 0.2), ("1 min", 60.0)],
             Dim::Time,
         );
+    }
+
+    #[test]
+    fn velocity() {
+        check(
+            &[("0.3 m/s", 0.3), ("300 mm/s", 0.3), ("18 m/min", 0.3)],
+            Dim::Velocity,
+        );
+        // A velocity is not an acceleration, nor the other way round.
+        assert!(parse_quantity("0.3 m/s2", Dim::Velocity, AMB).is_err());
+        assert!(parse_quantity("0.3 m/s", Dim::Acceleration, AMB).is_err());
+        assert_eq!(guess("mm/s").unwrap().0, Dim::Velocity);
     }
 
     #[test]

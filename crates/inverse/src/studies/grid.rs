@@ -170,6 +170,7 @@ mod tests {
             peak_deceleration_m_s2: Some(r.peak_deceleration_m_s2 * f),
             stroke_time_s: Some(t * f),
             must_hold: hold,
+            ..Limits::default()
         };
         assert!(broken_limits(&at(1.001, false), &r).is_empty());
         assert_eq!(

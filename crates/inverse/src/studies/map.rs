@@ -481,6 +481,7 @@ mod tests {
             precharge_pa: b(1.2e5, 7e5),
             volume_m3: b(1e-5, 4e-4),
             switch_at_m: b(5e-3, 0.25),
+            return_switch_at_m: None,
             limits: Limits {
                 stroke_time_s: Some(r.t_stop_s.unwrap() * 0.999),
                 ..Limits::default()

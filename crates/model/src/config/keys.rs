@@ -98,6 +98,8 @@ pub(crate) enum Fill {
     AboveAmbient(f64),
     /// `ambient.temperature`.
     AmbientTemperature,
+    /// `machine.coordinate_offset`: the home position (the piston's start).
+    Home,
     /// Optional: absent means "not set" (a design limit).
     Unset,
 }
@@ -131,10 +133,12 @@ pub(crate) enum Kind {
         default: usize,
         at: Access<usize>,
     },
-    /// A search interval `[lo, hi]` of the plant key `target` (required).
+    /// A search interval `[lo, hi]` of the plant key `target`: required, or when `optional`
+    /// absent means `target` is not a design variable.
     Bounds {
         dim: Dim,
         target: &'static str,
+        optional: bool,
         at: Access<Bounds>,
     },
     Choice(Choice),
@@ -195,6 +199,7 @@ pub(crate) static SECTIONS: &[Section] = &[
     sect("gas", None),
     sect("heat", None),
     sect("solver", None),
+    sect("cycle", None),
     sect("design", None),
     sect("economics", None),
     sect("calibration", None),
@@ -218,6 +223,7 @@ const B_ADV: &str = "the ISO 6358 critical pressure ratio b lies in [0, 1) (0.52
 const NO_HEAT: &str = "the config has no [heat] table (adiabatic chambers)";
 const NO_DESIGN: &str = "the config has no [design] table";
 const NO_LIMIT: &str = "[design.limits] does not set this limit";
+const NO_BOUNDS: &str = "[design] does not bound this key (it is not a design variable)";
 const NO_ECON: &str = "the config has no [economics] table";
 
 /// Both accessors of a field path: `at!(p => p.machine.mass_kg)`, or of a field of an optional
@@ -248,6 +254,25 @@ macro_rules! limit {
             get_mut: |p| {
                 let d = p.design.as_mut().ok_or(NO_DESIGN)?;
                 Ok(d.limits.$field.get_or_insert(f64::NAN))
+            },
+        }
+    };
+}
+
+/// Optional design bounds: an `Option<Bounds>` in `[design]`.
+macro_rules! opt_bounds {
+    ($field:ident) => {
+        Access {
+            get: |p| {
+                let d = p.design.as_ref().ok_or(NO_DESIGN)?;
+                d.$field.as_ref().ok_or(NO_BOUNDS)
+            },
+            get_mut: |p| {
+                let d = p.design.as_mut().ok_or(NO_DESIGN)?;
+                Ok(d.$field.get_or_insert(Bounds {
+                    lo: f64::NAN,
+                    hi: f64::NAN,
+                }))
             },
         }
     };
@@ -583,6 +608,32 @@ static KEYS: &[Key] = &[
         at!(p => p.solver.max_time_s),
     ),
     num(
+        "cycle.dwell_stop",
+        plant(
+            Dim::Time,
+            range(0.0, false, 3600.0, false),
+            "the dwell at the stop before the return cannot be negative: use 0 for none (the default), at most 3600 s",
+        ),
+        Fill::Value(0.0),
+        at!(p => p.cycle.dwell_stop_s),
+    ),
+    num(
+        "cycle.dwell_home",
+        plant(
+            Dim::Time,
+            range(0.0, false, 3600.0, false),
+            "the dwell at home before the next stroke cannot be negative: use 0 for none (the default is 0.5 s), at most 3600 s",
+        ),
+        Fill::Value(0.5),
+        at!(p => p.cycle.dwell_home_s),
+    ),
+    num(
+        "cycle.return_switch_at",
+        plant(Dim::Length, ANY, ""),
+        Fill::Home,
+        at!(p => p.cycle.return_switch_at_m),
+    ),
+    num(
         "design.target_x",
         spec(Dim::Length, ANY, Part::Design, ""),
         Fill::Required,
@@ -616,6 +667,12 @@ static KEYS: &[Key] = &[
         Dim::Length,
         "recovery.switch_at",
         at!(p.design, NO_DESIGN, d => d.switch_at_m),
+    ),
+    optional_bounds(
+        "design.return_switch_at",
+        Dim::Length,
+        "cycle.return_switch_at",
+        opt_bounds!(return_switch_at_m),
     ),
     num(
         "design.limits.peak_pressure",
@@ -652,6 +709,28 @@ static KEYS: &[Key] = &[
             at: at!(p.design, NO_DESIGN, d => d.limits.must_hold),
         },
     },
+    num(
+        "design.limits.cycle_time",
+        spec(
+            Dim::Time,
+            POS,
+            Part::Design,
+            "a cycle time limit (forward stroke, dwells and return) must be positive, e.g. \"2.4 s\"",
+        ),
+        Fill::Unset,
+        limit!(cycle_time_s),
+    ),
+    num(
+        "design.limits.return_impact_velocity",
+        spec(
+            Dim::Velocity,
+            POS,
+            Part::Design,
+            "the speed allowed when the return reaches home is a positive magnitude, e.g. \"0.3 m/s\"",
+        ),
+        Fill::Unset,
+        limit!(return_impact_velocity_m_s),
+    ),
     num(
         "economics.cycles_per_hour",
         econ(
@@ -708,7 +787,30 @@ const fn econ(dim: Dim, range: Range, advice: &'static str) -> Spec {
 const fn bounds(name: &'static str, dim: Dim, target: &'static str, at: Access<Bounds>) -> Key {
     Key {
         name,
-        kind: Kind::Bounds { dim, target, at },
+        kind: Kind::Bounds {
+            dim,
+            target,
+            optional: false,
+            at,
+        },
+    }
+}
+
+/// Bounds a `[design]` may leave out: then `target` keeps its value.
+const fn optional_bounds(
+    name: &'static str,
+    dim: Dim,
+    target: &'static str,
+    at: Access<Bounds>,
+) -> Key {
+    Key {
+        name,
+        kind: Kind::Bounds {
+            dim,
+            target,
+            optional: true,
+            at,
+        },
     }
 }
 

@@ -30,15 +30,21 @@
 //! [heat]        # coefficient, wall_temperature [ambient]           (optional: absent = adiabatic)
 //! [solver]      # rtol [1e-6], atol [1e-9], max_steps [100000], linear_band [1e-3],
 //!               # max_time [1000 s]                                  (optional)
-//! [design]      # target_x, tolerance, precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi]
-//! [design.limits] # peak_pressure, peak_deceleration, stroke_time, must_hold [false] (all optional)
+//! [cycle]       # dwell_stop [0 s], dwell_home [0.5 s],
+//!               # return_switch_at [home: machine.coordinate_offset]  (optional)
+//! [design]      # target_x, tolerance, precharge = [lo, hi], volume = [lo, hi], switch_at = [lo, hi],
+//!               # return_switch_at = [lo, hi] (optional: absent, x_R is not a design variable)
+//! [design.limits] # peak_pressure, peak_deceleration, stroke_time, must_hold [false],
+//!               # cycle_time, return_impact_velocity                 (all optional)
 //! [economics]   # cycles_per_hour, specific_energy (kWh/Nm3), energy_price (per kWh),
 //!               # currency ["EUR"], hours_per_year [6000]            (optional)
 //! [calibration] # "machine.dry_friction" = ["0 N", "400 N"], ...   (optional, order kept)
 //! ```
 //!
-//! Positions (`switch_at`, `design.target_x`, the switch bounds) are machine coordinates:
-//! `machine.coordinate_offset` + piston displacement (0 at the start, `cylinder.stroke` at the end).
+//! Positions (`switch_at`, `cycle.return_switch_at`, `design.target_x`, the switch bounds) are
+//! machine coordinates: `machine.coordinate_offset` + piston displacement (0 at the start,
+//! `cylinder.stroke` at the end). The return switch x_R lies between home and the stop: within
+//! the stroke, and not beyond `design.target_x` when there is a `[design]`.
 
 mod edit;
 mod error;

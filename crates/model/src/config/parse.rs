@@ -343,6 +343,7 @@ impl<'a> Ctx<'a> {
             Fill::AmbientPressure => p.ambient.pressure_pa,
             Fill::AboveAmbient(dp) => p.ambient.pressure_pa + dp,
             Fill::AmbientTemperature => p.ambient.temperature_k,
+            Fill::Home => p.machine.coordinate_offset_m,
         };
         Ok(Some(self.q(v, name, dim)?.unwrap_or(default)))
     }
@@ -368,9 +369,16 @@ impl<'a> Ctx<'a> {
                     };
                     put(p, at, k.name, n)?;
                 }
-                Kind::Bounds { dim, at, .. } => {
-                    let b = self.need_bounds(v, k.name, *dim)?;
-                    put(p, at, k.name, b)?;
+                Kind::Bounds {
+                    dim, optional, at, ..
+                } => {
+                    let b = match optional {
+                        true => self.bounds(v, k.name, *dim)?,
+                        false => Some(self.need_bounds(v, k.name, *dim)?),
+                    };
+                    if let Some(b) = b {
+                        put(p, at, k.name, b)?;
+                    }
                 }
                 Kind::Choice(c) => {
                     let i = self.choice(v, k.name, c.options, c.default)?;
@@ -620,7 +628,7 @@ fn blank_params() -> Params {
         gas: Gas::default(),
         heat: None,
         solver: Solver::default(),
-        cycle: Cycle::default(),
+        cycle: crate::params::Cycle::default(),
         design: None,
         economics: None,
         calibration: None,

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use super::*;
 use crate::orifice::Orifice;
-use crate::params::{Bounds, Connection, Gas, PrechargeSource, Solver};
+use crate::params::{Bounds, Connection, Cycle, Gas, PrechargeSource, Solver};
 use crate::units::Dim;
 
 /// A small complete config; tests change it with `--set` overrides.
@@ -99,6 +99,15 @@ fn base_parses_with_defaults() {
     assert_eq!(p.recovery.valve_delay_s, 0.0);
     assert_eq!(p.gas, Gas::default());
     assert_eq!(p.solver, Solver::default());
+    assert_eq!(
+        p.cycle,
+        Cycle {
+            dwell_stop_s: 0.0,
+            dwell_home_s: 0.5,
+            return_switch_at_m: 0.0
+        }
+    );
+    assert_eq!(p.cycle, Cycle::default());
     assert!(p.heat.is_none() && p.design.is_none());
     assert!(p.economics.is_none() && p.calibration.is_none());
 }
@@ -131,6 +140,11 @@ fn alur_1500_reference_values() {
         }
     );
     assert_eq!(p.lines.recovery, p.lines.exhaust);
+    // The [cycle] table writes the defaults out; x_R is at home.
+    assert_eq!(p.cycle, Cycle::default());
+    let d = p.design.as_ref().unwrap();
+    assert!(d.return_switch_at_m.is_none());
+    assert!(d.limits.cycle_time_s.is_none() && d.limits.return_impact_velocity_m_s.is_none());
     // The Table 2 stops (0.37-0.46 m) lie within the stroke.
     let (lo, hi) = p.stroke_span();
     assert!(lo <= 0.37 && 0.4629 <= hi);
@@ -177,17 +191,25 @@ coefficient = "20 W/(m2 K)"
 rtol = 1e-6
 max_steps = 5000
 
+[cycle]
+dwell_stop = "200 ms"
+dwell_home = "1 s"
+return_switch_at = "0.1 m"
+
 [design]
 target_x = "0.40 m"
 tolerance = "2 mm"
 precharge = ["1 barg", "6 barg"]
 volume = ["20 cm3", "200 cm3"]
 switch_at = ["0.1 m", "0.3 m"]
+return_switch_at = ["0 m", "0.3 m"]
 
 [design.limits]
 peak_pressure = "12 bar"
 peak_deceleration = "5 g"
 must_hold = true
+cycle_time = "2.4 s"
+return_impact_velocity = "300 mm/s"
 
 [economics]
 cycles_per_hour = 600
@@ -210,6 +232,17 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
         Some(5.0 * units::STANDARD_GRAVITY)
     );
     assert!(d.limits.must_hold && d.limits.stroke_time_s.is_none());
+    assert_eq!(d.return_switch_at_m, Some(Bounds { lo: 0.0, hi: 0.3 }));
+    assert_eq!(d.limits.cycle_time_s, Some(2.4));
+    assert!((d.limits.return_impact_velocity_m_s.unwrap() - 0.3).abs() < 1e-15);
+    assert_eq!(
+        p.cycle,
+        Cycle {
+            dwell_stop_s: 0.2,
+            dwell_home_s: 1.0,
+            return_switch_at_m: 0.1
+        }
+    );
     assert_eq!(p.cylinder.rated_pressure_pa, 1e6 + 95_000.0);
     assert_eq!(p.heat.as_ref().unwrap().wall_temperature_k, 288.15);
     assert_eq!(
@@ -241,6 +274,78 @@ machine.viscous_friction = ["0 N s/m", "200 N s/m"]
         ]
     );
     assert_eq!(parse_str(&to_toml_string(&p), &[]).unwrap(), p);
+}
+
+/// `--write-config` (to_toml_string) writes [cycle] with its defaults made explicit, like
+/// [solver]; the optional x_R bounds and limits only when set. Each reads back the same.
+#[test]
+fn write_config_round_trip_with_cycle() {
+    let p = ok(&[
+        ("machine.coordinate_offset", "0.3 m"),
+        ("recovery.switch_at", "0.5 m"),
+    ]);
+    let text = to_toml_string(&p);
+    assert!(
+        text.contains("[cycle]\ndwell_stop = 0.0\ndwell_home = 0.5\nreturn_switch_at = 0.3\n"),
+        "{text}"
+    );
+    assert!(text.find("[solver]") < text.find("[cycle]"), "{text}");
+    assert_eq!(parse_str(&text, &[]).unwrap(), p);
+    let p = parse_str(BASE, &design(&[])).unwrap();
+    let text = to_toml_string(&p);
+    for absent in [
+        "return_switch_at = [",
+        "cycle_time",
+        "return_impact_velocity",
+    ] {
+        assert!(!text.contains(absent), "{absent} written:\n{text}");
+    }
+    assert_eq!(parse_str(&text, &[]).unwrap(), p);
+    let p = parse_str(
+        BASE,
+        &design(&[
+            ("cycle.dwell_stop", "0.2 s"),
+            ("cycle.dwell_home", "3 s"),
+            ("cycle.return_switch_at", "0.1 m"),
+            ("design.return_switch_at", r#"["0.05 m", "0.35 m"]"#),
+            ("design.limits.cycle_time", "2.4 s"),
+            ("design.limits.return_impact_velocity", "0.3 m/s"),
+        ]),
+    )
+    .unwrap();
+    let text = to_toml_string(&p);
+    for line in [
+        "dwell_stop = 0.2\n",
+        "dwell_home = 3.0\n",
+        "return_switch_at = 0.1\n",
+        "return_switch_at = [0.05, 0.35]\n",
+        "cycle_time = 2.4\n",
+        "return_impact_velocity = 0.3\n",
+    ] {
+        assert!(text.contains(line), "{line} not written:\n{text}");
+    }
+    assert_eq!(parse_str(&text, &[]).unwrap(), p);
+}
+
+/// The config editor (`calibrate --write-config`) adds a [cycle] key to a config without the
+/// table, and keeps the unit of one already written.
+#[test]
+fn edit_values_in_the_cycle_table() {
+    let note = |key: &str, si: f64| Edit {
+        key: key.to_string(),
+        value: NewValue::Si(si),
+        note: "set".to_string(),
+    };
+    let out = edit_values(BASE, &[note("cycle.dwell_home", 1.0)], 101_325.0).unwrap();
+    assert!(
+        out.contains("[cycle]\ndwell_home = \"1.000000 s\"  # set"),
+        "{out}"
+    );
+    assert_eq!(parse_str(&out, &[]).unwrap().cycle.dwell_home_s, 1.0);
+    let text = format!("{BASE}\n[cycle]\ndwell_stop = \"200 ms\"\n");
+    let out = edit_values(&text, &[note("cycle.dwell_stop", 0.3)], 101_325.0).unwrap();
+    assert!(out.contains("dwell_stop = \"300.0000 ms\"  # set"), "{out}");
+    assert_eq!(parse_str(&out, &[]).unwrap().cycle.dwell_stop_s, 0.3);
 }
 
 // ---- units and types ----
@@ -353,14 +458,18 @@ fn unknown_key_lists_the_allowed_keys() {
     let e = err_text(&format!("{BASE}\n[design]\nlimit = 1\n"));
     says(
         &e,
-        &["`target_x`, `tolerance`, `precharge`, `volume`, `switch_at`, `limits`;"],
+        &[
+            "`target_x`, `tolerance`, `precharge`, `volume`, `switch_at`, `return_switch_at`, \
+           `limits`;",
+        ],
     );
     let e = err_text(&format!("{BASE}\n[extras]\n"));
     says(
         &e,
         &[
             "a config has the tables `machine`, `cylinder`, `supply`, `ambient`, `lines`, \
-           `recovery`, `gas`, `heat`, `solver`, `design`, `economics`, `calibration`; check",
+           `recovery`, `gas`, `heat`, `solver`, `cycle`, `design`, `economics`, `calibration`; \
+           check",
         ],
     );
 }
@@ -624,6 +733,321 @@ fn solver_settings() {
     }
     let p = ok(&[("solver.max_steps", "10"), ("solver.rtol", "0.1")]);
     assert_eq!(p.solver.max_steps, 10);
+}
+
+// ---- cycle ----
+
+#[test]
+fn cycle_defaults_and_units() {
+    // Without [cycle]: the dwells' defaults, x_R at home, wherever home is.
+    let p = ok(&[
+        ("machine.coordinate_offset", "0.3 m"),
+        ("recovery.switch_at", "0.5 m"),
+    ]);
+    assert_eq!((p.cycle.dwell_stop_s, p.cycle.dwell_home_s), (0.0, 0.5));
+    assert_eq!(p.cycle.return_switch_at_m, 0.3);
+    // Units, bare SI numbers, and x_R in machine coordinates like recovery.switch_at.
+    let p = ok(&[
+        ("cycle.dwell_stop", "250 ms"),
+        ("cycle.dwell_home", "1 min"),
+        ("cycle.return_switch_at", "15 cm"),
+    ]);
+    assert_eq!(p.cycle.dwell_stop_s, 0.25);
+    assert_eq!(p.cycle.dwell_home_s, 60.0);
+    assert!((p.cycle.return_switch_at_m - 0.15).abs() < 1e-15);
+    let p = ok(&[("cycle.dwell_home", "2"), ("cycle.return_switch_at", "0.5")]);
+    assert_eq!(
+        (p.cycle.dwell_home_s, p.cycle.return_switch_at_m),
+        (2.0, 0.5)
+    );
+    // A table of its own in the text, too.
+    let p = parse_str(&format!("{BASE}\n[cycle]\ndwell_home = \"0 s\"\n"), &[]).unwrap();
+    assert_eq!(p.cycle.dwell_home_s, 0.0);
+    assert_eq!(p.cycle.return_switch_at_m, 0.0);
+}
+
+#[test]
+fn cycle_wrong_units_and_types() {
+    let e = err(&[("cycle.dwell_stop", "5 kg")]);
+    assert!(matches!(e, ConfigError::Unit { .. }), "{e}");
+    says(
+        &e,
+        &["cycle.dwell_stop", "5 kg", "time", "`ms`", "from --set"],
+    );
+    let e = err(&[("cycle.return_switch_at", "30 s")]);
+    says(&e, &["cycle.return_switch_at", "length", "`mm`"]);
+    let e = err(&[("cycle.dwell_home", "true")]);
+    says(&e, &["cycle.dwell_home", "boolean"]);
+    let e = err(&[("cycle.dwell_home", "\"0.5\"")]);
+    says(&e, &["cycle.dwell_home", "no unit"]);
+    let e = err_text(&format!("{BASE}\n[cycle]\ndwel_home = \"1 s\"\n"));
+    assert!(matches!(e, ConfigError::UnknownKey { .. }), "{e}");
+    says(
+        &e,
+        &[
+            "cycle.dwel_home",
+            "line 32",
+            "did you mean `dwell_home`?",
+            "`dwell_stop`, `dwell_home`, `return_switch_at`",
+        ],
+    );
+    let e = err_text(&format!("cycle = 3\n{BASE}"));
+    says(&e, &["cycle", "must be a table"]);
+}
+
+#[test]
+fn dwells_in_range() {
+    for key in ["cycle.dwell_stop", "cycle.dwell_home"] {
+        let e = err(&[(key, "-1 s")]);
+        out_of_range_on(&e, key);
+        says(
+            &e,
+            &["\"-1 s\"", "(= -1 s)", "[0, 3600] s", "cannot be negative"],
+        );
+        let e = err(&[(key, "3601 s")]);
+        out_of_range_on(&e, key);
+        says(&e, &["3601 s", "[0, 3600] s", "at most 3600 s"]);
+        let e = err(&[(key, "inf")]);
+        says(&e, &[key, "finite"]);
+        // Both ends are allowed.
+        ok(&[(key, "0 s")]);
+        ok(&[(key, "3600 s")]);
+    }
+    let e = err(&[("cycle.dwell_home", "-0.5")]);
+    says(&e, &["the default is 0.5 s"]);
+}
+
+#[test]
+fn return_switch_within_the_stroke() {
+    let e = err(&[("cycle.return_switch_at", "0.6 m")]);
+    out_of_range_on(&e, "cycle.return_switch_at");
+    says(
+        &e,
+        &[
+            "\"0.6 m\"",
+            "from --set",
+            "[0, 0.5] m",
+            "machine.coordinate_offset",
+            "home",
+        ],
+    );
+    let e = err(&[("cycle.return_switch_at", "-1 mm")]);
+    out_of_range_on(&e, "cycle.return_switch_at");
+    // Machine coordinates: with an offset the stroke spans [offset, offset + stroke].
+    let shifted = [
+        ("machine.coordinate_offset", "0.3 m"),
+        ("recovery.switch_at", "0.5 m"),
+    ];
+    let e = err(&[shifted[0], shifted[1], ("cycle.return_switch_at", "0.2 m")]);
+    out_of_range_on(&e, "cycle.return_switch_at");
+    says(&e, &["[0.3, 0.8] m"]);
+    let p = ok(&[shifted[0], shifted[1], ("cycle.return_switch_at", "0.8 m")]);
+    assert_eq!(p.cycle.return_switch_at_m, 0.8);
+    // Both ends of the stroke are allowed.
+    ok(&[("cycle.return_switch_at", "0 m")]);
+    ok(&[("cycle.return_switch_at", "0.5 m")]);
+    // From the file, the error names the line.
+    let e = err_text(&format!("{BASE}\n[cycle]\nreturn_switch_at = \"0.7 m\"\n"));
+    says(&e, &["cycle.return_switch_at", "(line 32)", "[0, 0.5] m"]);
+}
+
+/// With a [design], x_R must not lie beyond the target stop: the return starts there.
+#[test]
+fn return_switch_not_beyond_the_target() {
+    let e = parse_str(BASE, &design(&[("cycle.return_switch_at", "0.45 m")])).unwrap_err();
+    out_of_range_on(&e, "cycle.return_switch_at");
+    says(
+        &e,
+        &[
+            "\"0.45 m\"",
+            "[0, 0.4] m (machine.coordinate_offset to design.target_x)",
+            "beyond the stop",
+            "never get there on the way back",
+        ],
+    );
+    let p = parse_str(BASE, &design(&[("cycle.return_switch_at", "0.40 m")])).unwrap();
+    assert_eq!(p.cycle.return_switch_at_m, 0.4);
+    // Without a [design] only the stroke bounds it.
+    ok(&[("cycle.return_switch_at", "0.45 m")]);
+}
+
+#[test]
+fn return_switch_design_bounds() {
+    // Absent: x_R is not a design variable.
+    let p = parse_str(BASE, &design(&[])).unwrap();
+    assert_eq!(p.design.as_ref().unwrap().return_switch_at_m, None);
+    let e = p.get_si("design.return_switch_at").unwrap_err();
+    assert!(matches!(e, ConfigError::UnknownParam { .. }), "{e}");
+    let b = |v: &str| parse_str(BASE, &design(&[("design.return_switch_at", v)]));
+    let p = b(r#"["0 m", "250 mm"]"#).unwrap();
+    assert_eq!(
+        p.design.unwrap().return_switch_at_m,
+        Some(Bounds { lo: 0.0, hi: 0.25 })
+    );
+    assert!(b(r#"["0.4 m", "0.4 m"]"#).is_ok());
+    // lo <= hi.
+    let e = b(r#"["0.3 m", "0.1 m"]"#).unwrap_err();
+    assert!(matches!(e, ConfigError::Invalid { .. }), "{e}");
+    says(&e, &["design.return_switch_at", "lo <= hi", "0.3 m"]);
+    // lo at or after home (machine.coordinate_offset).
+    let e = b(r#"["-10 mm", "0.3 m"]"#).unwrap_err();
+    assert!(matches!(e, ConfigError::Bound { .. }), "{e}");
+    says(
+        &e,
+        &[
+            "design.return_switch_at",
+            "lower",
+            "-10 mm",
+            "cycle.return_switch_at",
+            "[0, 0.5] m",
+        ],
+    );
+    // hi within the stroke, and not beyond the target stop.
+    let e = b(r#"["0 m", "0.6 m"]"#).unwrap_err();
+    says(
+        &e,
+        &["design.return_switch_at", "upper", "0.6 m", "[0, 0.5] m"],
+    );
+    let e = b(r#"["0 m", "0.45 m"]"#).unwrap_err();
+    assert!(matches!(e, ConfigError::Bound { .. }), "{e}");
+    says(
+        &e,
+        &[
+            "design.return_switch_at",
+            "upper",
+            "\"0.45 m\" (= 0.45 m)",
+            "design.target_x",
+            "[0, 0.4] m",
+            "beyond the stop",
+        ],
+    );
+    // With an offset, home moves.
+    let shifted = design(&[
+        ("machine.coordinate_offset", "0.1 m"),
+        ("recovery.switch_at", "0.3 m"),
+        ("design.switch_at", r#"["0.2 m", "0.4 m"]"#),
+        ("design.target_x", "0.5 m"),
+        ("design.return_switch_at", r#"["0.05 m", "0.3 m"]"#),
+    ]);
+    let e = parse_str(BASE, &shifted).unwrap_err();
+    says(&e, &["design.return_switch_at", "lower", "[0.1, 0.6] m"]);
+    // Not a pair of lengths.
+    let e = b(r#"["0.1 m"]"#).unwrap_err();
+    says(&e, &["design.return_switch_at", "[lo, hi]"]);
+    let e = b(r#"["0.1 m", "3 s"]"#).unwrap_err();
+    assert!(matches!(e, ConfigError::Unit { .. }), "{e}");
+    says(&e, &["design.return_switch_at", "3 s"]);
+}
+
+#[test]
+fn cycle_limits() {
+    let p = parse_str(BASE, &design(&[])).unwrap();
+    let l = &p.design.as_ref().unwrap().limits;
+    assert!(l.cycle_time_s.is_none() && l.return_impact_velocity_m_s.is_none());
+    let p = parse_str(
+        BASE,
+        &design(&[
+            ("design.limits.cycle_time", "2.4 s"),
+            ("design.limits.return_impact_velocity", "0.3 m/s"),
+        ]),
+    )
+    .unwrap();
+    let l = &p.design.as_ref().unwrap().limits;
+    assert_eq!(l.cycle_time_s, Some(2.4));
+    assert_eq!(l.return_impact_velocity_m_s, Some(0.3));
+    assert_eq!(p.get_si("design.limits.cycle_time").unwrap(), 2.4);
+    for (key, v, range) in [
+        ("design.limits.cycle_time", "0 s", "> 0 s"),
+        ("design.limits.cycle_time", "-2 s", "> 0 s"),
+        ("design.limits.return_impact_velocity", "0", "> 0 m/s"),
+        (
+            "design.limits.return_impact_velocity",
+            "-0.1 m/s",
+            "> 0 m/s",
+        ),
+    ] {
+        let e = parse_str(BASE, &design(&[(key, v)])).unwrap_err();
+        out_of_range_on(&e, key);
+        says(&e, &[v, range, "positive"]);
+    }
+    for (key, v, unit) in [
+        ("design.limits.return_impact_velocity", "0.3 m/s2", "`mm/s`"),
+        ("design.limits.return_impact_velocity", "5 kg", "`m/s`"),
+        ("design.limits.cycle_time", "2 m", "`ms`"),
+    ] {
+        let e = parse_str(BASE, &design(&[(key, v)])).unwrap_err();
+        assert!(matches!(e, ConfigError::Unit { .. }), "{e}");
+        says(&e, &[key, v, unit]);
+    }
+    // A limit without the rest of [design] is a missing design key.
+    let e = err(&[("design.limits.cycle_time", "2 s")]);
+    assert!(matches!(e, ConfigError::MissingKey { .. }), "{e}");
+}
+
+#[test]
+fn cycle_overrides_and_set_si() {
+    let p = ok(&[("cycle.dwell_home", "1s"), ("cycle.dwell_stop", "0.1")]);
+    assert_eq!((p.cycle.dwell_stop_s, p.cycle.dwell_home_s), (0.1, 1.0));
+    let mut p = ok(&[]);
+    assert_eq!(p.get_si("cycle.dwell_home").unwrap(), 0.5);
+    assert_eq!(p.get_si("cycle.return_switch_at").unwrap(), 0.0);
+    p.set_si("cycle.dwell_home", 2.0).unwrap();
+    p.set_si("cycle.return_switch_at", 0.1).unwrap();
+    assert_eq!(p.cycle.dwell_home_s, 2.0);
+    let before = p.clone();
+    out_of_range_on(
+        &p.set_si("cycle.dwell_stop", -1.0).unwrap_err(),
+        "cycle.dwell_stop",
+    );
+    out_of_range_on(
+        &p.set_si("cycle.return_switch_at", 0.6).unwrap_err(),
+        "cycle.return_switch_at",
+    );
+    assert_eq!(p, before);
+    // A limit the config sets can be moved; one it does not set does not apply.
+    let mut d = parse_str(BASE, &design(&[("design.limits.cycle_time", "2 s")])).unwrap();
+    d.set_si("design.limits.cycle_time", 3.0).unwrap();
+    assert_eq!(d.design.as_ref().unwrap().limits.cycle_time_s, Some(3.0));
+    out_of_range_on(
+        &d.set_si("design.limits.cycle_time", 0.0).unwrap_err(),
+        "design.limits.cycle_time",
+    );
+    assert_eq!(d.design.as_ref().unwrap().limits.cycle_time_s, Some(3.0));
+    let e = d
+        .set_si("design.limits.return_impact_velocity", 0.2)
+        .unwrap_err();
+    assert!(matches!(e, ConfigError::NotApplicable { .. }), "{e}");
+    says(&e, &["does not set this limit"]);
+    out_of_range_on(
+        &d.set_si("cycle.return_switch_at", 0.45).unwrap_err(),
+        "cycle.return_switch_at",
+    );
+    let e = ok(&[]).set_si("design.limits.cycle_time", 2.0).unwrap_err();
+    assert!(matches!(e, ConfigError::NotApplicable { .. }), "{e}");
+}
+
+/// x_R at home (its default) moves with `machine.coordinate_offset` under set_si, like the
+/// recovery line with the exhaust line; elsewhere it stays, and a refusal restores both.
+#[test]
+fn set_si_offset_carries_a_return_switch_at_home() {
+    let mut p = ok(&[("recovery.switch_at", "0.3 m")]);
+    p.set_si("machine.coordinate_offset", 0.1).unwrap();
+    assert_eq!(p.cycle.return_switch_at_m, 0.1);
+    p.set_si("cycle.return_switch_at", 0.2).unwrap();
+    p.set_si("machine.coordinate_offset", 0.15).unwrap();
+    assert_eq!(p.cycle.return_switch_at_m, 0.2);
+    // Moving home past x_R is refused and changes nothing.
+    let before = p.clone();
+    let e = p.set_si("machine.coordinate_offset", 0.25).unwrap_err();
+    out_of_range_on(&e, "cycle.return_switch_at");
+    assert_eq!(p, before);
+    // An offset that lands on x_R and is refused for another reason (the switch at 0.2 m
+    // falls outside the stroke): x_R stays where it was.
+    let mut q = ok(&[("cycle.return_switch_at", "0.25 m")]);
+    let before = q.clone();
+    let e = q.set_si("machine.coordinate_offset", 0.25).unwrap_err();
+    out_of_range_on(&e, "recovery.switch_at");
+    assert_eq!(q, before);
 }
 
 // ---- design ----
@@ -906,6 +1330,15 @@ fn key_dims() {
         key_dim("lines.recovery.sonic_conductance"),
         Some(Dim::SonicConductance)
     );
+    assert_eq!(key_dim("cycle.dwell_home"), Some(Dim::Time));
+    assert_eq!(key_dim("cycle.return_switch_at"), Some(Dim::Length));
+    assert_eq!(key_dim("design.limits.cycle_time"), Some(Dim::Time));
+    assert_eq!(
+        key_dim("design.limits.return_impact_velocity"),
+        Some(Dim::Velocity)
+    );
+    // Bounds are not parameters.
+    assert_eq!(key_dim("design.return_switch_at"), None);
     assert_eq!(key_dim("recovery.precharge_source"), None);
     assert_eq!(key_dim("x_stop_1"), None);
     // Every key has a dimension and a unique name.

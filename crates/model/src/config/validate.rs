@@ -68,15 +68,19 @@ impl Params {
     /// Gauge pressures were resolved at load time: changing `ambient.pressure` moves no other
     /// pressure. While `lines.recovery` equals `lines.exhaust` (the default: the rod-side port
     /// serves both), setting a `lines.exhaust.*` key sets the recovery line too; set
-    /// `lines.recovery.*` afterwards to make them differ.
+    /// `lines.recovery.*` afterwards to make them differ. Likewise, while
+    /// `cycle.return_switch_at` is at home (`machine.coordinate_offset`, its default), setting
+    /// `machine.coordinate_offset` moves it along; other positions stay where they are.
     pub fn set_si(&mut self, key: &str, value: f64) -> Result<(), ConfigError> {
         let old = self.get_si(key)?;
         let old_recovery = self.lines.recovery;
+        let old_return = self.cycle.return_switch_at_m;
         self.set_unchecked(key, value)?;
         if let Err(e) = self.validate() {
             // Restoring the value that was there a moment ago cannot fail.
             let _ = self.set_unchecked(key, old);
             self.lines.recovery = old_recovery;
+            self.cycle.return_switch_at_m = old_return;
             return Err(e);
         }
         Ok(())
@@ -84,6 +88,8 @@ impl Params {
 
     fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), ConfigError> {
         let couple = key.starts_with("lines.exhaust.") && self.lines.recovery == self.lines.exhaust;
+        let home = key == "machine.coordinate_offset"
+            && self.cycle.return_switch_at_m == self.machine.coordinate_offset_m;
         let na = |reason| not_applicable(key, reason);
         match param(key).map(|k| &k.kind) {
             Some(Kind::Num { at, .. }) => *(at.get_mut)(self).map_err(na)? = value,
@@ -94,6 +100,9 @@ impl Params {
         }
         if couple {
             self.lines.recovery = self.lines.exhaust;
+        }
+        if home {
+            self.cycle.return_switch_at_m = self.machine.coordinate_offset_m;
         }
         Ok(())
     }
@@ -174,6 +183,15 @@ impl Params {
                 "the valves must switch within the stroke; positions are machine coordinates (machine.coordinate_offset + piston travel)",
             ));
         }
+        let x = self.cycle.return_switch_at_m;
+        if !(lo..=hi).contains(&x) {
+            return Err(out_of_range(
+                "cycle.return_switch_at",
+                x,
+                self.stroke_range_text(),
+                "the return switch must lie within the stroke, between home (machine.coordinate_offset, its default) and the stop; positions are machine coordinates (machine.coordinate_offset + piston travel)",
+            ));
+        }
         if self.recovery.precharge_source == PrechargeSource::Supply
             && self.recovery.precharge_pa > self.supply.pressure_pa
         {
@@ -208,8 +226,9 @@ impl Params {
     /// Every check of a config, in one place: `parse_str`, `load` and `set_si` all run it.
     ///
     /// Ranges of single keys, then: rod < bore; supply, precharge and initial exhaust pressure
-    /// <= rated pressure; switch_at within the stroke; precharge <= supply when filled from
-    /// the supply; design target within the stroke, design bounds ordered and physically
+    /// <= rated pressure; switch_at and cycle.return_switch_at within the stroke; precharge <=
+    /// supply when filled from the supply; design target within the stroke, the return switch
+    /// and its design bounds not beyond the target, design bounds ordered and physically
     /// possible for the plant; calibration keys known, bounds ordered and within each key's
     /// own range (not checked against the other keys, which the calibration itself moves).
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -220,7 +239,8 @@ impl Params {
         self.validate_calibration()
     }
 
-    /// The target within the stroke; each design bound ordered and a valid plant value.
+    /// The target within the stroke and the return switch not beyond it; each design bound
+    /// ordered and a valid plant value, the return switch's not beyond the target either.
     fn validate_design(&self) -> Result<(), ConfigError> {
         let Some(d) = &self.design else { return Ok(()) };
         let (lo, hi) = self.stroke_span();
@@ -232,11 +252,22 @@ impl Params {
                 "the target stop coordinate must lie within the stroke (machine coordinates)",
             ));
         }
+        self.check_return_switch(self.cycle.return_switch_at_m, d.target_x_m)?;
         for k in keys() {
-            let Kind::Bounds { dim, target, at } = &k.kind else {
+            let Kind::Bounds {
+                dim,
+                target,
+                optional,
+                at,
+            } = &k.kind
+            else {
                 continue;
             };
-            let b = *(at.get)(self).map_err(|r| not_applicable(k.name, r))?;
+            let b = match (at.get)(self) {
+                Ok(b) => *b,
+                Err(_) if *optional => continue,
+                Err(r) => return Err(not_applicable(k.name, r)),
+            };
             check_order(k.name, b, *dim)?;
             for (which, v) in [("lower", b.lo), ("upper", b.hi)] {
                 let mut plant = self.plant_only();
@@ -252,7 +283,35 @@ impl Params {
                     })?;
             }
         }
+        if let Some(b) = d.return_switch_at_m {
+            self.check_return_switch(b.hi, d.target_x_m)
+                .map_err(|e| ConfigError::Bound {
+                    key: "design.return_switch_at".to_string(),
+                    which: "upper",
+                    value: format_value(b.hi, Dim::Length),
+                    location: String::new(),
+                    inner: Box::new(e),
+                })?;
+        }
         Ok(())
+    }
+
+    /// x_R (`cycle.return_switch_at`, or a bound of it) not beyond the target stop: the return
+    /// starts from the stop, so a switch past it is never reached.
+    fn check_return_switch(&self, x: f64, target: f64) -> Result<(), ConfigError> {
+        if x <= target {
+            return Ok(());
+        }
+        Err(out_of_range(
+            "cycle.return_switch_at",
+            x,
+            format!(
+                "[{}, {}] m (machine.coordinate_offset to design.target_x)",
+                units::format_number(self.machine.coordinate_offset_m),
+                units::format_number(target)
+            ),
+            "the return switch lies beyond the stop: the table would never get there on the way back; give a position between home (machine.coordinate_offset) and the stop",
+        ))
     }
 
     /// Calibration keys known and given once, bounds ordered and within each key's range.
