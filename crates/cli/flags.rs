@@ -102,6 +102,12 @@ pub struct DesignArgs {
     /// Nelder-Mead starts from the best grid points (1 to 64).
     #[arg(long, default_value_t = 3, value_name = "N", value_parser = parse_starts)]
     pub starts: usize,
+    /// Judge designs by one stroke from the configured state (the paper's view: the precharge
+    /// is an input and the return stroke is not counted) instead of by the periodic steady
+    /// cycle, where a "recovered" precharge is what the design's own brake leaves and the air
+    /// is counted per cycle.
+    #[arg(long)]
+    pub stroke_only: bool,
 }
 
 /// `recovol optimize CONFIG`.
@@ -584,6 +590,15 @@ impl DesignArgs {
     pub fn payload(&self, params: &recovol_model::Params) -> Payload {
         self.payload
             .unwrap_or(Payload::Single(params.machine.mass_kg))
+    }
+
+    /// What designs are judged by: the steady cycle, or one stroke with `--stroke-only`.
+    pub fn judge(&self) -> recovol_inverse::judge::Judge {
+        if self.stroke_only {
+            recovol_inverse::judge::Judge::Stroke
+        } else {
+            recovol_inverse::judge::Judge::Cycle
+        }
     }
 
     /// `--target-x` in metres, when given.

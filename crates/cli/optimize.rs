@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use recovol_inverse::design::{DesignProblem, DesignResult, StopCoordinates};
+use recovol_inverse::judge::{Judge, SteadyCycle};
 use recovol_model::config;
 use recovol_model::units::{digits_for, readable, readable_as, sig, Dim, ALL_DIMS};
 
@@ -14,7 +15,7 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     let d = &args.design;
     let params = config::load(&args.config, &pairs(&d.set))?;
     let payload = d.payload(&params);
-    let mut problem = DesignProblem::new(params, payload)?;
+    let mut problem = DesignProblem::new(params, payload)?.with_judge(d.judge());
     if let Some(x) = d.target_x {
         problem = problem.with_target(x.m)?;
     }
@@ -68,8 +69,12 @@ fn report(r: &DesignResult) -> String {
             ms.len()
         ),
     };
+    let judged = match r.judged_by {
+        Judge::Cycle => "judged by its steady cycle",
+        Judge::Stroke => "judged by one stroke (--stroke-only)",
+    };
     out.push_str(&format!(
-        "design for x_stop = {} (tolerance +-{}), payload {payload}\n",
+        "design for x_stop = {} (tolerance +-{}), payload {payload}, {judged}\n",
         length(r.target_x_m),
         readable(r.tolerance_m, Dim::Length)
     ));
@@ -80,10 +85,17 @@ fn report(r: &DesignResult) -> String {
         ));
     }
     let s = &r.settings;
-    out.push_str(&format!(
-        "  precharge p_PB     {}\n",
-        readable(s.precharge_pa, Dim::Pressure)
-    ));
+    out.push_str(&match &r.steady {
+        Some(c) if s.steady_precharge_pa != Some(s.precharge_pa) => format!(
+            "  precharge (steady) {} at {}, what the brake leaves in V_A\n",
+            readable(c.result.precharge_pa, Dim::Pressure),
+            readable(c.result.precharge_temperature_k, Dim::Temperature),
+        ),
+        _ => format!(
+            "  precharge p_PB     {}\n",
+            readable(s.precharge_pa, Dim::Pressure)
+        ),
+    });
     out.push_str(&format!(
         "  volume V_A         {}\n",
         readable(s.volume_m3, Dim::Volume)
@@ -98,8 +110,15 @@ fn report(r: &DesignResult) -> String {
             out.push_str(&spread_line(r, xs));
         }
     }
+    if let Some(c) = &r.steady {
+        out.push_str(&cycle_lines(c));
+    }
     out.push_str(&format!(
-        "air per stroke: supply {} + precharge {} = {} NL; baseline {}; savings {:.1} %\n",
+        "{}supply {} + precharge {} = {} NL; baseline {}; savings {:.1} %\n",
+        match r.judged_by {
+            Judge::Cycle => "stroke only (the paper's view of this design): ",
+            Judge::Stroke => "air per stroke: ",
+        },
         readable(r.supply_air_kg, Dim::Mass),
         readable(r.precharge_air_kg, Dim::Mass),
         sig(r.free_air_nl, 4),
@@ -112,6 +131,46 @@ fn report(r: &DesignResult) -> String {
         "{} simulations in {:.3} s\n",
         r.simulations, r.wall_time_s
     ));
+    out
+}
+
+/// The steady cycle: its air against the conventional cycle, and its return.
+fn cycle_lines(c: &SteadyCycle) -> String {
+    let r = &c.result;
+    let a = &r.air;
+    let g = |m: f64| readable(m, Dim::Mass);
+    let mut out = format!(
+        "air per cycle: forward {} + return {} + top-up {} = {} ({} NL); conventional cycle {}; \
+         savings {}\n",
+        g(a.forward_supply_kg),
+        g(a.return_supply_kg),
+        g(a.topup_kg),
+        g(a.total_kg),
+        sig(a.free_air_nl, 4),
+        r.baseline_cycle_kg.map_or("-".into(), g),
+        r.savings
+            .map_or("-".into(), |s| format!("{:.1} %", s * 100.0)),
+    );
+    if let (Some(sw), Some(home), Some(v), Some(t)) = (
+        r.return_switch,
+        r.home_time_s,
+        r.return_impact_velocity_m_s,
+        r.cycle_time_s,
+    ) {
+        let reason = serde_json::to_value(sw.reason)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        out.push_str(&format!(
+            "  return: switch at {} ({reason}), home at {} at {}, cycle {} (steady after {} \
+             cycles)\n",
+            readable(sw.x_m, Dim::Length),
+            readable(home, Dim::Time),
+            readable(v, Dim::Velocity),
+            readable(t, Dim::Time),
+            c.cycles
+        ));
+    }
     out
 }
 
@@ -186,8 +245,12 @@ fn binding(r: &DesignResult) -> String {
         let by = readable(b.relaxed_by, dim);
         let effect = match (b.marginal_saving_kg, b.marginal_spread_m) {
             (Some(kg), _) => format!(
-                "relaxing it by {by} saves {} per stroke",
-                readable(kg, Dim::Mass)
+                "relaxing it by {by} saves {} per {}",
+                readable(kg, Dim::Mass),
+                match r.judged_by {
+                    Judge::Cycle => "cycle",
+                    Judge::Stroke => "stroke",
+                }
             ),
             (None, Some(m)) => format!(
                 "relaxing it by {by} narrows the spread by {}",

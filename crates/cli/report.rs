@@ -68,6 +68,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         override_keys: overrides.iter().map(|(k, _)| k.clone()).collect(),
         header,
         optimizer,
+        judge: d.judge(),
     };
     let report = signoff::build(&inputs, &ReportOptions::default()).map_err(|e| {
         let input = e.is_input_error();

@@ -1150,6 +1150,18 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
             *l += s;
             s
         }
+        "cycle_time" => {
+            let l = d.limits.cycle_time_s.as_mut()?;
+            let s = 0.01 * *l;
+            *l += s;
+            s
+        }
+        "return_impact_velocity" => {
+            let l = d.limits.return_impact_velocity_m_s.as_mut()?;
+            let s = 0.01 * *l;
+            *l += s;
+            s
+        }
         "tolerance" => {
             let s = 0.01 * d.tolerance_m;
             d.tolerance_m += s;
@@ -1632,7 +1644,8 @@ fn limit_dim(name: &str) -> Dim {
     match name {
         "peak_pressure" => Dim::Pressure,
         "peak_deceleration" => Dim::Acceleration,
-        "stroke_time" => Dim::Time,
+        "stroke_time" | "cycle_time" => Dim::Time,
+        "return_impact_velocity" => Dim::Velocity,
         "tolerance" => Dim::Length,
         _ => Dim::Dimensionless,
     }

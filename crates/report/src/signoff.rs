@@ -30,6 +30,7 @@ use sha2::{Digest, Sha256};
 use recovol_inverse::adequacy::AdequacyReport;
 use recovol_inverse::calibrate;
 use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload};
+use recovol_inverse::judge::Judge;
 use recovol_inverse::measurements;
 use recovol_inverse::studies::map::{MapPoint as StudyPoint, MapStudy};
 use recovol_inverse::studies::robustness::RobustnessStudy;
@@ -130,6 +131,8 @@ pub struct Inputs<'a> {
     pub header: Header,
     /// The optimiser, as `recovol optimize` would set it up for the same flags.
     pub optimizer: Optimizer,
+    /// What designs are judged by (`--stroke-only`: one stroke).
+    pub judge: Judge,
 }
 
 /// The report: the design exactly as `optimize` returns it, and the rest.
@@ -400,7 +403,7 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
     let mut timing = Timing::default();
     let params = inputs.params;
     let optimizer = inputs.optimizer.clone();
-    let problem = make_problem(params, inputs.payload, inputs.target_x_m)?;
+    let problem = make_problem(params, inputs.payload, inputs.target_x_m, inputs.judge)?;
     let design = optimizer.optimize(&problem)?;
     timing.optimize_s = started.elapsed().as_secs_f64();
 
@@ -486,8 +489,9 @@ fn make_problem(
     params: &Params,
     payload: Payload,
     target_x_m: Option<f64>,
+    judge: Judge,
 ) -> Result<DesignProblem, ReportError> {
-    let mut problem = DesignProblem::new(params.clone(), payload)?;
+    let mut problem = DesignProblem::new(params.clone(), payload)?.with_judge(judge);
     if let Some(t) = target_x_m {
         problem = problem.with_target(t)?;
     }
