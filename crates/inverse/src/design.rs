@@ -37,7 +37,8 @@ use recovol_model::units::{readable, readable_as, Dim};
 use recovol_model::{Outcome, SimResult};
 
 use crate::error::InverseError;
-use crate::judge::{judge, Judge, Point, SteadyCycle};
+pub use crate::judge::LimitReport;
+use crate::judge::{judge, limit_values, Judge, Point, SteadyCycle};
 
 /// The moving mass: one value, or a range the design must hold over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -306,18 +307,6 @@ impl Settings {
 pub enum StopCoordinates {
     One(f64),
     Each(Vec<f64>),
-}
-
-/// One limit at the answer: its worst value over the payloads and its margin.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct LimitReport {
-    /// `peak_pressure`, `peak_deceleration`, `stroke_time`, `must_hold`, `tolerance`.
-    pub name: String,
-    pub value: f64,
-    pub limit: f64,
-    pub unit: &'static str,
-    /// 1 - value / limit (0 when the limit is met exactly).
-    pub margin: f64,
 }
 
 /// A limit or bound that shapes the answer, with what relaxing it would save.
@@ -846,7 +835,7 @@ impl<'a> Evaluator<'a> {
                 v += 1.0;
                 continue;
             }
-            for rep in limit_values(self.design, std::slice::from_ref(r)) {
+            for rep in limit_values(&self.design.limits, std::slice::from_ref(r)) {
                 v += (-rep.margin).max(0.0);
             }
         }
@@ -858,75 +847,6 @@ impl<'a> Evaluator<'a> {
 fn nearest(memo: &[Probe], x: f64) -> Option<&Probe> {
     memo.iter()
         .min_by(|a, b| (a.x_sp - x).abs().total_cmp(&(b.x_sp - x).abs()))
-}
-
-/// Each configured limit's worst value over `results` and its margin.
-fn limit_values(design: &Design, results: &[Point]) -> Vec<LimitReport> {
-    let l = &design.limits;
-    let mut out = Vec::new();
-    let mut push = |name: &str, value: f64, limit: f64, unit: &'static str| {
-        out.push(LimitReport {
-            name: name.to_string(),
-            value,
-            limit,
-            unit,
-            margin: 1.0 - value / limit,
-        });
-    };
-    let worst = |f: fn(&Point) -> f64| results.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
-    if let Some(lim) = l.peak_pressure_pa {
-        push(
-            "peak_pressure",
-            worst(|r| r.stroke.peak_pressure_exhaust_pa),
-            lim,
-            "Pa",
-        );
-    }
-    if let Some(lim) = l.peak_deceleration_m_s2 {
-        push(
-            "peak_deceleration",
-            worst(|r| r.stroke.peak_deceleration_m_s2),
-            lim,
-            "m/s2",
-        );
-    }
-    if let Some(lim) = l.stroke_time_s {
-        push(
-            "stroke_time",
-            worst(|r| r.stroke.t_stop_s.unwrap_or(f64::INFINITY)),
-            lim,
-            "s",
-        );
-    }
-    // The cycle's own limits (a stroke-only judgement has no cycle: they do not apply).
-    let of_cycle = |f: fn(&SteadyCycle) -> Option<f64>| {
-        move |r: &Point| {
-            r.cycle
-                .as_ref()
-                .map_or(Some(0.0), f)
-                .unwrap_or(f64::INFINITY)
-        }
-    };
-    if let Some(lim) = l.cycle_time_s {
-        let v = results
-            .iter()
-            .map(of_cycle(|c| c.result.cycle_time_s))
-            .fold(f64::NEG_INFINITY, f64::max);
-        push("cycle_time", v, lim, "s");
-    }
-    if let Some(lim) = l.return_impact_velocity_m_s {
-        let v = results
-            .iter()
-            .map(of_cycle(|c| c.result.return_impact_velocity_m_s))
-            .fold(f64::NEG_INFINITY, f64::max);
-        push("return_impact_velocity", v, lim, "m/s");
-    }
-    if l.must_hold {
-        let held = results.iter().all(|r| r.stroke.holds == Some(true));
-        // 1 when held, 2 when not: margin 0 or -1.
-        push("must_hold", if held { 1.0 } else { 2.0 }, 1.0, "");
-    }
-    out
 }
 
 /// The sine map of one bounded coordinate onto R (MINUIT).
@@ -1281,7 +1201,7 @@ impl Optimizer {
         let nominal = results[ev_full.nominal_index].clone();
 
         // Binding limits and bounds, and the marginal saving of relaxing each.
-        let mut reports = limit_values(design, &results);
+        let mut reports = limit_values(&design.limits, &results);
         if results.len() > 1 {
             reports.push(LimitReport {
                 name: "tolerance".into(),
@@ -1605,7 +1525,7 @@ fn unreachable_message(
     } else {
         let detail = closest
             .map(|c| {
-                let reps = limit_values(d, &c.results);
+                let reps = limit_values(&d.limits, &c.results);
                 let worst: Vec<String> = reps
                     .iter()
                     .filter(|r| r.margin < 0.0)

@@ -8,7 +8,7 @@
 use serde::Serialize;
 
 use recovol_model::cycle::{steady_state, Carried, CycleOutcome, CycleResult, SteadyOptions};
-use recovol_model::params::{Params, PrechargeSource};
+use recovol_model::params::{Limits, Params, PrechargeSource};
 use recovol_model::{simulate, SimOptions, SimResult};
 
 use crate::error::InverseError;
@@ -102,4 +102,85 @@ pub fn judge(params: &Params, judge: Judge, warm: Option<&Carried>) -> Result<Po
             })
         }
     }
+}
+
+/// One limit at the answer: its worst value over the payloads and its margin.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LimitReport {
+    /// `peak_pressure`, `peak_deceleration`, `stroke_time`, `must_hold`, `tolerance`.
+    pub name: String,
+    pub value: f64,
+    pub limit: f64,
+    pub unit: &'static str,
+    /// 1 - value / limit (0 when the limit is met exactly).
+    pub margin: f64,
+}
+
+/// Each configured limit's worst value over `results` and its margin (the optimiser's
+/// constraints; a limit is broken where its margin is negative).
+pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
+    let mut out = Vec::new();
+    let mut push = |name: &str, value: f64, limit: f64, unit: &'static str| {
+        out.push(LimitReport {
+            name: name.to_string(),
+            value,
+            limit,
+            unit,
+            margin: 1.0 - value / limit,
+        });
+    };
+    let worst = |f: fn(&Point) -> f64| results.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    if let Some(lim) = l.peak_pressure_pa {
+        push(
+            "peak_pressure",
+            worst(|r| r.stroke.peak_pressure_exhaust_pa),
+            lim,
+            "Pa",
+        );
+    }
+    if let Some(lim) = l.peak_deceleration_m_s2 {
+        push(
+            "peak_deceleration",
+            worst(|r| r.stroke.peak_deceleration_m_s2),
+            lim,
+            "m/s2",
+        );
+    }
+    if let Some(lim) = l.stroke_time_s {
+        push(
+            "stroke_time",
+            worst(|r| r.stroke.t_stop_s.unwrap_or(f64::INFINITY)),
+            lim,
+            "s",
+        );
+    }
+    // The cycle's own limits (a stroke-only judgement has no cycle: they do not apply).
+    let of_cycle = |f: fn(&SteadyCycle) -> Option<f64>| {
+        move |r: &Point| {
+            r.cycle
+                .as_ref()
+                .map_or(Some(0.0), f)
+                .unwrap_or(f64::INFINITY)
+        }
+    };
+    if let Some(lim) = l.cycle_time_s {
+        let v = results
+            .iter()
+            .map(of_cycle(|c| c.result.cycle_time_s))
+            .fold(f64::NEG_INFINITY, f64::max);
+        push("cycle_time", v, lim, "s");
+    }
+    if let Some(lim) = l.return_impact_velocity_m_s {
+        let v = results
+            .iter()
+            .map(of_cycle(|c| c.result.return_impact_velocity_m_s))
+            .fold(f64::NEG_INFINITY, f64::max);
+        push("return_impact_velocity", v, lim, "m/s");
+    }
+    if l.must_hold {
+        let held = results.iter().all(|r| r.stroke.holds == Some(true));
+        // 1 when held, 2 when not: margin 0 or -1.
+        push("must_hold", if held { 1.0 } else { 2.0 }, 1.0, "");
+    }
+    out
 }

@@ -4,7 +4,8 @@
 use serde::Serialize;
 
 use recovol_model::params::Limits;
-use recovol_model::{Outcome, SimResult};
+
+use crate::judge::{limit_values, Point};
 
 use crate::error::InverseError;
 
@@ -83,41 +84,26 @@ impl GridAxis {
     }
 }
 
-/// The configured limits a stroke breaks, in a fixed order (`peak_pressure`,
-/// `peak_deceleration`, `stroke_time`, `must_hold`), as the optimiser checks them: the peak
-/// pressure is the exhaust side's, a stroke that does not stop breaks the stroke time, one
-/// that does not hold breaks `must_hold`.
-pub fn broken_limits(limits: &Limits, r: &SimResult) -> Vec<&'static str> {
-    let mut out = Vec::new();
-    if limits
-        .peak_pressure_pa
-        .is_some_and(|lim| r.peak_pressure_exhaust_pa > lim)
-    {
-        out.push("peak_pressure");
-    }
-    if limits
-        .peak_deceleration_m_s2
-        .is_some_and(|lim| r.peak_deceleration_m_s2 > lim)
-    {
-        out.push("peak_deceleration");
-    }
-    let stopped_in =
-        |lim: f64| r.outcome == Outcome::Stopped && r.t_stop_s.is_some_and(|t| t <= lim);
-    if limits.stroke_time_s.is_some_and(|lim| !stopped_in(lim)) {
-        out.push("stroke_time");
-    }
-    if limits.must_hold && r.holds != Some(true) {
-        out.push("must_hold");
-    }
-    out
+/// The configured limits a design point breaks, in the order of [`LIMIT_NAMES`], exactly as
+/// the optimiser checks them ([`limit_values`] with a negative margin): the peak pressure is
+/// the exhaust side's, a stroke that does not stop breaks the stroke time, one that does not
+/// hold breaks `must_hold`, a cycle that does not return breaks the cycle time.
+pub fn broken_limits(limits: &Limits, r: &Point) -> Vec<&'static str> {
+    let broken = limit_values(limits, std::slice::from_ref(r));
+    LIMIT_NAMES
+        .into_iter()
+        .filter(|name| broken.iter().any(|l| l.name == *name && l.margin < 0.0))
+        .collect()
 }
 
 /// The names [`broken_limits`] uses, in its order.
-pub const LIMIT_NAMES: [&str; 4] = [
+pub const LIMIT_NAMES: [&str; 6] = [
     "peak_pressure",
     "peak_deceleration",
     "stroke_time",
     "must_hold",
+    "cycle_time",
+    "return_impact_velocity",
 ];
 
 #[cfg(test)]
@@ -159,7 +145,7 @@ mod tests {
     /// when below.
     #[test]
     fn broken_limits_follow_the_stroke() {
-        use recovol_model::{simulate, testing::reference_params, SimOptions};
+        use recovol_model::{simulate, testing::reference_params, Outcome, SimOptions};
         let r = simulate(&reference_params(), &SimOptions::default())
             .unwrap()
             .result;
@@ -172,12 +158,16 @@ mod tests {
             must_hold: hold,
             ..Limits::default()
         };
+        let r = Point {
+            stroke: r,
+            cycle: None,
+        };
         assert!(broken_limits(&at(1.001, false), &r).is_empty());
         assert_eq!(
             broken_limits(&at(0.999, false), &r),
             vec!["peak_pressure", "peak_deceleration", "stroke_time"]
         );
-        let held = r.holds == Some(true);
+        let held = r.stroke.holds == Some(true);
         assert_eq!(broken_limits(&at(1.001, true), &r).is_empty(), held);
         assert!(broken_limits(&Limits::default(), &r).is_empty());
     }

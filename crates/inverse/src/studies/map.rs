@@ -401,7 +401,11 @@ fn from_result(base: MapPoint, r: &SimResult, limits: &Limits) -> MapPoint {
         Outcome::EndOfStroke => "end_of_stroke",
         Outcome::NoMotion => "no_motion",
     };
-    let broken = broken_limits(limits, r);
+    let point = crate::judge::Point {
+        stroke: r.clone(),
+        cycle: None,
+    };
+    let broken = broken_limits(limits, &point);
     let optimiser_ok = base.evaluated.as_ref().is_none_or(|e| e.feasible);
     MapPoint {
         outcome: outcome.into(),
