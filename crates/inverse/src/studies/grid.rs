@@ -159,7 +159,7 @@ mod tests {
             ..Limits::default()
         };
         let r = Point {
-            stroke: r,
+            stroke: r.clone(),
             cycle: None,
         };
         assert!(broken_limits(&at(1.001, false), &r).is_empty());
