@@ -3,6 +3,8 @@
 use std::path::Path;
 
 use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
+use recovol_inverse::judge::Judge;
+use recovol_model::cycle::{steady_state, CycleOutcome, SteadyOptions};
 use recovol_model::{config, simulate, Outcome, Params, SimOptions};
 
 fn reference() -> Params {
@@ -10,13 +12,48 @@ fn reference() -> Params {
     config::load(&path, &[]).expect("reference config loads")
 }
 
-/// No design on a fine grid around the answer (same target, same limits) draws less air by
-/// more than the optimiser's stated tolerance.
+/// No design on a fine grid around the answer (same target, same limits) draws less air per
+/// cycle by more than the optimiser's stated tolerance. Under the cycle a "recovered"
+/// precharge is no variable: the grid runs over the volume (and the precharge axis only
+/// restarts the iteration from another first state).
 #[test]
-fn no_better_design_on_a_fine_grid_around_the_optimum() {
+fn no_better_design_on_a_fine_grid_around_the_cycle_optimum() {
     let p = reference();
     let design = p.design.clone().unwrap();
     let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
+    let opt = Optimizer::default();
+    let best = opt.optimize(&problem).unwrap();
+    assert_eq!(best.judged_by, Judge::Cycle);
+    let air = best.steady.as_ref().unwrap().result.air.total_kg;
+    let va = design.volume_m3;
+    let mut checked = 0;
+    for j in -8..=8 {
+        let v_a = (best.settings.volume_m3 + j as f64 * 0.01 * (va.hi - va.lo)).clamp(va.lo, va.hi);
+        let e = opt.evaluate(&problem, best.settings.precharge_pa, v_a);
+        if e.feasible {
+            checked += 1;
+            assert!(
+                e.air_kg >= air - best.air_tolerance_kg,
+                "{v_a} m3 draws {} kg per cycle < optimum {air} kg - tolerance {}",
+                e.air_kg,
+                best.air_tolerance_kg
+            );
+        }
+    }
+    assert!(
+        checked >= 5,
+        "only {checked} feasible neighbours: the check is empty"
+    );
+}
+
+/// The same for the stroke-only judgement, over (p_PB, V_A).
+#[test]
+fn no_better_design_on_a_fine_grid_around_the_stroke_optimum() {
+    let p = reference();
+    let design = p.design.clone().unwrap();
+    let problem = DesignProblem::new(p, Payload::Single(34.0))
+        .unwrap()
+        .with_judge(Judge::Stroke);
     let opt = Optimizer::default();
     let best = opt.optimize(&problem).unwrap();
     let air = best.supply_air_kg + best.precharge_air_kg;
@@ -46,12 +83,40 @@ fn no_better_design_on_a_fine_grid_around_the_optimum() {
     );
 }
 
-/// The answer, re-simulated with the model directly, stops at the target and meets every limit.
+/// The answer's steady cycle, re-computed with the model directly from the configured first
+/// state (not the optimiser's warm starts), stops at the target and meets every limit.
 #[test]
-fn answer_resimulates_within_tolerance_and_limits() {
+fn answer_steady_cycle_resimulates_within_tolerance_and_limits() {
     let p = reference();
     let design = p.design.clone().unwrap();
     let problem = DesignProblem::new(p.clone(), Payload::Single(34.0)).unwrap();
+    let best = Optimizer::default().optimize(&problem).unwrap();
+    let q = best.settings.applied_to(&p);
+    let s = steady_state(&q, &SimOptions::default(), &SteadyOptions::default(), None).unwrap();
+    let r = &s.steady.result;
+    assert_eq!(r.outcome, CycleOutcome::Stopped);
+    let x = r.x_stop_m.unwrap();
+    assert!((x - design.target_x_m).abs() <= 1e-6, "root tolerance: {x}");
+    let reported = best.steady.as_ref().unwrap();
+    assert!((x - reported.result.x_stop_m.unwrap()).abs() < 1e-8);
+    assert!((s.start.p_a_pa / best.settings.steady_precharge_pa.unwrap() - 1.0).abs() < 1e-8);
+    let l = &design.limits;
+    assert!(r.forward.peak_pressure_exhaust_pa <= l.peak_pressure_pa.unwrap());
+    assert!(r.forward.peak_deceleration_m_s2 <= l.peak_deceleration_m_s2.unwrap());
+    assert!(r.t_stop_s.unwrap() <= l.stroke_time_s.unwrap());
+    assert!(r.cycle_time_s.unwrap() <= l.cycle_time_s.unwrap());
+    assert_eq!(best.simulate, reported.result.forward);
+}
+
+/// The stroke-only answer, re-simulated with the model directly, stops at the target and
+/// meets every limit.
+#[test]
+fn stroke_answer_resimulates_within_tolerance_and_limits() {
+    let p = reference();
+    let design = p.design.clone().unwrap();
+    let problem = DesignProblem::new(p.clone(), Payload::Single(34.0))
+        .unwrap()
+        .with_judge(Judge::Stroke);
     let best = Optimizer::default().optimize(&problem).unwrap();
     let mut q = p.clone();
     q.recovery.precharge_pa = best.settings.precharge_pa;
@@ -72,11 +137,14 @@ fn answer_resimulates_within_tolerance_and_limits() {
     assert_eq!(r, best.simulate, "the reported simulation is the answer's");
 }
 
-/// A binding limit is named: on the calibrated reference the stroke time shapes the answer.
+/// A binding limit is named: on the calibrated reference, judged by one stroke, the stroke time
+/// shapes the answer.
 #[test]
 fn the_stroke_time_binds_and_is_reported() {
     let p = reference();
-    let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
+    let problem = DesignProblem::new(p, Payload::Single(34.0))
+        .unwrap()
+        .with_judge(Judge::Stroke);
     let best = Optimizer::default().optimize(&problem).unwrap();
     let st = best
         .limits
@@ -91,5 +159,29 @@ fn the_stroke_time_binds_and_is_reported() {
         "stroke_time should bind with a positive marginal saving: {:?} {:?}",
         best.binding,
         best.limits
+    );
+}
+
+/// Judged by the cycle, the precharge is an output: no precharge bound binds, the reported
+/// steady precharge is the steady state's, above ambient (what the design's own brake leaves),
+/// and the cycle-time limit is met.
+#[test]
+fn under_the_cycle_the_precharge_never_binds() {
+    let p = reference();
+    let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
+    let best = Optimizer::default().optimize(&problem).unwrap();
+    assert!(best
+        .binding
+        .iter()
+        .all(|b| !b.name.starts_with("precharge")));
+    assert!(best
+        .limits
+        .iter()
+        .any(|l| l.name == "cycle_time" && l.margin >= 0.0));
+    let steady = best.steady.unwrap();
+    assert_eq!(Some(steady.start.p_a_pa), best.settings.steady_precharge_pa);
+    assert!(
+        steady.start.p_a_pa > 1.5e5,
+        "the brake leaves more than ambient in V_A"
     );
 }

@@ -144,7 +144,8 @@ fn alur_1500_reference_values() {
     assert_eq!(p.cycle, Cycle::default());
     let d = p.design.as_ref().unwrap();
     assert!(d.return_switch_at_m.is_none());
-    assert!(d.limits.cycle_time_s.is_none() && d.limits.return_impact_velocity_m_s.is_none());
+    assert_eq!(d.limits.cycle_time_s, Some(2.4));
+    assert!(d.limits.return_impact_velocity_m_s.is_none());
     // The Table 2 stops (0.37-0.46 m) lie within the stroke.
     let (lo, hi) = p.stroke_span();
     assert!(lo <= 0.37 && 0.4629 <= hi);
