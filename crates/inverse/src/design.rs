@@ -403,11 +403,48 @@ enum Solved {
     Bracket(usize, usize),
 }
 
-/// A nearby solution to warm-start the root search from.
-#[derive(Clone, Copy, Debug)]
+/// A nearby solution to warm-start the root search from: its switching point, slope, and the
+/// steady states of its payloads (to start the cycle iteration from).
+#[derive(Clone, Debug)]
 struct Hint {
     x_sp: f64,
     slope: f64,
+    volume_m3: f64,
+    warm: Vec<Option<Carried>>,
+}
+
+impl Hint {
+    fn of(c: &Candidate) -> Option<Hint> {
+        let x_sp = c.switch_at_m.filter(|_| c.slope.is_finite())?;
+        Some(Hint {
+            x_sp,
+            slope: c.slope,
+            volume_m3: c.volume_m3,
+            warm: c.results.iter().map(Point::warm).collect(),
+        })
+    }
+
+    /// The steady states for a design with volume `v_a`: A's gas at the same pressure and
+    /// temperature, its mass scaled with the volume.
+    fn warm_for(&self, v_a: f64) -> Vec<Option<Carried>> {
+        let ratio = v_a / self.volume_m3;
+        self.warm
+            .iter()
+            .map(|w| {
+                w.map(|mut c| {
+                    c.m_a_kg *= ratio;
+                    c
+                })
+            })
+            .collect()
+    }
+}
+
+impl Probe {
+    /// Its payloads' steady states, to warm-start a neighbouring probe from.
+    fn warm(&self) -> Vec<Option<Carried>> {
+        self.results.iter().map(Point::warm).collect()
+    }
 }
 
 /// What the outer search minimises.
@@ -522,21 +559,26 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// Simulate every payload at one switching point, each warm-started from the same
-    /// payload of `near` (a probe of the same (p_PB, V_A): a deterministic sequence, whatever
-    /// the thread count).
+    /// Simulate every payload at one switching point, each warm-started from `warm` (the
+    /// same payload's steady state at a neighbouring design) or else from the previous payload
+    /// of this probe. The warm states come from the same sequence of evaluations whatever the
+    /// thread count, so the answer stays deterministic.
     fn at_switch(
         &self,
         p_pb: f64,
         v_a: f64,
         x_sp: f64,
-        near: Option<&Probe>,
+        warm: &[Option<Carried>],
     ) -> Result<Probe, InverseError> {
-        let mut results = Vec::with_capacity(self.payloads.len());
+        let mut results: Vec<Point> = Vec::with_capacity(self.payloads.len());
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (i, &m) in self.payloads.iter().enumerate() {
-            let warm = near.and_then(|q| q.results.get(i)).and_then(Point::warm);
-            let r = self.run(&self.params(p_pb, v_a, x_sp, m), warm.as_ref())?;
+            let start = warm
+                .get(i)
+                .copied()
+                .flatten()
+                .or_else(|| results.last().and_then(Point::warm));
+            let r = self.run(&self.params(p_pb, v_a, x_sp, m), start.as_ref())?;
             let x = self.reach_of(&r.stroke);
             lo = lo.min(x);
             hi = hi.max(x);
@@ -585,12 +627,14 @@ impl<'a> Evaluator<'a> {
         let mut miss = 0.0;
         // Near a previous solution: a secant step or two usually brackets the root.
         let mut solved = None;
-        if let Some(h) = hint {
-            solved = self.bracket_near(p_pb, v_a, h, &mut memo)?;
+        let seed = hint.as_ref().map_or(Vec::new(), |h| h.warm_for(v_a));
+        if let Some(h) = &hint {
+            solved = self.bracket_near(p_pb, v_a, h, &seed, &mut memo)?;
         }
         if solved.is_none() {
-            let p_lo = self.at_switch(p_pb, v_a, s_lo, nearest(&memo, s_lo))?;
-            let p_hi = self.at_switch(p_pb, v_a, s_hi, Some(&p_lo))?;
+            let warm = nearest(&memo, s_lo).map_or(seed, Probe::warm);
+            let p_lo = self.at_switch(p_pb, v_a, s_lo, &warm)?;
+            let p_hi = self.at_switch(p_pb, v_a, s_hi, &p_lo.warm())?;
             reach = (p_lo.lo, p_hi.hi);
             let (g_lo, g_hi) = (p_lo.g, p_hi.g);
             // After any probes of a warm start that did not bracket the root.
@@ -686,7 +730,8 @@ impl<'a> Evaluator<'a> {
         &self,
         p_pb: f64,
         v_a: f64,
-        h: Hint,
+        h: &Hint,
+        seed: &[Option<Carried>],
         memo: &mut Vec<Probe>,
     ) -> Result<Option<Solved>, InverseError> {
         let Bounds { lo, hi } = self.design.switch_at_m;
@@ -696,7 +741,8 @@ impl<'a> Evaluator<'a> {
         let mut x = h.x_sp.clamp(lo, hi);
         let mut slope = h.slope;
         for _ in 0..4 {
-            let q = self.at_switch(p_pb, v_a, x, memo.last())?;
+            let warm = memo.last().map_or(seed.to_vec(), Probe::warm);
+            let q = self.at_switch(p_pb, v_a, x, &warm)?;
             let g = q.g;
             memo.push(q);
             let k = memo.len() - 1;
@@ -753,9 +799,9 @@ impl<'a> Evaluator<'a> {
                 let g = match known {
                     Some(g) => g,
                     None => match {
-                        let memo = self.memo.borrow();
+                        let warm = nearest(&self.memo.borrow(), *x).map(Probe::warm);
                         self.ev
-                            .at_switch(self.p_pb, self.v_a, *x, nearest(&memo, *x))
+                            .at_switch(self.p_pb, self.v_a, *x, &warm.unwrap_or_default())
                     } {
                         Ok(q) => {
                             let g = q.g;
@@ -904,15 +950,10 @@ impl CostFunction for Outer<'_, '_> {
     type Output = f64;
     fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
         let [p, v] = self.point(u);
-        let hint = *self.hint.borrow();
+        let hint = self.hint.borrow().clone();
         let c = self.ev.evaluate(p, v, hint);
-        if let Some(x_sp) = c.switch_at_m {
-            if c.slope.is_finite() {
-                *self.hint.borrow_mut() = Some(Hint {
-                    x_sp,
-                    slope: c.slope,
-                });
-            }
+        if let Some(h) = Hint::of(&c) {
+            *self.hint.borrow_mut() = Some(h);
         }
         let cost = c.cost;
         let keep = |slot: &RefCell<Option<Candidate>>, c: &Candidate| {
@@ -938,13 +979,7 @@ fn local_search(
     sd_tol: f64,
 ) -> (Option<Candidate>, Option<Candidate>) {
     let free: Vec<usize> = (0..2).filter(|&i| !axes[i].fixed()).collect();
-    let hint = start
-        .switch_at_m
-        .filter(|_| start.slope.is_finite())
-        .map(|x_sp| Hint {
-            x_sp,
-            slope: start.slope,
-        });
+    let hint = Hint::of(start);
     let start = [start.precharge_pa, start.volume_m3];
     let outer = Outer {
         ev,
@@ -1192,7 +1227,7 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m, None)?;
+        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m, &[])?;
         let spread = 0.5 * (check.hi - check.lo);
         if spread > design.tolerance_m * (1.0 + 1e-9) {
             within_tolerance = false;
