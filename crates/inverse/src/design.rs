@@ -235,6 +235,12 @@ impl DesignProblem {
         self.judge.precharge_is_variable(&self.base)
     }
 
+    /// Whether the return switch is searched over (`[design] return_switch_at` under the
+    /// cycle).
+    fn return_switch_is_variable(&self) -> bool {
+        self.judge == Judge::Cycle && self.design.return_switch_at_m.is_some()
+    }
+
     /// Replace the target stop coordinate (machine coordinates), m.
     pub fn with_target(mut self, target_x_m: f64) -> Result<Self, InverseError> {
         if !target_x_m.is_finite() {
@@ -297,6 +303,9 @@ impl Settings {
         p.recovery.precharge_pa = self.precharge_pa;
         p.recovery.volume_m3 = self.volume_m3;
         p.recovery.switch_at_m = self.switch_at_m;
+        if let Some(x_r) = self.return_switch_at_m {
+            p.cycle.return_switch_at_m = x_r;
+        }
         p
     }
 }
@@ -364,11 +373,20 @@ pub struct DesignResult {
     pub steady: Option<SteadyCycle>,
 }
 
-/// One evaluated (p_PB, V_A) with its solved switching point.
+/// How many coordinates the outer search has: p_PB, V_A and the return switch x_R (each fixed
+/// where it is no variable).
+const AXES: usize = 3;
+
+/// A point of the outer search: (p_PB, V_A, x_R), SI, machine coordinates.
+type Coords = [f64; AXES];
+
+/// One evaluated (p_PB, V_A, x_R) with its solved switching point.
 #[derive(Clone, Debug)]
 struct Candidate {
     precharge_pa: f64,
     volume_m3: f64,
+    /// The return switch x_R, machine coordinates.
+    return_switch_at_m: f64,
     /// None when no switching point in the bounds reaches the target.
     switch_at_m: Option<f64>,
     /// Per payload point, at the switching point (or the closest bound).
@@ -461,13 +479,15 @@ impl Candidate {
     fn feasible(&self) -> bool {
         self.violation == 0.0 && self.switch_at_m.is_some()
     }
+    fn coords(&self) -> Coords {
+        [self.precharge_pa, self.volume_m3, self.return_switch_at_m]
+    }
     /// Deterministic order: cost, then the coordinates.
     fn better_than(&self, other: &Candidate) -> bool {
-        (self.cost, self.precharge_pa, self.volume_m3).partial_cmp(&(
-            other.cost,
-            other.precharge_pa,
-            other.volume_m3,
-        )) == Some(std::cmp::Ordering::Less)
+        let [p, v, r] = self.coords();
+        let [po, vo, ro] = other.coords();
+        (self.cost, p, v, r).partial_cmp(&(other.cost, po, vo, ro))
+            == Some(std::cmp::Ordering::Less)
     }
 }
 
@@ -529,8 +549,9 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    fn params(&self, p_pb: f64, v_a: f64, x_sp: f64, mass: f64) -> Params {
-        let mut p = Settings::inputs(p_pb, v_a, x_sp).applied_to(&self.problem.base);
+    fn params(&self, x: &Coords, x_sp: f64, mass: f64) -> Params {
+        let mut p = Settings::inputs(x[0], x[1], x_sp).applied_to(&self.problem.base);
+        p.cycle.return_switch_at_m = x[2];
         p.machine.mass_kg = mass;
         p
     }
@@ -565,8 +586,7 @@ impl<'a> Evaluator<'a> {
     /// thread count, so the answer stays deterministic.
     fn at_switch(
         &self,
-        p_pb: f64,
-        v_a: f64,
+        x: &Coords,
         x_sp: f64,
         warm: &[Option<Carried>],
     ) -> Result<Probe, InverseError> {
@@ -578,10 +598,10 @@ impl<'a> Evaluator<'a> {
                 .copied()
                 .flatten()
                 .or_else(|| results.last().and_then(Point::warm));
-            let r = self.run(&self.params(p_pb, v_a, x_sp, m), start.as_ref())?;
-            let x = self.reach_of(&r.stroke);
-            lo = lo.min(x);
-            hi = hi.max(x);
+            let r = self.run(&self.params(x, x_sp, m), start.as_ref())?;
+            let reach = self.reach_of(&r.stroke);
+            lo = lo.min(reach);
+            hi = hi.max(reach);
             results.push(r);
         }
         Ok(Probe {
@@ -593,15 +613,16 @@ impl<'a> Evaluator<'a> {
         })
     }
 
-    /// Solve the switching point for (p_PB, V_A) and score the result. `hint` is a previous
-    /// solution nearby (switching point and slope d x_stop / d x_SP) to start from.
-    fn evaluate(&self, p_pb: f64, v_a: f64, hint: Option<Hint>) -> Candidate {
-        match self.try_evaluate(p_pb, v_a, hint) {
+    /// Solve the switching point for (p_PB, V_A, x_R) and score the result. `hint` is a
+    /// previous solution nearby (switching point and slope d x_stop / d x_SP) to start from.
+    fn evaluate(&self, x: Coords, hint: Option<Hint>) -> Candidate {
+        match self.try_evaluate(&x, hint) {
             Ok(c) => c,
             // A simulation that fails outright (step budget, ...) is a penalised design.
             Err(_) => Candidate {
-                precharge_pa: p_pb,
-                volume_m3: v_a,
+                precharge_pa: x[0],
+                volume_m3: x[1],
+                return_switch_at_m: x[2],
                 switch_at_m: None,
                 results: Vec::new(),
                 air_kg: f64::NAN,
@@ -614,12 +635,8 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    fn try_evaluate(
-        &self,
-        p_pb: f64,
-        v_a: f64,
-        hint: Option<Hint>,
-    ) -> Result<Candidate, InverseError> {
+    fn try_evaluate(&self, x: &Coords, hint: Option<Hint>) -> Result<Candidate, InverseError> {
+        let v_a = x[1];
         let Bounds { lo: s_lo, hi: s_hi } = self.design.switch_at_m;
         let tol = self.root_tol;
         let mut memo: Vec<Probe> = Vec::new();
@@ -629,12 +646,12 @@ impl<'a> Evaluator<'a> {
         let mut solved = None;
         let seed = hint.as_ref().map_or(Vec::new(), |h| h.warm_for(v_a));
         if let Some(h) = &hint {
-            solved = self.bracket_near(p_pb, v_a, h, &seed, &mut memo)?;
+            solved = self.bracket_near(x, h, &seed, &mut memo)?;
         }
         if solved.is_none() {
             let warm = nearest(&memo, s_lo).map_or(seed, Probe::warm);
-            let p_lo = self.at_switch(p_pb, v_a, s_lo, &warm)?;
-            let p_hi = self.at_switch(p_pb, v_a, s_hi, &p_lo.warm())?;
+            let p_lo = self.at_switch(x, s_lo, &warm)?;
+            let p_hi = self.at_switch(x, s_hi, &p_lo.warm())?;
             reach = (p_lo.lo, p_hi.hi);
             let (g_lo, g_hi) = (p_lo.g, p_hi.g);
             // After any probes of a warm start that did not bracket the root.
@@ -661,7 +678,7 @@ impl<'a> Evaluator<'a> {
             Some(Solved::At(i)) => (i, Some(memo[i].x_sp)),
             Some(Solved::Miss(i)) => (i, None),
             Some(Solved::Bracket(i, j)) => {
-                let i = self.brent(p_pb, v_a, i, j, &mut memo)?;
+                let i = self.brent(x, i, j, &mut memo)?;
                 let g = memo[i].g;
                 if g.abs() <= tol {
                     (i, Some(memo[i].x_sp))
@@ -690,8 +707,9 @@ impl<'a> Evaluator<'a> {
         };
         let probe = memo.swap_remove(index);
         let mut cand = Candidate {
-            precharge_pa: p_pb,
-            volume_m3: v_a,
+            precharge_pa: x[0],
+            volume_m3: x[1],
+            return_switch_at_m: x[2],
             switch_at_m: switch,
             spread_m: 0.5 * (probe.hi - probe.lo),
             results: probe.results,
@@ -728,8 +746,7 @@ impl<'a> Evaluator<'a> {
     /// over the whole range).
     fn bracket_near(
         &self,
-        p_pb: f64,
-        v_a: f64,
+        at: &Coords,
         h: &Hint,
         seed: &[Option<Carried>],
         memo: &mut Vec<Probe>,
@@ -742,7 +759,7 @@ impl<'a> Evaluator<'a> {
         let mut slope = h.slope;
         for _ in 0..4 {
             let warm = memo.last().map_or(seed.to_vec(), Probe::warm);
-            let q = self.at_switch(p_pb, v_a, x, &warm)?;
+            let q = self.at_switch(at, x, &warm)?;
             let g = q.g;
             memo.push(q);
             let k = memo.len() - 1;
@@ -773,16 +790,14 @@ impl<'a> Evaluator<'a> {
     /// root tolerance; returns the index of the solution's probe in `memo`.
     fn brent(
         &self,
-        p_pb: f64,
-        v_a: f64,
+        at: &Coords,
         i: usize,
         j: usize,
         memo: &mut Vec<Probe>,
     ) -> Result<usize, InverseError> {
         struct Root<'e, 'a> {
             ev: &'e Evaluator<'a>,
-            p_pb: f64,
-            v_a: f64,
+            at: Coords,
             memo: RefCell<Vec<Probe>>,
             failure: RefCell<Option<InverseError>>,
         }
@@ -798,21 +813,20 @@ impl<'a> Evaluator<'a> {
                     .map(|q| q.g);
                 let g = match known {
                     Some(g) => g,
-                    None => match {
+                    None => {
                         let warm = nearest(&self.memo.borrow(), *x).map(Probe::warm);
-                        self.ev
-                            .at_switch(self.p_pb, self.v_a, *x, &warm.unwrap_or_default())
-                    } {
-                        Ok(q) => {
-                            let g = q.g;
-                            self.memo.borrow_mut().push(q);
-                            g
+                        match self.ev.at_switch(&self.at, *x, &warm.unwrap_or_default()) {
+                            Ok(q) => {
+                                let g = q.g;
+                                self.memo.borrow_mut().push(q);
+                                g
+                            }
+                            Err(e) => {
+                                *self.failure.borrow_mut() = Some(e);
+                                return Err(argmin::core::Error::msg("simulation failed"));
+                            }
                         }
-                        Err(e) => {
-                            *self.failure.borrow_mut() = Some(e);
-                            return Err(argmin::core::Error::msg("simulation failed"));
-                        }
-                    },
+                    }
                 };
                 // Zero within tolerance ends Brent's iteration at once.
                 Ok(if g.abs() <= self.ev.root_tol { 0.0 } else { g })
@@ -821,8 +835,7 @@ impl<'a> Evaluator<'a> {
         let (a, b) = (memo[i].x_sp, memo[j].x_sp);
         let root = Root {
             ev: self,
-            p_pb,
-            v_a,
+            at: *at,
             memo: RefCell::new(std::mem::take(memo)),
             failure: RefCell::new(None),
         };
@@ -925,10 +938,10 @@ impl Axis {
 /// Nelder-Mead's view: u in R^k -> cost; remembers the best feasible candidate it saw.
 struct Outer<'e, 'a> {
     ev: &'e Evaluator<'a>,
-    axes: [Axis; 2],
+    axes: [Axis; AXES],
     /// Indices of the free axes (a zero-width bound fixes its axis).
     free: Vec<usize>,
-    base: [f64; 2],
+    base: Coords,
     best: RefCell<Option<Candidate>>,
     best_any: RefCell<Option<Candidate>>,
     /// The last solved switching point, to warm-start the next root search.
@@ -936,7 +949,7 @@ struct Outer<'e, 'a> {
 }
 
 impl Outer<'_, '_> {
-    fn point(&self, u: &[f64]) -> [f64; 2] {
+    fn point(&self, u: &[f64]) -> Coords {
         let mut x = self.base;
         for (k, &i) in self.free.iter().enumerate() {
             x[i] = self.axes[i].to_x(u[k]);
@@ -949,9 +962,8 @@ impl CostFunction for Outer<'_, '_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        let [p, v] = self.point(u);
         let hint = self.hint.borrow().clone();
-        let c = self.ev.evaluate(p, v, hint);
+        let c = self.ev.evaluate(self.point(u), hint);
         if let Some(h) = Hint::of(&c) {
             *self.hint.borrow_mut() = Some(h);
         }
@@ -973,14 +985,14 @@ impl CostFunction for Outer<'_, '_> {
 /// Run Nelder-Mead from (p, V); the best feasible and the best overall candidates it evaluated.
 fn local_search(
     ev: &Evaluator,
-    axes: [Axis; 2],
+    axes: [Axis; AXES],
     start: &Candidate,
     max_iters: u64,
     sd_tol: f64,
 ) -> (Option<Candidate>, Option<Candidate>) {
-    let free: Vec<usize> = (0..2).filter(|&i| !axes[i].fixed()).collect();
+    let free: Vec<usize> = (0..AXES).filter(|&i| !axes[i].fixed()).collect();
     let hint = Hint::of(start);
-    let start = [start.precharge_pa, start.volume_m3];
+    let start = start.coords();
     let outer = Outer {
         ev,
         axes,
@@ -1060,6 +1072,12 @@ fn binding_items(
     if let Some(x) = best.switch_at_m {
         bound("switch_at", x, design.switch_at_m, "m");
     }
+    if let Some(b) = design
+        .return_switch_at_m
+        .filter(|_| problem.return_switch_is_variable())
+    {
+        bound("return_switch_at", best.return_switch_at_m, b, "m");
+    }
     out
 }
 
@@ -1132,6 +1150,9 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
         "volume.hi" => widen(&mut d.volume_m3, false, 0.0, f64::INFINITY)?,
         "switch_at.lo" => widen(&mut d.switch_at_m, true, x0, x1)?,
         "switch_at.hi" => widen(&mut d.switch_at_m, false, x0, x1)?,
+        // x_R lies between home and the target stop.
+        "return_switch_at.lo" => widen(d.return_switch_at_m.as_mut()?, true, x0, d.target_x_m)?,
+        "return_switch_at.hi" => widen(d.return_switch_at_m.as_mut()?, false, x0, d.target_x_m)?,
         _ => return None,
     };
     // Only physically possible relaxations: the plant must still validate at the new bounds.
@@ -1227,7 +1248,7 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        let check = ev_full.at_switch(best.precharge_pa, best.volume_m3, switch_at_m, &[])?;
+        let check = ev_full.at_switch(&best.coords(), switch_at_m, &[])?;
         let spread = 0.5 * (check.hi - check.lo);
         if spread > design.tolerance_m * (1.0 + 1e-9) {
             within_tolerance = false;
@@ -1278,6 +1299,9 @@ impl Optimizer {
         Ok(DesignResult {
             settings: Settings {
                 steady_precharge_pa: steady.as_ref().map(|c| c.start.p_a_pa),
+                return_switch_at_m: problem
+                    .return_switch_is_variable()
+                    .then_some(best.return_switch_at_m),
                 ..Settings::inputs(best.precharge_pa, best.volume_m3, switch_at_m)
             },
             target_x_m: design.target_x_m,
@@ -1302,8 +1326,9 @@ impl Optimizer {
         })
     }
 
-    /// Every point of the coarse grid over the (p_PB, V_A) box, evaluated in parallel.
-    fn grid_stage(&self, ev: &Evaluator, axes: [Axis; 2]) -> Vec<Candidate> {
+    /// Every point of the coarse grid over the (p_PB, V_A, x_R) box (one point along each
+    /// fixed axis), evaluated in parallel.
+    fn grid_stage(&self, ev: &Evaluator, axes: [Axis; AXES]) -> Vec<Candidate> {
         let n = self.grid;
         let at = |a: &Axis, i: usize| {
             if a.fixed() {
@@ -1312,15 +1337,13 @@ impl Optimizer {
                 a.lo + (a.hi - a.lo) * i as f64 / (n - 1) as f64
             }
         };
-        let points: Vec<[f64; 2]> = (0..n)
-            .flat_map(|i| (0..n).map(move |j| (i, j)))
-            .filter(|&(i, j)| (!axes[0].fixed() || i == 0) && (!axes[1].fixed() || j == 0))
-            .map(|(i, j)| [at(&axes[0], i), at(&axes[1], j)])
+        let steps = |a: &Axis| if a.fixed() { 1 } else { n };
+        let (n0, n1, n2) = (steps(&axes[0]), steps(&axes[1]), steps(&axes[2]));
+        let points: Vec<Coords> = (0..n0)
+            .flat_map(|i| (0..n1).flat_map(move |j| (0..n2).map(move |k| (i, j, k))))
+            .map(|(i, j, k)| [at(&axes[0], i), at(&axes[1], j), at(&axes[2], k)])
             .collect();
-        points
-            .par_iter()
-            .map(|x| ev.evaluate(x[0], x[1], None))
-            .collect()
+        points.par_iter().map(|x| ev.evaluate(*x, None)).collect()
     }
 
     /// Nelder-Mead from the best grid points, in parallel: the best feasible candidate of all
@@ -1328,7 +1351,7 @@ impl Optimizer {
     fn local_stage(
         &self,
         ev: &Evaluator,
-        axes: [Axis; 2],
+        axes: [Axis; AXES],
         grid: &[Candidate],
     ) -> (Option<Candidate>, Option<Candidate>) {
         let mut order: Vec<usize> = (0..grid.len()).collect();
@@ -1443,7 +1466,8 @@ impl Optimizer {
             Objective::Air,
             &sims,
         );
-        let c = ev.evaluate(precharge_pa, volume_m3, None);
+        let x_r = problem.base.cycle.return_switch_at_m;
+        let c = ev.evaluate([precharge_pa, volume_m3, x_r], None);
         Evaluated {
             precharge_pa,
             volume_m3,
@@ -1493,18 +1517,22 @@ fn interrupted_or_spent(sims: &AtomicUsize, budget: usize) -> Result<(), Inverse
 
 /// The search axes over `d`'s box; the precharge fixed at the configured first state where
 /// the cycle makes it (it then only starts the iteration: the fixed point does not depend on it).
-fn axes_of(problem: &DesignProblem, d: &Design) -> [Axis; 2] {
-    let p0 = problem.base.recovery.precharge_pa;
-    let (lo, hi) = if problem.precharge_is_variable() {
-        (d.precharge_pa.lo, d.precharge_pa.hi)
-    } else {
-        (p0, p0)
-    };
+fn axes_of(problem: &DesignProblem, d: &Design) -> [Axis; AXES] {
+    let b = &problem.base;
+    let fixed = |x: f64| Axis { lo: x, hi: x };
+    let of = |b: Bounds| Axis { lo: b.lo, hi: b.hi };
     [
-        Axis { lo, hi },
-        Axis {
-            lo: d.volume_m3.lo,
-            hi: d.volume_m3.hi,
+        match problem.precharge_is_variable() {
+            true => of(d.precharge_pa),
+            false => fixed(b.recovery.precharge_pa),
+        },
+        of(d.volume_m3),
+        match d
+            .return_switch_at_m
+            .filter(|_| problem.judge == Judge::Cycle)
+        {
+            Some(r) => of(r),
+            None => fixed(b.cycle.return_switch_at_m),
         },
     ]
 }

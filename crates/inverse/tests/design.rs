@@ -185,3 +185,36 @@ fn under_the_cycle_the_precharge_never_binds() {
         "the brake leaves more than ambient in V_A"
     );
 }
+
+/// With `[design] return_switch_at` bounds the optimiser chooses x_R too. On a table whose
+/// recovered air can move it back (60 N of dry friction) but only slowly, x_R at home makes the
+/// cycle too long (3.4 s against the 2.4 s limit: no design exists); with x_R free the return
+/// switch comes early enough, fires there by position, and the cycle time binds.
+#[test]
+fn the_return_switch_is_chosen_when_bounded() {
+    let mut p = reference();
+    p.machine.dry_friction_n = 60.0;
+    let at_home = DesignProblem::new(p.clone(), Payload::Single(34.0)).unwrap();
+    let e = Optimizer::default().optimize(&at_home).unwrap_err();
+    assert!(e.to_string().contains("cycle_time"), "{e}");
+    let bounds = recovol_model::params::Bounds { lo: 0.0, hi: 0.35 };
+    p.design.as_mut().unwrap().return_switch_at_m = Some(bounds);
+    let free = DesignProblem::new(p.clone(), Payload::Single(34.0)).unwrap();
+    let best = Optimizer::default().optimize(&free).unwrap();
+    let x_r = best
+        .settings
+        .return_switch_at_m
+        .expect("x_R is a design variable");
+    assert!(bounds.lo < x_r && x_r <= bounds.hi, "{x_r}");
+    let steady = best.steady.as_ref().unwrap();
+    let sw = steady.result.return_switch.unwrap();
+    assert_eq!(sw.reason, recovol_model::cycle::SwitchReason::Position);
+    assert!((sw.x_m - x_r).abs() < 1e-9, "{} vs {x_r}", sw.x_m);
+    let limit = p.design.unwrap().limits.cycle_time_s.unwrap();
+    assert!(steady.result.cycle_time_s.unwrap() <= limit);
+    assert!(
+        best.binding.iter().any(|b| b.name == "cycle_time"),
+        "{:?}",
+        best.binding
+    );
+}

@@ -153,6 +153,9 @@ pub enum EventKind {
     StartReached,
     /// x falls to the return switch x_R while sliding back (piston coordinate, m).
     ReturnAt(f64),
+    /// |v| falls below a creep speed while sliding back, m/s (a return leg's stall: an
+    /// overdamped table creeping towards the point where the net force equals P0).
+    CreepBack(f64),
     /// Net pressure force exceeds static friction forward.
     BreakawayForward,
     /// Net pressure force exceeds static friction backward.
@@ -693,6 +696,7 @@ impl<const N: usize> Mode<'_, N> {
             EventKind::EndOfStroke => (z[X] - pl.stroke_m) / pl.stroke_m,
             EventKind::StartReached => -z[X] / pl.stroke_m,
             EventKind::ReturnAt(xr) => (xr - z[X]) / pl.stroke_m,
+            EventKind::CreepBack(v_rest) => z[V] + v_rest,
             EventKind::BreakawayForward | EventKind::BreakawayBackward => {
                 let (pe, _) = self.exhaust_pressure(z);
                 let f = pl.net_force(z[PW], pe);

@@ -155,7 +155,7 @@ const STIFF_STEPS: usize = 3000;
 /// towards the point where the net force equals the dry friction (or to equilibrium, without
 /// dry friction) only approaches rest asymptotically and would never cross v = 0; where it
 /// does cross, this fires about 1e-7 s earlier, moving x_stop by ~v^2 / 2a, some 1e-13 m.
-const CREEP_SPEED_M_S: f64 = 1e-6;
+pub(crate) const CREEP_SPEED_M_S: f64 = 1e-6;
 
 /// The forward stroke's peaks (drive and brake; a cycle's return legs do not count: they fill
 /// E to at most the supply pressure, and their acceleration is the return's, not a braking).
@@ -164,6 +164,8 @@ pub(crate) struct Peaks {
     pub(crate) v_max: f64,
     pub(crate) p_w: f64,
     pub(crate) p_e: f64,
+    /// Highest pressure in E and A while line 3 is open in the forward phases: the brake's.
+    pub(crate) p_brake: f64,
     pub(crate) decel: f64,
 }
 
@@ -177,6 +179,7 @@ impl Peaks {
         self.p_e = self.p_e.max(d.p_e_pa);
         if phase.line3() {
             self.p_e = self.p_e.max(d.p_a_pa);
+            self.p_brake = self.p_brake.max(d.p_e_pa).max(d.p_a_pa);
         }
         self.decel = self.decel.max(-d.a_m_s2);
     }
@@ -521,8 +524,8 @@ impl<'a, const N: usize> Run<'a, N> {
             }
             EventKind::EndOfStroke => self.end_of_stroke(),
             EventKind::StartReached => self.start_reached(),
-            // Not watched in a stroke (a cycle's return leg only).
-            EventKind::ReturnAt(_) => {}
+            // Not watched in a stroke (a cycle's return legs only).
+            EventKind::ReturnAt(_) | EventKind::CreepBack(_) => {}
             // Step 1 (Start), and after a stop in the drive: breakaway.
             EventKind::BreakawayForward => self.motion = Motion::Forward,
             EventKind::BreakawayBackward => self.motion = Motion::Backward,

@@ -8,7 +8,7 @@ use crate::params::{Params, PrechargeSource};
 use crate::plant::*;
 use crate::stroke::{
     balances, exhaust_of, mode_events, rest_motion, screen, Outcome, Run, SimOptions, SimResult,
-    SupplyBasis,
+    SupplyBasis, CREEP_SPEED_M_S,
 };
 
 use super::{
@@ -76,7 +76,7 @@ impl<'a, const N: usize> Legs<'a, N> {
         self.run.params
     }
 
-    /// 1. The forward stroke; then the stop is re-examined: a net force beyond P0 rebounds.
+    /// Phase 1, the forward stroke; then the stop is re-examined: a net force beyond P0 rebounds.
     fn forward(&mut self) -> Result<Option<CycleOutcome>, ModelError> {
         self.run.forward()?;
         let forward = self.forward.insert(self.run.result());
@@ -98,7 +98,7 @@ impl<'a, const N: usize> Legs<'a, N> {
         Ok(None)
     }
 
-    /// 2. The dwell at the stop: lines as in the brake, the motion goes on (a rebound slides).
+    /// Phase 2, the dwell at the stop: lines as in the brake, the motion goes on (a rebound slides).
     fn dwell_stop(&mut self) -> Result<(), ModelError> {
         let until = self.run.t + self.params().cycle.dwell_stop_s;
         self.begin(Leg::DwellStop, Phase::Brake, until);
@@ -114,7 +114,7 @@ impl<'a, const N: usize> Legs<'a, N> {
         Ok(())
     }
 
-    /// 3. R1: W vented, E + A push the table back, until the return switch (or home).
+    /// Phase 3, R1: W vented, E + A push the table back, until the return switch (or home).
     /// `false`: R1 ran past its time cap (`no_return`).
     fn recovered(&mut self) -> Result<bool, ModelError> {
         self.materialise_eq8();
@@ -149,6 +149,8 @@ impl<'a, const N: usize> Legs<'a, N> {
                     self.hold_at_end();
                     continue;
                 }
+                // A creep back is a stall: the recovered air can no longer move the table.
+                Some(EventKind::CreepBack(_)) => SwitchReason::Stick,
                 Some(_) if self.run.motion == Motion::Stick => SwitchReason::Stick,
                 Some(_) => continue,
             };
@@ -186,7 +188,7 @@ impl<'a, const N: usize> Legs<'a, N> {
         }
     }
 
-    /// 4. The dwell at home: the cap holds the table, S -> E and W -> B stay open.
+    /// Phase 4, the dwell at home: the cap holds the table, S -> E and W -> B stay open.
     fn dwell_home(&mut self) -> Result<(), ModelError> {
         let until = self.run.t + self.params().cycle.dwell_home_s;
         self.begin(Leg::DwellHome, Phase::Supplied, until);
@@ -198,8 +200,15 @@ impl<'a, const N: usize> Legs<'a, N> {
         Ok(())
     }
 
-    /// Start a leg: its lines, its end time, a fresh first step (the lines' flows jump).
+    /// Start a leg: its lines, its end time, a fresh first step (the lines' flows jump). A
+    /// table at rest is re-examined: a net force already beyond P0 moves it at once (a
+    /// breakaway event only fires on a crossing).
     fn begin(&mut self, leg: Leg, phase: Phase, t_end: f64) {
+        if self.run.motion == Motion::Stick {
+            let z = self.z();
+            let (p_e, _) = exhaust_of(&self.run.mode([None; MAX_EVENTS]), &z);
+            self.run.motion = rest_motion(self.run.plant, z[PW], p_e, z[X]);
+        }
         self.run.phase = phase;
         self.run.t_end = t_end;
         self.run.h = None;
@@ -207,22 +216,31 @@ impl<'a, const N: usize> Legs<'a, N> {
         self.run.log.leg = Some(leg);
     }
 
-    /// Integrate the current phase and motion to its first event (also watching `extra`) or
-    /// to the leg's end (`None`), acting on the motion's own events: breakaway, stop.
+    /// Integrate the current phase and motion to its first event (also watching `extra`, and
+    /// a creep back: a return that stalls without ever reaching v = 0) or to the leg's end
+    /// (`None`), acting on the motion's own events: breakaway, stop.
     fn slide(&mut self, extra: Option<EventKind>) -> Result<Option<EventKind>, ModelError> {
         let at_start = self.z()[X] <= 0.0;
         let mut events = mode_events(self.run.phase, self.run.motion, None, at_start);
-        if let Some(slot) = events.iter_mut().find(|e| e.is_none()) {
-            *slot = extra;
+        let creep =
+            (self.run.motion == Motion::Backward).then_some(EventKind::CreepBack(CREEP_SPEED_M_S));
+        let mut free = events.iter_mut().filter(|e| e.is_none());
+        for e in [extra, creep].into_iter().flatten() {
+            if let Some(slot) = free.next() {
+                *slot = Some(e);
+            }
         }
         let mode = self.run.mode(events);
         let kind = self.run.advance(&mode)?;
         match kind {
             Some(EventKind::BreakawayForward) => self.run.motion = Motion::Forward,
             Some(EventKind::BreakawayBackward) => self.run.motion = Motion::Backward,
-            Some(EventKind::StopForward | EventKind::StopBackward | EventKind::Creep(_)) => {
-                self.run.rest(&mode)
-            }
+            Some(
+                EventKind::StopForward
+                | EventKind::StopBackward
+                | EventKind::Creep(_)
+                | EventKind::CreepBack(_),
+            ) => self.run.rest(&mode),
             _ => {}
         }
         let next = self.run.mode(events);
@@ -328,6 +346,7 @@ impl<'a, const N: usize> Legs<'a, N> {
             return_impact_velocity_m_s: self.home.map(|h| h.1),
             cycle_time_s: stopped.then_some(self.run.t),
             peak_pressure_exhaust_pa: peaks.p_e,
+            peak_pressure_brake_pa: peaks.p_brake,
             air,
             baseline_cycle_kg: baseline,
             savings: baseline.map(|b| 1.0 - total / b),

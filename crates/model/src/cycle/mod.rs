@@ -179,8 +179,12 @@ pub struct CycleResult {
     /// Home time + dwell at home.
     pub cycle_time_s: Option<f64>,
     /// Highest pressure in E (and A once connected) during the forward stroke and the dwell at
-    /// the stop: what the brake produces (the return fills E to at most the supply).
+    /// the stop. In a cycle E starts the forward stroke at what the return left (about the
+    /// supply pressure), so this is at least that; the brake's own peak is the next field.
     pub peak_pressure_exhaust_pa: f64,
+    /// Highest pressure in E and A after the forward switch (the brake and the dwell at the
+    /// stop).
+    pub peak_pressure_brake_pa: f64,
     pub air: CycleAir,
     /// The conventional cycle over the same travel (stopped only).
     pub baseline_cycle_kg: Option<f64>,

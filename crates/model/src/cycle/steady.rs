@@ -84,20 +84,23 @@ pub fn steady_state(
         cycles += 1;
         let first = first.get_or_insert_with(|| c.clone()).clone();
         if c.result.outcome != CycleOutcome::Stopped {
+            let steady = match opts.trajectory {
+                true => simulate_cycle(params, &x, opts)?,
+                false => c,
+            };
             return Ok(Steady {
                 cycles,
                 residual: f64::NAN,
                 first,
-                steady: c,
+                steady,
                 start: x,
             });
         }
         let residual = x.relative_change(&c.end);
         if residual < steady.tolerance {
-            let steady = if opts.trajectory || opts.balances != quiet.balances {
-                simulate_cycle(params, &x, opts)?
-            } else {
-                c
+            let steady = match opts.trajectory {
+                true => simulate_cycle(params, &x, opts)?,
+                false => c,
             };
             return Ok(Steady {
                 cycles,
