@@ -96,6 +96,7 @@ fn bad_configs_exit_2_naming_the_key() {
         let path = format!("tests/bad-inputs/{file}");
         let p = [path.as_str()];
         check(&["simulate", &path, "--json"], &p, expect, file);
+        check(&["cycle", &path, "--json"], &p, expect, file);
         check(&["optimize", &path, "--json"], &p, expect, file);
         check(
             &[

@@ -3,6 +3,7 @@
 
 mod bad_inputs;
 mod calibrate;
+mod cycle;
 mod golden;
 mod interrupt;
 mod map;

@@ -110,6 +110,23 @@ fn simulate_json_and_trajectory() {
 }
 
 #[test]
+fn cycle_json_and_trajectory() {
+    let (_dir, csv) = tmp("cycle.csv");
+    let out = run(&[
+        "cycle",
+        REFERENCE,
+        "--json",
+        "--trajectory",
+        csv.to_str().unwrap(),
+    ]);
+    check("cycle.json", &masked_json(&out));
+    check(
+        "cycle-trajectory.csv",
+        &std::fs::read_to_string(&csv).unwrap(),
+    );
+}
+
+#[test]
 fn optimize_one_payload_and_a_range() {
     let one = run(&[
         "optimize",

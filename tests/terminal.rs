@@ -65,6 +65,27 @@ fn simulate_prints_readable_units_and_short_numbers() {
 }
 
 #[test]
+fn cycle_prints_readable_units_and_short_numbers() {
+    let (out, _) = ok(&["cycle", REFERENCE]);
+    let row = |name: &str| {
+        out.lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no `{name}` row in:\n{out}"))
+            .to_string()
+    };
+    assert!(row("precharge  ").matches(" kPa").count() == 2, "{out}");
+    assert!(
+        row("precharge temperature").matches(" K").count() == 2,
+        "{out}"
+    );
+    assert!(row("stop coordinate").matches(" mm").count() == 2, "{out}");
+    assert!(row("air, total").matches(" g").count() == 2, "{out}");
+    assert!(row("free air").matches(" NL").count() == 2, "{out}");
+    assert!(row("savings").matches(" %").count() == 2, "{out}");
+    assert_short_numbers(&out, 4);
+}
+
+#[test]
 fn trajectory_cells_are_rounded_to_12_digits() {
     let text = crate::simulate::reference_trajectory();
     assert!(!text.contains("293.15000000000003"), "unrounded cell");
@@ -265,6 +286,7 @@ fn help_is_the_doc_comments() {
     );
     for cmd in [
         "simulate",
+        "cycle",
         "optimize",
         "calibrate",
         "adequacy",

@@ -42,6 +42,19 @@ pub struct Cli {
 pub enum Command {
     /// Simulate one stroke of a machine config.
     Simulate(SimulateArgs),
+    /// Run cycles from the configured state to the periodic steady state and print the steady
+    /// cycle beside the first.
+    ///
+    /// A cycle is the forward stroke, the dwell at the stop, the return on the recovered air,
+    /// the return switch, the supplied return and the dwell at home. Each cycle starts from the
+    /// state the previous one left in the work chamber, the exhaust chamber and the additional
+    /// volume; the steady state is the start that one cycle returns to itself (every carried
+    /// pressure and mass within 1e-8, relative; Anderson-accelerated, at most 100 cycles).
+    ///
+    /// A cycle that does not complete (end_of_stroke, no_motion, no_return) ends the search: it
+    /// is printed as the steady column with its outcome and why, and the exit code is 0, as
+    /// for `simulate`. No steady state within 100 cycles is a failed run (exit 1).
+    Cycle(CycleArgs),
     /// Find the precharge, volume and switching point that stop the table at the target with
     /// the least compressed air, within the config's [design] bounds and limits.
     Optimize(OptimizeArgs),
@@ -76,6 +89,26 @@ pub struct SimulateArgs {
     pub json: bool,
     /// Write the trajectory (t, x, v, a, pressures, temperatures, supply air) as CSV (SI
     /// units, 12 significant digits).
+    #[arg(long, value_name = "FILE.csv")]
+    pub trajectory: Option<PathBuf>,
+}
+
+/// `recovol cycle CONFIG`.
+#[derive(Debug, Args)]
+pub struct CycleArgs {
+    /// The machine config (TOML).
+    pub config: PathBuf,
+    /// Override a config key: `--set machine.dry_friction=150N` (dotted path, same units as
+    /// the config). May be repeated.
+    #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub set: Vec<Override>,
+    /// Print the result as one JSON object (SI units; names carry the unit): cycles, residual,
+    /// completed, steady_state (the carried start), first and steady (each cycle's results).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the steady cycle's trajectory as CSV: a `phase` column (drive, brake, dwell_stop,
+    /// recovered_return, supplied_return, dwell_home), then the columns of `simulate
+    /// --trajectory` (SI units, 12 significant digits).
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
 }

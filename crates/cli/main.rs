@@ -5,6 +5,7 @@
 
 mod adequacy;
 mod calibrate;
+mod cycle;
 mod flags;
 mod map;
 mod optimize;
@@ -54,6 +55,7 @@ fn main() -> ExitCode {
     });
     let result = match &cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Cycle(args) => cycle::run(args),
         Command::Optimize(args) => optimize::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::Adequacy(args) => adequacy::run(args),

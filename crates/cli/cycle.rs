@@ -1,0 +1,204 @@
+//! `recovol cycle`: cycles from the configured state to the periodic steady state; the steady
+//! cycle beside the first, as a two-column table or JSON.
+
+use std::process::ExitCode;
+
+use anyhow::Context;
+use recovol_model::cycle::{
+    simulate_cycle, steady_state, Carried, CycleOutcome, CycleResult, Steady, SteadyOptions,
+    SwitchReason, RETURN_CAP_S,
+};
+use recovol_model::units::{readable, sig, Dim};
+use recovol_model::{config, Params, SimOptions};
+use serde::Serialize;
+
+use crate::flags::{pairs, CycleArgs};
+use crate::output::{to_csv, to_json, write_atomic};
+use crate::simulate::percent;
+
+/// `recovol cycle --json`: SI units, names carry the unit; null where a value does not apply.
+#[derive(Debug, Serialize)]
+struct CycleReport<'a> {
+    /// Cycles evaluated, the first and the steady one included.
+    cycles: usize,
+    /// The steady cycle's largest relative change of a carried value (null when a cycle did
+    /// not complete).
+    residual: Option<f64>,
+    /// Whether the steady cycle is a whole cycle (its outcome is `stopped`).
+    completed: bool,
+    /// The steady state: W, E and A at the start of the steady cycle's forward stroke.
+    steady_state: &'a Carried,
+    /// The cycle from the configured state.
+    first: &'a CycleResult,
+    /// The steady cycle, or the first one that did not complete.
+    steady: &'a CycleResult,
+}
+
+pub fn run(args: &CycleArgs) -> anyhow::Result<ExitCode> {
+    let params = config::load(&args.config, &pairs(&args.set))?;
+    let opts = SimOptions {
+        trajectory: args.trajectory.is_some(),
+        ..Default::default()
+    };
+    let context = || format!("running the cycles of {}", args.config.display());
+    let steady =
+        steady_state(&params, &opts, &SteadyOptions::default(), None).with_context(context)?;
+    if let Some(path) = &args.trajectory {
+        // A cycle that broke off ends the iteration unrecorded: run it again to record it.
+        let broken;
+        let samples = if steady.steady.trajectory.is_empty() {
+            broken = simulate_cycle(&params, &steady.start, &opts).with_context(context)?;
+            &broken.trajectory
+        } else {
+            &steady.steady.trajectory
+        };
+        let bytes = to_csv(samples).context("cannot encode the trajectory")?;
+        write_atomic(path, &bytes)?;
+    }
+    if args.json {
+        // The table says so on stdout; JSON readers get it on stderr.
+        if !steady.completed() {
+            tracing::warn!("{}", incomplete(&steady, &params));
+        }
+        print!("{}", to_json(&report(&steady))?);
+    } else {
+        print!("{}", table(&steady, &params));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report(s: &Steady) -> CycleReport<'_> {
+    CycleReport {
+        cycles: s.cycles,
+        residual: Some(s.residual).filter(|r| r.is_finite()),
+        completed: s.completed(),
+        steady_state: &s.start,
+        first: &s.first.result,
+        steady: &s.steady.result,
+    }
+}
+
+fn outcome_name(o: CycleOutcome) -> &'static str {
+    match o {
+        CycleOutcome::Stopped => "stopped",
+        CycleOutcome::EndOfStroke => "end of stroke",
+        CycleOutcome::NoMotion => "no motion",
+        CycleOutcome::NoReturn => "no return",
+    }
+}
+
+fn reason_name(r: SwitchReason) -> &'static str {
+    match r {
+        SwitchReason::Position => "position",
+        SwitchReason::Stick => "stick",
+        SwitchReason::NoBreakaway => "no breakaway",
+    }
+}
+
+/// What went wrong with a cycle that did not complete, in plain words.
+fn incomplete(s: &Steady, params: &Params) -> String {
+    let r = &s.steady.result;
+    let why = match r.outcome {
+        CycleOutcome::Stopped => return String::new(),
+        CycleOutcome::EndOfStroke => format!(
+            "the brake did not stop the table within the {} stroke; more precharge, more \
+             volume or an earlier recovery.switch_at brakes harder",
+            readable(params.cylinder.stroke_m, Dim::Length)
+        ),
+        CycleOutcome::NoMotion => {
+            "the table never broke away forward: the supply cannot overcome the friction and the \
+             load"
+                .to_string()
+        }
+        CycleOutcome::NoReturn => {
+            let from = r.x_stop_m.map_or(String::new(), |x| {
+                format!(" from {}", readable(x, Dim::Length))
+            });
+            format!(
+                "the table stopped forward but did not get back home{from}: neither the \
+                 recovered air nor the supply on the rod side could push it back against the \
+                 friction and the load (a return leg stalled or took over {} s)",
+                sig(RETURN_CAP_S, 2)
+            )
+        }
+    };
+    format!(
+        "cycle {} did not complete ({}): {why}; there is no steady state",
+        s.cycles,
+        outcome_name(r.outcome)
+    )
+}
+
+/// A value for the table, `-` when it does not apply.
+fn opt(v: Option<f64>, dim: Dim) -> String {
+    v.map_or_else(|| "-".to_string(), |v| readable(v, dim))
+}
+
+/// The rows of one cycle's column, in the order of [`ROWS`].
+fn column(r: &CycleResult) -> Vec<String> {
+    let sw = r.return_switch;
+    vec![
+        readable(r.precharge_pa, Dim::Pressure),
+        readable(r.precharge_temperature_k, Dim::Temperature),
+        opt(r.x_stop_m, Dim::Length),
+        opt(r.t_stop_s, Dim::Time),
+        opt(sw.map(|s| s.t_s), Dim::Time),
+        opt(sw.map(|s| s.x_m), Dim::Length),
+        sw.map_or("-".into(), |s| reason_name(s.reason).to_string()),
+        opt(r.home_time_s, Dim::Time),
+        opt(r.return_impact_velocity_m_s, Dim::Velocity),
+        opt(r.cycle_time_s, Dim::Time),
+        readable(r.peak_pressure_exhaust_pa, Dim::Pressure),
+        readable(r.air.forward_supply_kg, Dim::Mass),
+        readable(r.air.return_supply_kg, Dim::Mass),
+        readable(r.air.topup_kg, Dim::Mass),
+        readable(r.air.total_kg, Dim::Mass),
+        format!("{} NL", sig(r.air.free_air_nl, 4)),
+        opt(r.baseline_cycle_kg, Dim::Mass),
+        percent(r.savings),
+        outcome_name(r.outcome).to_string(),
+    ]
+}
+
+const ROWS: [&str; 19] = [
+    "precharge",
+    "precharge temperature",
+    "stop coordinate",
+    "stop time",
+    "return switch time",
+    "return switch position",
+    "return switch reason",
+    "home time",
+    "return impact velocity",
+    "cycle time",
+    "peak pressure, exhaust",
+    "air, forward supply",
+    "air, return supply",
+    "air, top-up",
+    "air, total",
+    "free air",
+    "conventional cycle air",
+    "savings",
+    "outcome",
+];
+
+/// The human-readable table: the first and the steady cycle side by side, readable units,
+/// 4 significant digits; then how the iteration ended.
+fn table(s: &Steady, params: &Params) -> String {
+    let (first, steady) = (column(&s.first.result), column(&s.steady.result));
+    let width = first.iter().map(String::len).max().unwrap_or(0).max(5) + 3;
+    let mut out = format!("{:<26}{:<width$}{}\n", "", "first", "steady");
+    for ((k, a), b) in ROWS.iter().zip(&first).zip(&steady) {
+        out.push_str(&format!("{k:<26}{a:<width$}{b}\n"));
+    }
+    if s.completed() {
+        out.push_str(&format!(
+            "steady state after {} cycles (residual {})\n",
+            s.cycles,
+            sig(s.residual, 2)
+        ));
+    } else {
+        out.push_str(&format!("{}\n", incomplete(s, params)));
+    }
+    out
+}
