@@ -5,8 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use recovol_model::cycle::{
-    simulate_cycle, steady_state, Carried, CycleOutcome, CycleResult, Steady, SteadyOptions,
-    SwitchReason, RETURN_CAP_S,
+    steady_state, Carried, CycleOutcome, CycleResult, Steady, SteadyOptions, SwitchReason,
+    RETURN_CAP_S,
 };
 use recovol_model::units::{readable, sig, Dim};
 use recovol_model::{config, Params, SimOptions};
@@ -44,15 +44,7 @@ pub fn run(args: &CycleArgs) -> anyhow::Result<ExitCode> {
     let steady =
         steady_state(&params, &opts, &SteadyOptions::default(), None).with_context(context)?;
     if let Some(path) = &args.trajectory {
-        // A cycle that broke off ends the iteration unrecorded: run it again to record it.
-        let broken;
-        let samples = if steady.steady.trajectory.is_empty() {
-            broken = simulate_cycle(&params, &steady.start, &opts).with_context(context)?;
-            &broken.trajectory
-        } else {
-            &steady.steady.trajectory
-        };
-        let bytes = to_csv(samples).context("cannot encode the trajectory")?;
+        let bytes = to_csv(&steady.steady.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;
     }
     if args.json {
@@ -149,6 +141,7 @@ fn column(r: &CycleResult) -> Vec<String> {
         opt(r.return_impact_velocity_m_s, Dim::Velocity),
         opt(r.cycle_time_s, Dim::Time),
         readable(r.peak_pressure_exhaust_pa, Dim::Pressure),
+        readable(r.peak_pressure_brake_pa, Dim::Pressure),
         readable(r.air.forward_supply_kg, Dim::Mass),
         readable(r.air.return_supply_kg, Dim::Mass),
         readable(r.air.topup_kg, Dim::Mass),
@@ -160,7 +153,7 @@ fn column(r: &CycleResult) -> Vec<String> {
     ]
 }
 
-const ROWS: [&str; 19] = [
+const ROWS: [&str; 20] = [
     "precharge",
     "precharge temperature",
     "stop coordinate",
@@ -172,6 +165,7 @@ const ROWS: [&str; 19] = [
     "return impact velocity",
     "cycle time",
     "peak pressure, exhaust",
+    "peak pressure, brake",
     "air, forward supply",
     "air, return supply",
     "air, top-up",
