@@ -49,6 +49,9 @@ fn ctrl_c_stops_a_long_optimize() {
     let child = spawn(&[
         "optimize",
         "configs/alur-1500.toml",
+        // Under the cycle the recovered precharge is no axis: x_R makes the grid 60 x 60.
+        "--set",
+        "design.return_switch_at=[\"0 m\", \"0.35 m\"]",
         "--grid",
         "60",
         "--json",

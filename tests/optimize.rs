@@ -27,17 +27,27 @@ fn optimize(args: &[&str], threads: Option<&str>) -> (serde_json::Value, Vec<u8>
     )
 }
 
-fn simulate_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
+/// The design's settings as `--set` arguments (x_R only where it was a design variable).
+fn settings_args(v: &serde_json::Value, mass: &str) -> Vec<String> {
     let s = &v["settings"];
+    let mut args = vec![
+        format!("recovery.precharge={}", s["precharge_pa"]),
+        format!("recovery.volume={}", s["volume_m3"]),
+        format!("recovery.switch_at={}", s["switch_at_m"]),
+        format!("machine.mass={mass}"),
+    ];
+    if let Some(x_r) = s["return_switch_at_m"].as_f64() {
+        args.push(format!("cycle.return_switch_at={x_r}"));
+    }
+    args.into_iter()
+        .flat_map(|a| ["--set".to_string(), a])
+        .collect()
+}
+
+fn run_json(command: &str, args: &[String]) -> serde_json::Value {
     let out = recovol()
-        .args(["simulate", REFERENCE, "--json"])
-        .args([
-            "--set",
-            &format!("recovery.precharge={}", s["precharge_pa"]),
-        ])
-        .args(["--set", &format!("recovery.volume={}", s["volume_m3"])])
-        .args(["--set", &format!("recovery.switch_at={}", s["switch_at_m"])])
-        .args(["--set", &format!("machine.mass={mass}")])
+        .args([command, REFERENCE, "--json"])
+        .args(args)
         .output()
         .unwrap();
     assert!(
@@ -46,6 +56,17 @@ fn simulate_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The design's steady cycle, re-run independently through `recovol cycle` from the configured
+/// first state.
+fn cycle_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
+    run_json("cycle", &settings_args(v, mass))["steady"].clone()
+}
+
+/// One stroke of the design through `recovol simulate` (the stroke-only judgement).
+fn simulate_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
+    run_json("simulate", &settings_args(v, mass))
 }
 
 #[test]
@@ -63,20 +84,48 @@ fn the_main_job_answers_with_every_field() {
         "simulations",
         "wall_time_s",
         "simulate",
+        "judged_by",
+        "steady",
     ] {
         assert!(v.get(key).is_some(), "{key} missing");
     }
-    // Re-simulated independently, through the CLI, the design stops at the target.
+    assert_eq!(v["judged_by"], "cycle");
+    assert!(v["settings"]["steady_precharge_pa"].as_f64().unwrap() > 101_325.0);
+    assert!(v["settings"]["return_switch_at_m"].is_null());
+    // The design's steady cycle, re-run independently by `recovol cycle`, stops at the target
+    // and keeps every limit of the reference config.
+    let c = cycle_at(&v, "34kg");
+    assert_eq!(c["outcome"], "stopped");
+    let x = c["x_stop_m"].as_f64().unwrap();
+    assert!((x - 0.40).abs() <= 1e-6, "x_stop {x}");
+    assert!(c["t_stop_s"].as_f64().unwrap() <= 0.75);
+    assert!(c["cycle_time_s"].as_f64().unwrap() <= 2.4);
+    assert!(c["forward"]["peak_deceleration_m_s2"].as_f64().unwrap() <= 0.5 * 9.80665);
+    assert!(c["peak_pressure_exhaust_pa"].as_f64().unwrap() <= 1_101_325.0);
+    let steady = &v["steady"];
+    let rel = |a: &serde_json::Value, b: &serde_json::Value| {
+        (a.as_f64().unwrap() / b.as_f64().unwrap() - 1.0).abs()
+    };
+    assert!(rel(&c["precharge_pa"], &steady["precharge_pa"]) < 1e-8);
+    assert!(rel(&c["air"]["total_kg"], &steady["air"]["total_kg"]) < 1e-8);
+    assert!(v["simulations"].as_u64().unwrap() > 10);
+}
+
+/// The stroke-only answer, re-simulated through `recovol simulate`, stops at the target.
+#[test]
+fn the_stroke_only_answer_stops_at_the_target() {
+    let (v, _) = optimize(
+        &["--target-x", "0.40", "--payload", "34kg", "--stroke-only"],
+        None,
+    );
+    assert_eq!(v["judged_by"], "stroke");
+    assert!(v["steady"].is_null() && v["settings"]["steady_precharge_pa"].is_null());
     let r = simulate_at(&v, "34kg");
     assert_eq!(r["outcome"], "stopped");
     let x = r["x_stop_m"].as_f64().unwrap();
-    assert!(
-        (x - 0.40).abs() <= v["tolerance_m"].as_f64().unwrap(),
-        "x_stop {x}"
-    );
-    assert!(r["t_stop_s"].as_f64().unwrap() <= 0.7);
-    assert!(r["peak_deceleration_m_s2"].as_f64().unwrap() <= 0.5 * 9.80665);
-    assert!(v["simulations"].as_u64().unwrap() > 10);
+    assert!((x - 0.40).abs() <= 1e-6, "x_stop {x}");
+    assert!(r["t_stop_s"].as_f64().unwrap() <= 0.75);
+    assert_eq!(r, v["simulate"]);
 }
 
 #[test]
@@ -100,7 +149,7 @@ fn a_payload_range_holds_at_both_ends_and_the_middle() {
     assert_eq!(v["within_tolerance"], true);
     let tol = v["tolerance_m"].as_f64().unwrap();
     for mass in ["32kg", "34kg", "36kg"] {
-        let r = simulate_at(&v, mass);
+        let r = cycle_at(&v, mass);
         let x = r["x_stop_m"].as_f64().unwrap();
         assert!((x - 0.40).abs() <= tol * (1.0 + 1e-9), "{mass}: x_stop {x}");
     }
@@ -174,7 +223,9 @@ fn centred_spread(
 /// centre the range, spread x_stop more or break a limit.
 #[test]
 fn an_impossible_payload_range_returns_the_smallest_spread() {
-    let (v, _) = optimize(&["--payload", "30kg..38kg"], None);
+    // Judged by one stroke: the spread search is the same under the cycle, and the check below
+    // re-simulates single strokes.
+    let (v, _) = optimize(&["--payload", "30kg..38kg", "--stroke-only"], None);
     assert_eq!(v["within_tolerance"], false);
     let tol = v["limits"]
         .as_array()
@@ -230,7 +281,13 @@ fn an_impossible_payload_range_returns_the_smallest_spread() {
         "only {compared} feasible neighbours to compare with"
     );
     recovol()
-        .args(["optimize", REFERENCE, "--payload", "30kg..38kg"])
+        .args([
+            "optimize",
+            REFERENCE,
+            "--payload",
+            "30kg..38kg",
+            "--stroke-only",
+        ])
         .assert()
         .success()
         .stdout(predicate::str::contains("no design holds"));
@@ -245,6 +302,12 @@ fn results_do_not_depend_on_the_thread_count() {
     };
     let (_, one) = optimize(&[], Some("1"));
     let (_, two) = optimize(&[], Some("2"));
+    assert_eq!(strip(&one), strip(&two));
+    // A payload range: each payload's steady state warm-starts from its neighbours', in the
+    // same order on any number of threads.
+    let range = ["--payload", "32kg..36kg"];
+    let (_, one) = optimize(&range, Some("1"));
+    let (_, two) = optimize(&range, Some("2"));
     assert_eq!(strip(&one), strip(&two));
 }
 

@@ -125,3 +125,44 @@ fn every_quoted_output_is_what_the_command_prints() {
         std::fs::write(root.join("README.md"), blessed).unwrap();
     }
 }
+
+/// The comparison table of the cycle against the single stroke quotes only figures the checked
+/// outputs print: every number with a unit in its rows appears in one of the quoted blocks.
+#[test]
+fn the_comparison_table_quotes_checked_figures() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README.md");
+    let quoted: String = quoted_blocks(&readme)
+        .iter()
+        .flat_map(|q| q.lines.iter().map(|l| format!("{l}\n")))
+        .collect();
+    let start = readme
+        .find("### The cycle against the single stroke")
+        .expect("the comparison section");
+    let rows: Vec<&str> = readme[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .collect();
+    assert!(rows.len() >= 4, "{rows:?}");
+    let mut checked = 0;
+    for row in rows {
+        let words: Vec<&str> = row
+            .split(|c: char| c == '|' || c == ',' || c == '(' || c == ':')
+            .flat_map(|cell| cell.split_whitespace())
+            .collect();
+        for w in words.windows(2) {
+            let number = w[0].parse::<f64>().is_ok() && w[0].contains('.');
+            if number && ["cm3", "mm", "kPa", "g", "%"].contains(&w[1]) {
+                let figure = format!("{} {}", w[0], w[1]);
+                assert!(
+                    quoted.contains(&figure),
+                    "`{figure}` (in `{row}`) is in no checked output"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 10, "only {checked} figures checked");
+}

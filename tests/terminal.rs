@@ -113,11 +113,14 @@ fn optimize_prints_the_design_in_readable_units() {
         "34kg",
     ]);
     for want in [
-        "design for x_stop = 400.00 mm (tolerance +-2.000 mm), payload 34.00 kg",
-        "precharge p_PB     101.3 kPa",
+        "design for x_stop = 400.00 mm (tolerance +-2.000 mm), payload 34.00 kg, judged by its steady cycle",
+        "precharge (steady) 212.7 kPa at 224.8 K",
         "of 1101 kPa",
-        "bound precharge.lo = 101.3 kPa",
-        "limit stroke_time = 0.7000 s",
+        "air per cycle: forward 1.645 g + return 2.962 g + top-up 0 g = 4.607 g",
+        "conventional cycle 7.138 g; savings 35.5 %",
+        "stroke only (the paper's view of this design)",
+        "bound volume.lo = 10.00 cm3",
+        "per cycle",
     ] {
         assert!(out.contains(want), "`{want}` not in:\n{out}");
     }
@@ -131,7 +134,13 @@ fn optimize_prints_the_design_in_readable_units() {
 /// pipe; the binding limits and bounds are still named, and the spread is given as such.
 #[test]
 fn a_payload_range_names_its_binding_limits_and_spread_once() {
-    let args = ["optimize", REFERENCE, "--payload", "32kg..36kg"];
+    let args = [
+        "optimize",
+        REFERENCE,
+        "--payload",
+        "32kg..36kg",
+        "--stroke-only",
+    ];
     let (out, err) = ok(&args);
     let all = format!("{out}{err}");
     assert_eq!(all.matches("no design holds").count(), 1, "{all}");

@@ -154,7 +154,7 @@ pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
             "s",
         );
     }
-    // The cycle's own limits (a stroke-only judgement has no cycle: they do not apply).
+    // The cycle's own limits: not reported for a stroke-only judgement (no cycle to judge).
     let of_cycle = |f: fn(&SteadyCycle) -> Option<f64>| {
         move |r: &Point| {
             r.cycle
@@ -163,14 +163,15 @@ pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
                 .unwrap_or(f64::INFINITY)
         }
     };
-    if let Some(lim) = l.cycle_time_s {
+    let cycles = results.iter().any(|r| r.cycle.is_some());
+    if let Some(lim) = l.cycle_time_s.filter(|_| cycles) {
         let v = results
             .iter()
             .map(of_cycle(|c| c.result.cycle_time_s))
             .fold(f64::NEG_INFINITY, f64::max);
         push("cycle_time", v, lim, "s");
     }
-    if let Some(lim) = l.return_impact_velocity_m_s {
+    if let Some(lim) = l.return_impact_velocity_m_s.filter(|_| cycles) {
         let v = results
             .iter()
             .map(of_cycle(|c| c.result.return_impact_velocity_m_s))
