@@ -243,3 +243,27 @@ fn supply_precharge_is_topped_up_by_the_regulator() {
         ) < 1e-15
     );
 }
+
+/// Wall heat exchange, when configured, acts in every leg of the cycle: A's steady temperature,
+/// which the adiabatic cycle leaves far below ambient (A's gas only expands and is recompressed),
+/// moves towards the wall's. Catches heat exchange applied in the forward stroke only.
+#[test]
+fn heat_exchange_applies_to_the_cycle() {
+    let p = reference_config();
+    let adiabatic = steady(&p, &SimOptions::default());
+    let mut h = p.clone();
+    h.heat = Some(recovol_model::params::Heat {
+        coefficient_w_m2_k: 30.0,
+        wall_temperature_k: p.ambient.temperature_k,
+    });
+    let warm = steady(&h, &SimOptions::default());
+    let t = |s: &Steady| s.steady.result.precharge_temperature_k;
+    let wall = p.ambient.temperature_k;
+    assert!(t(&adiabatic) < wall - 30.0, "{}", t(&adiabatic));
+    assert!(
+        (wall - t(&warm)) < 0.5 * (wall - t(&adiabatic)),
+        "with heat {} K, adiabatic {} K",
+        t(&warm),
+        t(&adiabatic)
+    );
+}
