@@ -26,9 +26,19 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     let range = Payload::Range { lo: 32.0, hi: 36.0 };
     for (name, payload, judge, target_s) in [
-        ("cycle_one_payload", Payload::Single(34.0), Judge::Cycle, 1.0),
+        (
+            "cycle_one_payload",
+            Payload::Single(34.0),
+            Judge::Cycle,
+            1.0,
+        ),
         ("cycle_payload_range_32_36", range, Judge::Cycle, 3.0),
-        ("stroke_one_payload", Payload::Single(34.0), Judge::Stroke, f64::NAN),
+        (
+            "stroke_one_payload",
+            Payload::Single(34.0),
+            Judge::Stroke,
+            f64::NAN,
+        ),
         ("stroke_payload_range_32_36", range, Judge::Stroke, f64::NAN),
     ] {
         let pr = problem(payload, judge);
@@ -42,7 +52,11 @@ fn bench(c: &mut Criterion) {
             } else {
                 format!(
                     " (target <= {target_s} s: {})",
-                    if r.wall_time_s <= target_s { "met" } else { "missed" }
+                    if r.wall_time_s <= target_s {
+                        "met"
+                    } else {
+                        "missed"
+                    }
                 )
             }
         );

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
+use recovol_inverse::design::{DesignProblem, Optimizer, Payload, Settings};
 use recovol_inverse::judge::Judge;
 use recovol_model::cycle::{steady_state, CycleOutcome, SteadyOptions};
 use recovol_model::{config, simulate, Outcome, Params, SimOptions};
@@ -217,4 +217,35 @@ fn the_return_switch_is_chosen_when_bounded() {
         "{:?}",
         best.binding
     );
+}
+
+/// With the precharge from the supply it stays a design variable under the cycle: the steady
+/// precharge is the regulated p_PB itself, and the air per cycle counts the regulator's top-up.
+#[test]
+fn a_supply_precharge_stays_a_variable_under_the_cycle() {
+    let mut p = reference();
+    p.recovery.precharge_source = recovol_model::params::PrechargeSource::Supply;
+    let d = p.design.as_mut().unwrap();
+    d.precharge_pa.hi = p.supply.pressure_pa;
+    let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
+    let best = Optimizer::default().optimize(&problem).unwrap();
+    let s = &best.settings;
+    assert_eq!(s.steady_precharge_pa, Some(s.precharge_pa));
+    let a = best.steady.as_ref().unwrap().result.air;
+    let parts = a.forward_supply_kg + a.return_supply_kg + a.topup_kg;
+    assert!((a.total_kg / parts - 1.0).abs() < 1e-15);
+    // A fixed precharge above what the brake leaves must be topped up every cycle.
+    let high = Settings {
+        precharge_pa: 500e3,
+        ..*s
+    };
+    let q = high.applied_to(&reference_supply());
+    let c = steady_state(&q, &SimOptions::default(), &SteadyOptions::default(), None).unwrap();
+    assert!(c.steady.result.air.topup_kg > 0.0);
+}
+
+fn reference_supply() -> Params {
+    let mut p = reference();
+    p.recovery.precharge_source = recovol_model::params::PrechargeSource::Supply;
+    p
 }
