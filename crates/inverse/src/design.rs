@@ -1098,6 +1098,13 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
         let by = (new - old).abs();
         (by > 0.0).then_some(by)
     };
+    // Relax a configured limit by 1 %.
+    let bump = |l: &mut Option<f64>| -> Option<f64> {
+        let l = l.as_mut()?;
+        let s = 0.01 * *l;
+        *l += s;
+        Some(s)
+    };
     let x0 = base.machine.coordinate_offset_m;
     let x1 = x0 + base.cylinder.stroke_m;
     let p_max = match base.recovery.precharge_source {
@@ -1105,36 +1112,11 @@ fn relaxed(design: &Design, base: &Params, name: &str) -> Option<(Design, f64)> 
         PrechargeSource::Recovered => base.cylinder.rated_pressure_pa,
     };
     let by = match name {
-        "peak_pressure" => {
-            let l = d.limits.peak_pressure_pa.as_mut()?;
-            let s = 0.01 * *l;
-            *l += s;
-            s
-        }
-        "peak_deceleration" => {
-            let l = d.limits.peak_deceleration_m_s2.as_mut()?;
-            let s = 0.01 * *l;
-            *l += s;
-            s
-        }
-        "stroke_time" => {
-            let l = d.limits.stroke_time_s.as_mut()?;
-            let s = 0.01 * *l;
-            *l += s;
-            s
-        }
-        "cycle_time" => {
-            let l = d.limits.cycle_time_s.as_mut()?;
-            let s = 0.01 * *l;
-            *l += s;
-            s
-        }
-        "return_impact_velocity" => {
-            let l = d.limits.return_impact_velocity_m_s.as_mut()?;
-            let s = 0.01 * *l;
-            *l += s;
-            s
-        }
+        "peak_pressure" => bump(&mut d.limits.peak_pressure_pa)?,
+        "peak_deceleration" => bump(&mut d.limits.peak_deceleration_m_s2)?,
+        "stroke_time" => bump(&mut d.limits.stroke_time_s)?,
+        "cycle_time" => bump(&mut d.limits.cycle_time_s)?,
+        "return_impact_velocity" => bump(&mut d.limits.return_impact_velocity_m_s)?,
         "tolerance" => {
             let s = 0.01 * d.tolerance_m;
             d.tolerance_m += s;

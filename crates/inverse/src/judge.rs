@@ -154,29 +154,28 @@ pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
             "s",
         );
     }
-    // The cycle's own limits: not reported for a stroke-only judgement (no cycle to judge).
-    let of_cycle = |f: fn(&SteadyCycle) -> Option<f64>| {
-        move |r: &Point| {
-            r.cycle
-                .as_ref()
-                .map_or(Some(0.0), f)
-                .unwrap_or(f64::INFINITY)
-        }
-    };
+    // The cycle's own limits: not reported for a stroke-only judgement (no cycle to judge); a
+    // cycle that did not complete breaks them.
     let cycles = results.iter().any(|r| r.cycle.is_some());
-    if let Some(lim) = l.cycle_time_s.filter(|_| cycles) {
-        let v = results
-            .iter()
-            .map(of_cycle(|c| c.result.cycle_time_s))
-            .fold(f64::NEG_INFINITY, f64::max);
-        push("cycle_time", v, lim, "s");
-    }
-    if let Some(lim) = l.return_impact_velocity_m_s.filter(|_| cycles) {
-        let v = results
-            .iter()
-            .map(of_cycle(|c| c.result.return_impact_velocity_m_s))
-            .fold(f64::NEG_INFINITY, f64::max);
-        push("return_impact_velocity", v, lim, "m/s");
+    let cycle_limits: [(_, _, fn(&CycleResult) -> Option<f64>, _); 2] = [
+        (l.cycle_time_s, "cycle_time", |c| c.cycle_time_s, "s"),
+        (
+            l.return_impact_velocity_m_s,
+            "return_impact_velocity",
+            |c| c.return_impact_velocity_m_s,
+            "m/s",
+        ),
+    ];
+    for (limit, name, value, unit) in cycle_limits {
+        let Some(lim) = limit.filter(|_| cycles) else {
+            continue;
+        };
+        let of = |r: &Point| match &r.cycle {
+            Some(c) => value(&c.result).unwrap_or(f64::INFINITY),
+            None => 0.0,
+        };
+        let v = results.iter().map(of).fold(f64::NEG_INFINITY, f64::max);
+        push(name, v, lim, unit);
     }
     if l.must_hold {
         let held = results.iter().all(|r| r.stroke.holds == Some(true));
