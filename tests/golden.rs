@@ -135,13 +135,10 @@ fn optimize_one_payload_and_a_range() {
 
 #[test]
 fn map_fixed_and_solved_switch() {
+    // Judged by the steady cycle (the default): the reference's "recovered" precharge is one
+    // value, the first cycle's.
     let (_dir, csv) = tmp("map.csv");
-    let grid = [
-        "--precharge",
-        "101.325kPa..700kPa:4",
-        "--volume",
-        "20cm3..100cm3:3",
-    ];
+    let grid = ["--precharge", "400kPa", "--volume", "20cm3..100cm3:3"];
     let mut args = vec!["map", REFERENCE];
     args.extend(grid);
     args.extend(["--json", "--csv", csv.to_str().unwrap()]);
@@ -151,6 +148,25 @@ fn map_fixed_and_solved_switch() {
     solved.extend(grid);
     solved.push("--json");
     check("map-solved.json", &masked_json(&run(&solved)));
+
+    // By one stroke (--stroke-only): the precharge an axis.
+    let (_dir, csv) = tmp("map-stroke.csv");
+    let grid = [
+        "--stroke-only",
+        "--precharge",
+        "101.325kPa..700kPa:4",
+        "--volume",
+        "20cm3..100cm3:3",
+    ];
+    let mut args = vec!["map", REFERENCE];
+    args.extend(grid);
+    args.extend(["--json", "--csv", csv.to_str().unwrap()]);
+    check("map-stroke.json", &masked_json(&run(&args)));
+    check("map-stroke.csv", &std::fs::read_to_string(&csv).unwrap());
+    let mut solved = vec!["map", REFERENCE, "--solve-switch", "--target-x", "0.40"];
+    solved.extend(grid);
+    solved.push("--json");
+    check("map-solved-stroke.json", &masked_json(&run(&solved)));
 }
 
 #[test]

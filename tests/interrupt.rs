@@ -61,31 +61,52 @@ fn ctrl_c_stops_a_long_optimize() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
-#[test]
-fn ctrl_c_during_map_writes_no_csv() {
+/// Ctrl-C during `recovol map ARGS --csv FILE`: exit 130 within a second, no CSV, no
+/// temporary file.
+fn ctrl_c_during_map(args: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("map.csv");
     let child = Command::new(assert_cmd::cargo::cargo_bin("recovol"))
-        .args([
-            "map",
-            "configs/alur-1500.toml",
-            "--precharge",
-            "101.325kPa..700kPa:200",
-            "--volume",
-            "10cm3..400cm3:200",
-            "--csv",
-        ])
+        .arg("map")
+        .args(args)
+        .arg("--csv")
         .arg(&csv)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let (code, took, _, stderr) = interrupt(child, Duration::from_millis(800));
-    assert_eq!(code, Some(130), "{stderr}");
+    assert_eq!(code, Some(130), "{args:?}: {stderr}");
     assert!(took < Duration::from_secs(1), "took {took:?} to stop");
     assert!(!Path::new(&csv).exists(), "a partial CSV was written");
     let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+/// The default map (every point a steady cycle, here with the switch solved per point).
+#[test]
+fn ctrl_c_during_map_writes_no_csv() {
+    ctrl_c_during_map(&[
+        "configs/alur-1500.toml",
+        "--precharge",
+        "400kPa",
+        "--volume",
+        "10cm3..400cm3:1000",
+        "--solve-switch",
+    ]);
+}
+
+/// The stroke-only map over both axes.
+#[test]
+fn ctrl_c_during_a_stroke_only_map_writes_no_csv() {
+    ctrl_c_during_map(&[
+        "configs/alur-1500.toml",
+        "--stroke-only",
+        "--precharge",
+        "101.325kPa..700kPa:200",
+        "--volume",
+        "10cm3..400cm3:200",
+    ]);
 }
 
 #[test]

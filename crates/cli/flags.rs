@@ -51,8 +51,9 @@ pub enum Command {
     /// The paper's adequacy test (Cochran's and Fisher's criteria) of a model column against
     /// replicated stop coordinates.
     Adequacy(AdequacyArgs),
-    /// The design map: one stroke at every point of a precharge x volume grid (outcome,
-    /// x_stop, air, peaks, stroke time), in parallel, as CSV or JSON.
+    /// The design map: every point of a precharge x volume grid judged by its steady cycle
+    /// (or one stroke: --stroke-only): outcome, x_stop, air, peaks, stroke and cycle time,
+    /// feasibility, in parallel, as CSV or JSON.
     Map(MapArgs),
     /// Nightly regression: optimise every config of a folder and compare with a baseline;
     /// `regress merge` joins shard outputs.
@@ -206,16 +207,20 @@ pub struct AdequacyArgs {
 
 /// `recovol map CONFIG --precharge LO..HI:N --volume LO..HI:N`.
 ///
-/// Every point is simulated at the config's recovery.switch_at (the switching point is not
-/// re-solved unless --solve-switch is given), the config's mass and every other config value.
-/// Rows come in grid order, precharge-major: row k = i_precharge * N_volume + i_volume.
+/// Every point is judged by its periodic steady cycle (forward stroke, dwell, return on the
+/// recovered air, dwell at home), or by one stroke with --stroke-only, at the config's
+/// recovery.switch_at (the switching point is not re-solved unless --solve-switch is given),
+/// the config's mass and every other config value. Rows come in grid order, precharge-major:
+/// row k = i_precharge * N_volume + i_volume.
 #[derive(Debug, Args)]
 pub struct MapArgs {
     /// The machine config (TOML).
     pub config: PathBuf,
     /// The precharge axis p_PB: LO..HI:N is N evenly spaced values from LO to HI, both
-    /// included ("0barg..6barg:50", "110kPa..700kPa:50"; absolute unless a gauge unit, bare numbers are Pa); one
-    /// value is a single point.
+    /// included ("0barg..6barg:50", "110kPa..700kPa:50"; absolute unless a gauge unit, bare
+    /// numbers are Pa); one value is a single point. Judged by the cycle with
+    /// precharge_source = "recovered", the cycle makes the precharge: give one value (the
+    /// first cycle's; steady_precharge_pa is each point's).
     #[arg(long, value_name = "LO..HI:N", allow_hyphen_values = true, value_parser = parse_precharge_axis)]
     pub precharge: GridAxis,
     /// The additional volume axis V_A: LO..HI:N ("10cm3..200cm3:50"; bare numbers are m3).
@@ -238,15 +243,28 @@ pub struct MapArgs {
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<Override>,
     /// Write every point as CSV (atomically). Columns: i_precharge, i_volume, precharge_pa,
-    /// volume_m3, switch_at_m, outcome, holds, x_stop_m, stroke_time_s, impact_velocity_m_s,
-    /// supply_air_kg, precharge_air_kg, air_kg, free_air_nl, savings,
-    /// peak_pressure_exhaust_pa, peak_pressure_work_pa, peak_deceleration_m_s2, feasible,
-    /// error (SI units; empty where a value does not apply).
+    /// volume_m3, switch_at_m; the stroke's (under the cycle: the steady forward stroke's)
+    /// outcome, holds, x_stop_m, stroke_time_s, impact_velocity_m_s, supply_air_kg,
+    /// precharge_air_kg, air_kg, free_air_nl, savings, peak_pressure_exhaust_pa,
+    /// peak_pressure_work_pa, peak_deceleration_m_s2; the cycle's (empty under
+    /// --stroke-only) cycle_outcome (stopped, end_of_stroke, no_motion, no_return), cycles,
+    /// and of the steady cycle (empty when a cycle did not complete) steady_precharge_pa,
+    /// air_per_cycle_kg, forward_supply_kg, return_supply_kg, topup_kg,
+    /// free_air_per_cycle_nl, cycle_savings, cycle_time_s, return_impact_velocity_m_s; then
+    /// feasible (stopped, returned home, every [design.limits] met), error (SI units; empty
+    /// where a value does not apply).
     #[arg(long, value_name = "FILE.csv")]
     pub csv: Option<PathBuf>,
-    /// Print the map as one JSON object (the axes, the switch mode and every point).
+    /// Print the map as one JSON object (the axes, the switch mode, what it was judged by
+    /// and every point).
     #[arg(long)]
     pub json: bool,
+    /// Judge designs by one stroke from the configured state (the paper's view: the precharge
+    /// is an input and the return stroke is not counted) instead of by the periodic steady
+    /// cycle, where a "recovered" precharge is what the design's own brake leaves and the air
+    /// is counted per cycle.
+    #[arg(long)]
+    pub stroke_only: bool,
 }
 
 /// `recovol regress CONFIGS_DIR --baseline FILE` or `recovol regress merge SHARD...`.
@@ -583,6 +601,17 @@ pub fn load_data(
         };
         crate::InputError(anyhow::anyhow!(msg)).into()
     })
+}
+
+impl MapArgs {
+    /// What the points are judged by: the steady cycle, or one stroke with `--stroke-only`.
+    pub fn judge(&self) -> recovol_inverse::judge::Judge {
+        if self.stroke_only {
+            recovol_inverse::judge::Judge::Stroke
+        } else {
+            recovol_inverse::judge::Judge::Cycle
+        }
+    }
 }
 
 impl DesignArgs {

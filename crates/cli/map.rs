@@ -1,13 +1,16 @@
-//! `recovol map`: the design map over a (p_PB, V_A) grid, as CSV, JSON or a short summary,
-//! with a progress bar on stderr when stderr is a terminal.
+//! `recovol map`: the design map over a (p_PB, V_A) grid, every point judged by its steady
+//! cycle (or one stroke: `--stroke-only`), as CSV, JSON or a short summary, with a progress
+//! bar on stderr when stderr is a terminal.
 
 use std::io::IsTerminal;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
+use recovol_inverse::judge::Judge;
 use recovol_inverse::studies::map::{self, DesignMap, MapStudy};
 use recovol_model::config;
+use recovol_model::cycle::CycleOutcome;
 
 use crate::flags::{pairs, MapArgs};
 use crate::output::{to_json, write_atomic};
@@ -23,7 +26,9 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let (precharge, volume) = (args.precharge, args.volume);
-    let mut study = MapStudy::new(params, precharge, volume);
+    let mut study = MapStudy::new(params, precharge, volume)
+        .with_judge(args.judge())
+        .map_err(input)?;
     if args.solve_switch {
         study = study
             .with_solved_switch(args.target_x.map(|x| x.m))
@@ -73,9 +78,13 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
 /// How many points are feasible and how many break each configured limit.
 fn limits_line(m: &DesignMap) -> String {
     let feasible = m.points.iter().filter(|p| p.feasible == Some(true)).count();
+    let done = match m.judged_by {
+        Judge::Cycle => "stopped, returned home",
+        Judge::Stroke => "stopped",
+    };
     if m.limits_broken.is_empty() {
         return format!(
-            "feasible (stopped; the config sets no [design.limits]): {feasible} of {} points\n",
+            "feasible ({done}; the config sets no [design.limits]): {feasible} of {} points\n",
             m.points.len()
         );
     }
@@ -85,7 +94,7 @@ fn limits_line(m: &DesignMap) -> String {
         .map(|c| format!("{} {}", c.points, c.limit))
         .collect();
     format!(
-        "feasible (stopped, every limit met): {feasible} of {} points; points breaking a limit: {}\n",
+        "feasible ({done}, every limit met): {feasible} of {} points; points breaking a limit: {}\n",
         m.points.len(),
         broken.join(", ")
     )
@@ -94,17 +103,35 @@ fn limits_line(m: &DesignMap) -> String {
 fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
     let mut out = String::new();
     let (p, v) = (&m.precharge_pa, &m.volume_m3);
+    let precharge = if m.precharge_is_input {
+        format!("precharge {:.1}..{:.1} kPa", p.lo / 1e3, p.hi / 1e3)
+    } else {
+        format!("first precharge {:.1} kPa", p.lo / 1e3)
+    };
     out.push_str(&format!(
-        "design map of {}: {} x {} points, precharge {:.1}..{:.1} kPa, volume {:.2}..{:.2} cm3, mass {} kg\n",
+        "design map of {}: {} x {} points, {precharge}, volume {:.2}..{:.2} cm3, mass {} kg\n",
         args.config.display(),
         p.n,
         v.n,
-        p.lo / 1e3,
-        p.hi / 1e3,
         v.lo * 1e6,
         v.hi * 1e6,
         m.mass_kg
     ));
+    out.push_str(match (m.judged_by, m.precharge_is_input) {
+        (Judge::Cycle, true) => {
+            "judged by: the periodic steady cycle (forward stroke, dwell, return, dwell at \
+             home; air per cycle)\n"
+        }
+        (Judge::Cycle, false) => {
+            "judged by: the periodic steady cycle (forward stroke, dwell, return on the \
+             recovered air, dwell at home; air per cycle): the precharge is what the brake \
+             leaves, the first one only starts the iteration\n"
+        }
+        (Judge::Stroke, _) => {
+            "judged by: one stroke from the configured state (--stroke-only: the precharge \
+             an input, the return not counted)\n"
+        }
+    });
     match m.target_x_m {
         Some(t) => out.push_str(&format!(
             "switching point solved at each point for x_stop = {t:.4} m\n"
@@ -119,7 +146,26 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
         .iter()
         .map(|(o, n)| format!("{n} {o}"))
         .collect();
-    out.push_str(&format!("outcomes: {}\n", counts.join(", ")));
+    let cycles: Vec<String> = m
+        .cycle_outcome_counts()
+        .iter()
+        .map(|(o, n)| match o {
+            CycleOutcome::Stopped => format!("{n} completed"),
+            _ => format!("{n} {}", cycle_outcome_name(*o)),
+        })
+        .collect();
+    match m.judged_by {
+        Judge::Cycle => out.push_str(&format!(
+            "outcomes: {} (forward stroke); cycles: {}\n",
+            counts.join(", "),
+            if cycles.is_empty() {
+                "none ran".to_string()
+            } else {
+                cycles.join(", ")
+            }
+        )),
+        Judge::Stroke => out.push_str(&format!("outcomes: {}\n", counts.join(", "))),
+    }
     out.push_str(&limits_line(m));
     let stopped: Vec<_> = m.points.iter().filter(|p| p.outcome == "stopped").collect();
     let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
@@ -133,12 +179,55 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
     if !stopped.is_empty() {
         let (a, b) = range(&|p| p.x_stop_m);
         out.push_str(&format!("x_stop (stopped points): {a:.4}..{b:.4} m\n"));
-        let (a, b) = range(&|p| p.free_air_nl);
-        out.push_str(&format!(
-            "air per stroke (stopped points): {a:.3}..{b:.3} NL\n"
-        ));
+        if m.judged_by == Judge::Stroke {
+            let (a, b) = range(&|p| p.free_air_nl);
+            out.push_str(&format!(
+                "air per stroke (stopped points): {a:.3}..{b:.3} NL\n"
+            ));
+        }
         let (a, b) = range(&|p| p.stroke_time_s);
         out.push_str(&format!("stroke time (stopped points): {a:.3}..{b:.3} s\n"));
+    }
+    let completed: Vec<_> = m
+        .points
+        .iter()
+        .filter(|p| p.cycle_outcome == Some(CycleOutcome::Stopped))
+        .collect();
+    if !completed.is_empty() {
+        let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
+            completed
+                .iter()
+                .filter_map(|p| f(p))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                })
+        };
+        let (a, b) = range(&|p| p.steady_precharge_pa);
+        out.push_str(&format!(
+            "steady precharge (completed cycles): {:.1}..{:.1} kPa\n",
+            a / 1e3,
+            b / 1e3
+        ));
+        let (a, b) = range(&|p| p.free_air_per_cycle_nl);
+        out.push_str(&format!(
+            "air per cycle (completed cycles): {a:.3}..{b:.3} NL\n"
+        ));
+        let (a, b) = range(&|p| p.cycle_savings);
+        out.push_str(&format!(
+            "cycle savings (completed cycles): {:.1}..{:.1} %\n",
+            a * 100.0,
+            b * 100.0
+        ));
+        let (a, b) = range(&|p| p.cycle_time_s);
+        out.push_str(&format!(
+            "cycle time (completed cycles): {a:.3}..{b:.3} s\n"
+        ));
+        let (a, b) = range(&|p| p.return_impact_velocity_m_s);
+        out.push_str(&format!(
+            "return impact velocity (completed cycles): {a:.3}..{b:.3} m/s\n"
+        ));
+        let (a, b) = range(&|p| p.cycles.map(|n| n as f64));
+        out.push_str(&format!("cycles to the steady state: {a}..{b}\n"));
     }
     if let Some(e) = m.points.iter().find_map(|p| p.error.as_ref()) {
         out.push_str(&format!("first simulation error: {e}\n"));
@@ -153,4 +242,12 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
     }
     out.push_str(&format!("{} points in {elapsed_s:.2} s\n", m.points.len()));
     out
+}
+
+/// A cycle outcome as the JSON and CSV name it.
+fn cycle_outcome_name(o: CycleOutcome) -> String {
+    serde_json::to_value(o)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
 }
