@@ -57,15 +57,16 @@ struct Legs<'a, const N: usize> {
 impl<'a, const N: usize> Legs<'a, N> {
     /// The legs in order; the first that fails ends the cycle with its outcome.
     fn run_all(&mut self) -> Result<CycleOutcome, ModelError> {
-        if let Some(broken) = self.forward()? {
-            return Ok(broken);
+        let forward = self.forward()?;
+        if forward == CycleOutcome::NoMotion {
+            return Ok(forward);
         }
         self.dwell_stop()?;
         if !self.recovered()? || (self.home.is_none() && !self.supplied()?) {
             return Ok(CycleOutcome::NoReturn);
         }
         self.dwell_home()?;
-        Ok(CycleOutcome::Stopped)
+        Ok(forward)
     }
 
     fn z(&self) -> State<N> {
@@ -77,25 +78,33 @@ impl<'a, const N: usize> Legs<'a, N> {
     }
 
     /// Phase 1, the forward stroke; then the stop is re-examined: a net force beyond P0 rebounds.
-    fn forward(&mut self) -> Result<Option<CycleOutcome>, ModelError> {
+    /// A stroke that reaches the stroke end is stopped there by the end cap (its kinetic energy
+    /// lost) and the cycle goes on: the cycle is then `end_of_stroke`, but it hands a state on,
+    /// so the steady-state iteration can continue from it.
+    fn forward(&mut self) -> Result<CycleOutcome, ModelError> {
         self.run.forward()?;
         let forward = self.forward.insert(self.run.result());
         self.forward_air = forward.supply_air_kg;
-        match forward.outcome {
-            Outcome::Stopped => {}
-            Outcome::EndOfStroke => return Ok(Some(CycleOutcome::EndOfStroke)),
-            Outcome::NoMotion => return Ok(Some(CycleOutcome::NoMotion)),
-        }
+        let outcome = match forward.outcome {
+            Outcome::Stopped => CycleOutcome::Stopped,
+            Outcome::NoMotion => return Ok(CycleOutcome::NoMotion),
+            Outcome::EndOfStroke => {
+                let v = self.z()[V];
+                self.run.impact_energy_j += 0.5 * self.run.plant.mass_kg * v * v;
+                self.hold_at_end();
+                CycleOutcome::EndOfStroke
+            }
+        };
         let z = self.z();
         let mode = self.run.mode([None; MAX_EVENTS]);
         let (p_e, _) = exhaust_of(&mode, &z);
-        self.x_stop = Some(z[X]);
+        self.x_stop = (outcome == CycleOutcome::Stopped).then_some(z[X]);
         self.run.motion = rest_motion(self.run.plant, z[PW], p_e, z[X]);
         self.run.log.supply = SupplyBasis::Work {
             before_kg: self.forward_air,
             m_w0_kg: z[MW],
         };
-        Ok(None)
+        Ok(outcome)
     }
 
     /// Phase 2, the dwell at the stop: lines as in the brake, the motion goes on (a rebound slides).
@@ -251,9 +260,10 @@ impl<'a, const N: usize> Legs<'a, N> {
     /// The return switch: line 3 closes (A keeps the next precharge), S -> E opens.
     fn return_switch(&mut self, reason: SwitchReason) {
         let z = self.z();
+        // At home (x_R there) the position is 0 up to the event's round-off.
         self.switch = Some(ReturnSwitch {
             t_s: self.run.t,
-            x_m: self.run.offset + z[X],
+            x_m: self.run.offset + z[X].max(0.0),
             reason,
         });
         self.run.log.supply = SupplyBasis::Exhaust {

@@ -28,12 +28,21 @@ pub const RETURN_CAP_S: f64 = 20.0;
 pub enum CycleOutcome {
     /// Stopped forward, returned home and dwelt there: a whole cycle.
     Stopped,
-    /// The forward stroke reached the stroke end while still moving.
+    /// The forward stroke reached the stroke end while still moving (the end cap stopped it;
+    /// the cycle went on from there).
     EndOfStroke,
     /// The table never broke away forward.
     NoMotion,
     /// The return never got home (a stall under supply, or a return leg over 20 s).
     NoReturn,
+}
+
+impl CycleOutcome {
+    /// Whether the cycle ends at home with a state the next cycle can start from (a forward
+    /// stroke that hit the stroke end still returns).
+    pub fn hands_on(self) -> bool {
+        matches!(self, CycleOutcome::Stopped | CycleOutcome::EndOfStroke)
+    }
 }
 
 /// Why the return switch fired (docs/model.md "The cycle", 3).

@@ -83,7 +83,7 @@ pub fn steady_state(
         let c = simulate_cycle(params, &x, &quiet)?;
         cycles += 1;
         let first = first.get_or_insert_with(|| c.clone()).clone();
-        if c.result.outcome != CycleOutcome::Stopped {
+        if !c.result.outcome.hands_on() {
             let steady = match opts.trajectory {
                 true => simulate_cycle(params, &x, opts)?,
                 false => c,
