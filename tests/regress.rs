@@ -1,6 +1,10 @@
 //! `recovol regress` as the nightly job runs it, on copies of `configs/` in a temp dir: an
-//! unchanged run passes, a perturbed config fails naming what moved, `--update` is
-//! deterministic, shards merge into the unsharded run byte for byte, bad input exits 2.
+//! unchanged run passes, a perturbed config fails naming what moved (the steady cycle's
+//! figures), `--update` is deterministic, shards merge into the unsharded run byte for byte,
+//! a baseline judged otherwise or of an older format is refused, bad input exits 2.
+//!
+//! The configs are those of the catalogue that optimise under the cycle (alur-1500 and
+//! transfer-table-50) and variants of them written here.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -49,19 +53,54 @@ fn edit(path: &Path, from: &str, to: &str) {
     fs::write(path, s.replacen(from, to, 1)).unwrap();
 }
 
+/// A copy of the reference config with one line replaced, as `dir/name`.
+fn variant(dir: &Path, name: &str, from: &str, to: &str) {
+    let path = dir.join(name);
+    fs::copy("configs/alur-1500.toml", &path).unwrap();
+    edit(&path, from, to);
+}
+
+const TWO: [&str; 2] = ["alur-1500.toml", "transfer-table-50.toml"];
+
+/// 20 N more dry friction on the pallet carrier: a later switch, less savings per cycle, more
+/// air, a lower steady precharge, a longer cycle.
+fn perturb(dir: &Path) {
+    edit(
+        &dir.join("transfer-table-50.toml"),
+        "dry_friction = \"80 N\"",
+        "dry_friction = \"100 N\"",
+    );
+}
+
+/// The moved fields of a case of `regress --json`.
+fn moved_fields(case: &serde_json::Value) -> Vec<String> {
+    case["moved"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["field"].as_str().unwrap().to_string())
+        .collect()
+}
+
 #[test]
 fn update_then_regress_passes_and_the_baseline_is_deterministic() {
-    let (tmp, dir) = configs(&["alur-1500.toml", "pick-place-25.toml"]);
+    let (tmp, dir) = configs(&TWO);
     let b = tmp.path().join("baseline.json");
     let out = regress(&dir, &b, &["--update"]);
     assert_eq!(code(&out), 0, "{}", text(&out.stderr));
     assert!(text(&out.stderr).contains("baseline updated"));
     let first = fs::read(&b).unwrap();
 
-    // Unchanged: exit 0, every case ok.
+    // Unchanged: exit 0, every case ok; the table says what the savings are.
     let out = regress(&dir, &b, &[]);
     assert_eq!(code(&out), 0, "{}", text(&out.stderr));
     assert!(text(&out.stdout).contains("2 configs: 2 ok"));
+    assert!(
+        text(&out.stdout)
+            .contains("judged by the steady cycle: savings and air_kg per steady cycle"),
+        "{}",
+        text(&out.stdout)
+    );
 
     // The same inputs give the same bytes, on one thread too; sorted, no wall time.
     let b1 = tmp.path().join("baseline-1.json");
@@ -79,54 +118,99 @@ fn update_then_regress_passes_and_the_baseline_is_deterministic() {
     let s = text(&first);
     assert!(!s.contains("wall_time"));
     let alur = s.find("alur-1500.toml").unwrap();
-    let pick = s.find("pick-place-25.toml").unwrap();
-    assert!(alur < pick);
+    let transfer = s.find("transfer-table-50.toml").unwrap();
+    assert!(alur < transfer);
     let v: serde_json::Value = serde_json::from_slice(&first).unwrap();
+    assert_eq!(v["format"], "recovol-regress-baseline/2");
+    assert_eq!(v["judged_by"], "cycle");
     for key in [
         "savings",
+        "air_rel",
         "x_stop_m",
         "precharge_rel",
         "volume_rel",
         "switch_at_m",
         "simulations_rel",
+        "steady_precharge_rel",
+        "cycle_time_s",
     ] {
         assert!(v["tolerances"][key].is_number(), "tolerance {key}");
     }
-    for key in [
-        "savings",
-        "x_stop_m",
-        "precharge_pa",
-        "volume_m3",
-        "switch_at_m",
-        "simulations",
-    ] {
-        assert!(v["cases"][0][key].is_number(), "baseline field {key}");
+    for case in v["cases"].as_array().unwrap() {
+        for key in [
+            "savings",
+            "air_kg",
+            "x_stop_m",
+            "precharge_pa",
+            "volume_m3",
+            "switch_at_m",
+            "simulations",
+            "steady_precharge_pa",
+            "cycle_time_s",
+        ] {
+            assert!(case[key].is_number(), "baseline field {key}: {case}");
+        }
+        // The cycle's figures, not the stroke's: the steady precharge is what the brake left
+        // (above the ambient), the savings those of a cycle, below the stroke-only ones.
+        assert!(
+            case["steady_precharge_pa"].as_f64().unwrap() > 150e3,
+            "{case}"
+        );
+        let savings = case["savings"].as_f64().unwrap();
+        assert!((0.2..0.8).contains(&savings), "{case}");
     }
+
+    // Judged by one stroke, the same configs save more (the return is not counted) and have
+    // no cycle figures.
+    let bs = tmp.path().join("baseline-stroke.json");
+    let out = regress(&dir, &bs, &["--update", "--stroke-only"]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("judged by one stroke (--stroke-only)"));
+    let w: serde_json::Value = serde_json::from_slice(&fs::read(&bs).unwrap()).unwrap();
+    assert_eq!(w["judged_by"], "stroke");
+    for (c, s) in v["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(w["cases"].as_array().unwrap())
+    {
+        assert!(
+            s["steady_precharge_pa"].is_null() && s["cycle_time_s"].is_null(),
+            "{s}"
+        );
+        assert!(s["savings"].as_f64().unwrap() > c["savings"].as_f64().unwrap());
+    }
+    let out = regress(&dir, &bs, &["--stroke-only"]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
 }
 
 #[test]
 fn a_perturbed_config_fails_naming_the_moved_field() {
-    let (tmp, dir) = configs(&["alur-1500.toml", "pick-place-25.toml"]);
+    let (tmp, dir) = configs(&TWO);
     let b = tmp.path().join("baseline.json");
     let out = regress(&dir, &b, &["--update"]);
     assert_eq!(code(&out), 0, "{}", text(&out.stderr));
 
-    // 10 N more dry friction on the slide: a later switch, a bigger volume, less savings.
-    edit(
-        &dir.join("pick-place-25.toml"),
-        "dry_friction = \"15 N\"",
-        "dry_friction = \"25 N\"",
-    );
+    perturb(&dir);
     let out = regress(&dir, &b, &[]);
     assert_eq!(code(&out), 1, "{}", text(&out.stderr));
     let table = text(&out.stdout);
     let line = table
         .lines()
-        .find(|l| l.starts_with("pick-place-25.toml"))
+        .find(|l| l.starts_with("transfer-table-50.toml"))
         .unwrap();
     assert!(line.contains("moved"), "{table}");
-    assert!(table.contains("savings (regressed)"), "{table}");
-    assert!(table.contains("switch_at_m (changed)"), "{table}");
+    // The cycle's figures moved: its savings and air, its precharge and its time.
+    for moved in [
+        "savings (regressed)",
+        "air_kg (regressed)",
+        "steady_precharge_pa (changed)",
+        "cycle_time_s (changed)",
+        "switch_at_m (changed)",
+    ] {
+        assert!(table.contains(moved), "{moved}: {table}");
+    }
+    assert!(table.contains(" kPa") && table.contains(" g"), "{table}");
     assert!(
         table
             .lines()
@@ -139,64 +223,85 @@ fn a_perturbed_config_fails_naming_the_moved_field() {
     let out = regress(&dir, &b, &["--json"]);
     assert_eq!(code(&out), 1);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["judged_by"], "cycle");
     let case = &v["cases"][1];
-    assert_eq!(case["config"], "pick-place-25.toml");
+    assert_eq!(case["config"], "transfer-table-50.toml");
     assert_eq!(case["status"], "moved");
-    let fields: Vec<&str> = case["moved"]
+    let fields = moved_fields(case);
+    for f in ["savings", "air_kg", "steady_precharge_pa", "cycle_time_s"] {
+        assert!(fields.iter().any(|g| g == f), "{f}: {fields:?}");
+    }
+    // The compared savings are the steady cycle's.
+    let savings = case["moved"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|m| m["field"].as_str().unwrap())
-        .collect();
-    assert!(
-        fields.contains(&"savings") && fields.contains(&"switch_at_m"),
-        "{fields:?}"
-    );
+        .find(|m| m["field"] == "savings")
+        .unwrap();
+    assert_eq!(savings["baseline"], case["baseline"]["savings"]);
+    assert!(savings["change"].as_f64().unwrap() < 0.0);
 
     // A tolerance wide enough (from the flags) lets it pass.
+    let wide = [
+        "--tol-savings",
+        "5%",
+        "--tol-air",
+        "10%",
+        "--tol-volume",
+        "50%",
+        "--tol-switch-at",
+        "10mm",
+        "--tol-simulations",
+        "50%",
+        "--tol-precharge",
+        "50%",
+        "--tol-x-stop",
+        "1mm",
+        "--tol-steady-precharge",
+        "10%",
+    ];
+    // All but the cycle time's: that one still moved.
     let out = regress(
         &dir,
         &b,
-        &[
-            "--tol-savings",
-            "5%",
-            "--tol-volume",
-            "50%",
-            "--tol-switch-at",
-            "10mm",
-            "--tol-simulations",
-            "50%",
-            "--tol-precharge",
-            "50%",
-            "--tol-x-stop",
-            "1mm",
-        ],
+        &["--json"].iter().chain(&wide).copied().collect::<Vec<_>>(),
+    );
+    assert_eq!(code(&out), 1, "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(moved_fields(&v["cases"][1]), ["cycle_time_s"]);
+    let out = regress(
+        &dir,
+        &b,
+        &wide
+            .iter()
+            .chain(&["--tol-cycle-time", "0.2s"])
+            .copied()
+            .collect::<Vec<_>>(),
     );
     assert_eq!(code(&out), 0, "{}{}", text(&out.stdout), text(&out.stderr));
 }
 
 #[test]
 fn shards_merge_into_the_unsharded_run_byte_for_byte() {
-    let (tmp, dir) = configs(&[
-        "alur-1500.toml",
-        "pick-place-25.toml",
-        "door-actuator-40.toml",
-    ]);
+    let (tmp, dir) = configs(&TWO);
+    variant(
+        &dir,
+        "alur-30kg.toml",
+        "mass = \"34 kg\"",
+        "mass = \"30 kg\"",
+    );
     let b = tmp.path().join("baseline.json");
     let out = regress(&dir, &b, &["--update"]);
     assert_eq!(code(&out), 0, "{}", text(&out.stderr));
     // One moved, one missing, one new: every status goes through the shards.
-    edit(
-        &dir.join("pick-place-25.toml"),
-        "dry_friction = \"15 N\"",
-        "dry_friction = \"25 N\"",
+    perturb(&dir);
+    fs::remove_file(dir.join("alur-30kg.toml")).unwrap();
+    variant(
+        &dir,
+        "alur-380mm.toml",
+        "target_x = \"0.40 m\"",
+        "target_x = \"0.38 m\"",
     );
-    fs::remove_file(dir.join("door-actuator-40.toml")).unwrap();
-    fs::copy(
-        Path::new("configs/transfer-table-50.toml"),
-        dir.join("transfer-table-50.toml"),
-    )
-    .unwrap();
 
     let all = tmp.path().join("all.json");
     let out = regress(&dir, &b, &["--out", all.to_str().unwrap()]);
@@ -204,9 +309,9 @@ fn shards_merge_into_the_unsharded_run_byte_for_byte() {
     let table = text(&out.stdout);
     for (name, status) in [
         ("alur-1500.toml", "ok"),
-        ("door-actuator-40.toml", "missing"),
-        ("pick-place-25.toml", "moved"),
-        ("transfer-table-50.toml", "new"),
+        ("alur-30kg.toml", "missing"),
+        ("transfer-table-50.toml", "moved"),
+        ("alur-380mm.toml", "new"),
     ] {
         assert!(
             table
@@ -261,6 +366,122 @@ fn shards_merge_into_the_unsharded_run_byte_for_byte() {
         .assert()
         .code(2)
         .stderr(predicate::str::contains("merge needs every shard"));
+
+    // Nor does it join shards judged otherwise than each other.
+    let stroke = tmp.path().join("shard-1-stroke.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&shards[0]).unwrap()).unwrap();
+    assert_eq!(v["judged_by"], "cycle");
+    v["judged_by"] = "stroke".into();
+    fs::write(&stroke, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    recovol()
+        .args(["regress", "merge"])
+        .arg(&stroke)
+        .args(&shards[1..])
+        .arg("--out")
+        .arg(tmp.path().join("mixed.json"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("one stroke"))
+        .stderr(predicate::str::contains("the steady cycle"));
+}
+
+#[test]
+fn a_baseline_judged_otherwise_is_refused_naming_both() {
+    let (tmp, dir) = configs(&TWO);
+    let cycle = tmp.path().join("cycle.json");
+    let stroke = tmp.path().join("stroke.json");
+    assert_eq!(code(&regress(&dir, &cycle, &["--update"])), 0);
+    assert_eq!(
+        code(&regress(&dir, &stroke, &["--update", "--stroke-only"])),
+        0
+    );
+    for (baseline, extra) in [(&cycle, &["--stroke-only"][..]), (&stroke, &[][..])] {
+        let out = regress(&dir, baseline, extra);
+        assert_eq!(code(&out), 2, "{extra:?}: {}", text(&out.stderr));
+        let e = text(&out.stderr);
+        assert!(
+            e.contains("judged by the steady cycle") && e.contains("judged by one stroke"),
+            "{e}"
+        );
+        assert!(e.contains("--stroke-only") && e.contains("--update"), "{e}");
+        // A shard is refused alike, and writes nothing.
+        let shard = tmp.path().join("shard.json");
+        let out = regress(
+            &dir,
+            baseline,
+            &extra
+                .iter()
+                .chain(&["--shard", "1/2", "--out", shard.to_str().unwrap()])
+                .copied()
+                .collect::<Vec<_>>(),
+        );
+        assert_eq!(code(&out), 2, "{}", text(&out.stderr));
+        assert!(!shard.exists());
+    }
+    // --update replaces it, judged as asked, and says so.
+    let out = regress(&dir, &cycle, &["--update", "--stroke-only"]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("replaces it"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_eq!(fs::read(&cycle).unwrap(), fs::read(&stroke).unwrap());
+}
+
+/// The baseline of the stroke-only format (/1) as it was committed before the cycle.
+const OLD_BASELINE: &str = r#"{
+  "format": "recovol-regress-baseline/1",
+  "tolerances": {
+    "savings": 0.003,
+    "x_stop_m": 0.0002,
+    "precharge_rel": 0.01,
+    "volume_rel": 0.01,
+    "switch_at_m": 0.0005,
+    "simulations_rel": 0.1
+  },
+  "cases": [
+    {
+      "config": "alur-1500.toml",
+      "savings": 0.5359871060593886,
+      "x_stop_m": 0.3999991502755416,
+      "precharge_pa": 101325.99681428788,
+      "volume_m3": 0.00003083123953609172,
+      "switch_at_m": 0.14408888099476028,
+      "simulations": 929
+    }
+  ]
+}
+"#;
+
+#[test]
+fn an_old_format_baseline_is_refused_with_the_words() {
+    let (tmp, dir) = configs(&["alur-1500.toml"]);
+    let b = tmp.path().join("baseline.json");
+    fs::write(&b, OLD_BASELINE).unwrap();
+    for extra in [&[][..], &["--stroke-only"][..]] {
+        let out = regress(&dir, &b, extra);
+        assert_eq!(code(&out), 2, "{}", text(&out.stderr));
+        let e = text(&out.stderr);
+        assert!(e.contains("recovol-regress-baseline/1"), "{e}");
+        assert!(e.contains("older baseline format"), "{e}");
+        assert!(e.contains("regress") && e.contains("--update"), "{e}");
+        assert!(e.contains(b.to_str().unwrap()), "{e}");
+    }
+    assert_eq!(fs::read_to_string(&b).unwrap(), OLD_BASELINE);
+    // --update rewrites it in the current format, keeping its tolerances.
+    let out = regress(&dir, &b, &["--update"]);
+    assert_eq!(code(&out), 0, "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("older format"),
+        "{}",
+        text(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&fs::read(&b).unwrap()).unwrap();
+    assert_eq!(v["format"], "recovol-regress-baseline/2");
+    assert_eq!(v["judged_by"], "cycle");
+    assert_eq!(v["tolerances"]["savings"], 0.003);
+    assert_eq!(code(&regress(&dir, &b, &[])), 0);
 }
 
 #[test]
@@ -314,6 +535,8 @@ fn bad_input_exits_2_with_a_clear_message() {
         (&["--shard", "1/2"][..], "--out"),
         (&["--tol-savings=-1"][..], "a tolerance"),
         (&["--tol-x-stop", "2kg"][..], "--tol-x-stop"),
+        (&["--tol-cycle-time", "-5ms"][..], "is negative"),
+        (&["--tol-cycle-time", "3mm"][..], "a duration"),
     ] {
         let out = regress(&dir, &missing, extra);
         assert_eq!(code(&out), 2, "{extra:?}");

@@ -265,7 +265,8 @@ pub struct RegressArgs {
     /// The folder of configs: every *.toml in it (not in subfolders), sorted by file name.
     #[arg(value_name = "CONFIGS_DIR", required = true)]
     pub configs_dir: Option<PathBuf>,
-    /// The baseline file (JSON) with the tolerances and one entry per config.
+    /// The baseline file (JSON) with the tolerances, what its designs were judged by (the
+    /// steady cycle or one stroke) and one entry per config.
     #[arg(long, value_name = "FILE.json", required = true)]
     pub baseline: Option<PathBuf>,
     /// Rewrite the baseline (atomically) from this run's results, keeping its tolerances
@@ -282,16 +283,37 @@ pub struct RegressArgs {
     /// Write the run as JSON (atomically): a shard's output with --shard.
     #[arg(long, value_name = "FILE.json")]
     pub out: Option<PathBuf>,
+    /// Judge designs by one stroke from the configured state (the paper's view: the precharge
+    /// is an input and the return stroke is not counted) instead of by the periodic steady
+    /// cycle, where a "recovered" precharge is what the design's own brake leaves and the air
+    /// is counted per cycle.
+    #[arg(long)]
+    pub stroke_only: bool,
     #[command(flatten)]
     pub tolerances: ToleranceArgs,
+}
+
+impl RegressArgs {
+    /// What designs are judged by: the steady cycle, or one stroke with `--stroke-only`.
+    pub fn judge(&self) -> recovol_inverse::judge::Judge {
+        if self.stroke_only {
+            recovol_inverse::judge::Judge::Stroke
+        } else {
+            recovol_inverse::judge::Judge::Cycle
+        }
+    }
 }
 
 /// Tolerances that override the baseline's for this run (and, with --update, are stored).
 #[derive(Debug, Args)]
 pub struct ToleranceArgs {
-    /// Savings, absolute: a fraction of the baseline air (0.002) or percentage points (0.2%).
+    /// Savings (per cycle, or per stroke with --stroke-only), absolute: a fraction of the
+    /// conventional air (0.002) or percentage points (0.2%).
     #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
     pub tol_savings: Option<Fraction>,
+    /// Air per cycle (per stroke with --stroke-only), relative: 0.005 or 0.5%.
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_air: Option<Fraction>,
     /// Stop coordinate: a length ("0.2mm"; bare numbers are m).
     #[arg(long, value_name = "LENGTH", allow_hyphen_values = true)]
     pub tol_x_stop: Option<ToleranceLength>,
@@ -307,6 +329,12 @@ pub struct ToleranceArgs {
     /// Simulation count, relative: 0.1 or 10%.
     #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
     pub tol_simulations: Option<Fraction>,
+    /// The steady cycle's precharge, relative: 0.01 or 1%.
+    #[arg(long, value_name = "FRACTION", allow_hyphen_values = true)]
+    pub tol_steady_precharge: Option<Fraction>,
+    /// The steady cycle's time: a duration ("10ms"; bare numbers are s).
+    #[arg(long, value_name = "DURATION", allow_hyphen_values = true)]
+    pub tol_cycle_time: Option<ToleranceDuration>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -393,6 +421,26 @@ impl FromStr for ToleranceLength {
             ));
         }
         Ok(ToleranceLength(m))
+    }
+}
+
+/// A duration tolerance (`--tol-cycle-time 10ms`), s: zero or more.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToleranceDuration(pub f64);
+
+impl FromStr for ToleranceDuration {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let allowed = "allowed: a duration >= 0 (bare numbers are s), e.g. 10ms";
+        let (s, _) = number_or(text, Dim::Time)
+            .map_err(|_| format!("cannot read a duration in {text:?}; {allowed}"))?;
+        if !s.is_finite() {
+            return Err(format!("{text:?} is not finite; {allowed}"));
+        }
+        if s < 0.0 {
+            return Err(format!("{} is negative; {allowed}", readable(s, Dim::Time)));
+        }
+        Ok(ToleranceDuration(s))
     }
 }
 

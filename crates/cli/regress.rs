@@ -1,11 +1,14 @@
-//! `recovol regress`: optimise a folder of configs and compare with a baseline; `regress merge`
-//! joins shard outputs. Exit 0 when every case is within tolerance, 1 when anything moved
-//! (or is new, missing or failed), 2 on bad input.
+//! `recovol regress`: optimise a folder of configs (judged by the steady cycle, or one stroke
+//! with `--stroke-only`) and compare with a baseline judged alike; `regress merge` joins shard
+//! outputs. Exit 0 when every case is within tolerance, 1 when anything moved (or is new,
+//! missing or failed), 2 on bad input (a baseline judged otherwise, or of an older format).
 
 use std::path::Path;
 use std::process::ExitCode;
 
-use recovol_inverse::studies::regress::{self, Baseline, Run, Shard, ToleranceOverrides};
+use recovol_inverse::studies::regress::{
+    self, judged_by_text, Baseline, Previous, Run, Shard, ToleranceOverrides,
+};
 use recovol_report::regress::table;
 
 use crate::flags::{RegressArgs, RegressCommand, RegressMergeArgs, ToleranceArgs};
@@ -40,16 +43,44 @@ pub fn run(args: &RegressArgs) -> anyhow::Result<ExitCode> {
         .into());
     }
     let overrides = tolerance_overrides(&args.tolerances);
-    // With --update a missing baseline is fine: this run creates it.
-    let baseline = if args.update && !baseline_path.exists() {
-        None
+    let judge = args.judge();
+    // With --update a missing baseline is fine: this run creates it; so is one of an older
+    // format or judged otherwise, which this run replaces (keeping its tolerances) without
+    // comparing with it.
+    let (baseline, kept) = if !args.update {
+        let b = Baseline::read(baseline_path).map_err(input)?;
+        let t = b.tolerances;
+        (Some(b), Some(t))
+    } else if !baseline_path.exists() {
+        (None, None)
     } else {
-        Some(Baseline::read(baseline_path).map_err(input)?)
+        match Baseline::read_previous(baseline_path).map_err(input)? {
+            Previous::Current(b) if b.judged_by == judge => {
+                let t = b.tolerances;
+                (Some(b), Some(t))
+            }
+            Previous::Current(b) => {
+                eprintln!(
+                    "the baseline {} was judged by {}; --update replaces it with one judged by {} \
+                     (its cases are not compared)",
+                    baseline_path.display(),
+                    judged_by_text(b.judged_by),
+                    judged_by_text(judge)
+                );
+                (None, Some(b.tolerances))
+            }
+            Previous::Older { format, tolerances } => {
+                eprintln!(
+                    "the baseline {} is of the older format {format:?}; --update rewrites it \
+                     (its tolerances kept, its cases not compared)",
+                    baseline_path.display()
+                );
+                (None, Some(tolerances))
+            }
+        }
     };
-    let tolerances = overrides
-        .apply(baseline.as_ref().map(|b| b.tolerances).unwrap_or_default())
-        .map_err(input)?;
-    let result = regress::run(dir, baseline.as_ref(), tolerances, shard).map_err(input)?;
+    let tolerances = overrides.apply(kept.unwrap_or_default()).map_err(input)?;
+    let result = regress::run(dir, baseline.as_ref(), tolerances, shard, judge).map_err(input)?;
     if recovol_model::cancel::requested() {
         // Ctrl-C: the optimisations after it did not run; write nothing.
         anyhow::bail!("interrupted");
@@ -143,10 +174,13 @@ fn merge(args: &RegressMergeArgs) -> anyhow::Result<ExitCode> {
 fn tolerance_overrides(t: &ToleranceArgs) -> ToleranceOverrides {
     ToleranceOverrides {
         savings: t.tol_savings.map(|f| f.0),
+        air_rel: t.tol_air.map(|f| f.0),
         x_stop_m: t.tol_x_stop.map(|l| l.0),
         precharge_rel: t.tol_precharge.map(|f| f.0),
         volume_rel: t.tol_volume.map(|f| f.0),
         switch_at_m: t.tol_switch_at.map(|l| l.0),
         simulations_rel: t.tol_simulations.map(|f| f.0),
+        steady_precharge_rel: t.tol_steady_precharge.map(|f| f.0),
+        cycle_time_s: t.tol_cycle_time.map(|d| d.0),
     }
 }

@@ -1,9 +1,12 @@
 //! The regression run's table for people (`recovol regress`); the run itself is
 //! `recovol_inverse::studies::regress`.
 
-use recovol_inverse::studies::regress::{Moved, Run, Status};
+use recovol_inverse::judge::Judge;
+use recovol_inverse::studies::regress::{judged_by_text, Moved, Run, Status};
 
-/// What moved, as a table for people (one line per case that is ok, one per moved field).
+/// What moved, as a table for people (one line per case that is ok, one per moved field),
+/// under a line that says what the designs were judged by and so what `savings` and `air_kg`
+/// are (per steady cycle, or per stroke).
 pub fn table(run: &Run) -> String {
     let mut rows: Vec<[String; 7]> = vec![[
         "config".into(),
@@ -76,7 +79,14 @@ pub fn table(run: &Run) -> String {
     let widths: Vec<usize> = (0..7)
         .map(|k| rows.iter().map(|r| r[k].chars().count()).max().unwrap_or(0))
         .collect();
-    let mut out = String::new();
+    let mut out = format!(
+        "judged by {}: savings and air_kg {}\n",
+        judged_by_text(run.judged_by),
+        match run.judged_by {
+            Judge::Cycle => "per steady cycle (against the conventional cycle)",
+            Judge::Stroke => "per stroke (against the conventional stroke)",
+        }
+    );
     for r in &rows {
         let mut line = String::new();
         for (k, cell) in r.iter().enumerate() {
@@ -105,9 +115,11 @@ pub fn table(run: &Run) -> String {
 fn show(m: &Moved) -> (String, String, String, String) {
     let (scale, prec, unit) = match m.field.as_str() {
         "savings" => (100.0, 2, " %"),
+        "air_kg" => (1e3, 4, " g"),
         "x_stop_m" | "switch_at_m" => (1e3, 3, " mm"),
-        "precharge_pa" => (1e-3, 2, " kPa"),
+        "precharge_pa" | "steady_precharge_pa" => (1e-3, 2, " kPa"),
         "volume_m3" => (1e6, 2, " cm3"),
+        "cycle_time_s" => (1.0, 3, " s"),
         _ => (1.0, 0, ""),
     };
     // A change of savings is in percentage points.

@@ -2,15 +2,24 @@
 //! its own `[design]`, at its own `machine.mass`), compare each answer with a baseline file,
 //! and say what moved.
 //!
-//! * Compared, each with a tolerance: `savings` (absolute, a fraction), `x_stop_m` (absolute, m),
-//!   the chosen `precharge_pa` and `volume_m3` (relative), `switch_at_m` (absolute, m) and the
-//!   `simulations` count (relative). A field is out of tolerance when |current - baseline|
+//! * What a design is judged by ([`Judge`]): its periodic steady cycle (the default) or one
+//!   stroke (`--stroke-only`, the paper's view). A run, a shard and a baseline each say which
+//!   (`judged_by`); a run is never compared with a baseline judged otherwise.
+//! * Compared, each with a tolerance: `savings` (absolute, a fraction: the steady cycle's
+//!   savings against the conventional cycle, or the stroke's under `--stroke-only`), `air_kg`
+//!   (relative: the air per cycle, or per stroke), `x_stop_m` (absolute, m), the chosen
+//!   `precharge_pa` and `volume_m3` (relative), `switch_at_m` (absolute, m), the
+//!   `simulations` count (relative) and, under the cycle, `steady_precharge_pa` (relative) and
+//!   `cycle_time_s` (absolute, s). A field is out of tolerance when |current - baseline|
 //!   exceeds its tolerance (strictly: a zero tolerance demands equality). Any field out of
 //!   tolerance fails the case, improvements included, so a baseline only ever changes through
 //!   a deliberate `--update`.
-//! * The baseline file ([`Baseline`]) holds the tolerances and one entry per config, sorted by
-//!   file name; nothing in it depends on the time, the machine or the thread count, and floats
-//!   are written by serde_json (shortest round-trip form), so the same inputs give the same bytes.
+//! * The baseline file ([`Baseline`]) holds the tolerances, the judgement and one entry per
+//!   config, sorted by file name; nothing in it depends on the time, the machine or the thread
+//!   count, and floats are written by serde_json (shortest round-trip form), so the same inputs
+//!   give the same bytes. Its `format` is versioned ([`BASELINE_FORMAT`]); a baseline of an
+//!   older format is refused with the instruction to rewrite it with `--update` (which reads
+//!   its tolerances and replaces it).
 //! * Shards: `I/N` (1-based) takes the configs whose FNV-1a hash of the file name, mod N, is
 //!   I - 1: a partition that depends on the name alone, so adding a config moves no other.
 //!   A shard's [`Run`] carries its `shard`; [`merge`] checks that shards 1..N are all there
@@ -23,14 +32,34 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::design::{DesignProblem, Optimizer, Payload, StopCoordinates};
+use crate::design::{DesignProblem, DesignResult, Optimizer, Payload, StopCoordinates};
 use crate::error::InverseError;
+use crate::judge::Judge;
 use recovol_model::config;
 
-/// `format` of a baseline file.
-pub const BASELINE_FORMAT: &str = "recovol-regress-baseline/1";
+/// `format` of a baseline file. /2: judged by the steady cycle or one stroke (`judged_by`),
+/// with the air, the steady precharge and the cycle time (/1 judged one stroke only).
+pub const BASELINE_FORMAT: &str = "recovol-regress-baseline/2";
 /// `format` of a run (and of a shard's output).
-pub const RUN_FORMAT: &str = "recovol-regress-run/1";
+pub const RUN_FORMAT: &str = "recovol-regress-run/2";
+/// What every baseline format's name starts with (the number after it is the version).
+const BASELINE_FORMAT_STEM: &str = "recovol-regress-baseline/";
+
+/// [`Judge`] as a baseline and a run write it: `"cycle"` or `"stroke"`.
+#[derive(Serialize, Deserialize)]
+#[serde(remote = "Judge", rename_all = "snake_case")]
+enum JudgeDef {
+    Cycle,
+    Stroke,
+}
+
+/// How a judgement reads in messages and tables.
+pub fn judged_by_text(judge: Judge) -> &'static str {
+    match judge {
+        Judge::Cycle => "the steady cycle",
+        Judge::Stroke => "one stroke (--stroke-only)",
+    }
+}
 
 /// What goes wrong before any comparison is always the caller's input (exit 2).
 fn bad<T>(msg: String) -> Result<T, InverseError> {
@@ -43,6 +72,8 @@ fn bad<T>(msg: String) -> Result<T, InverseError> {
 pub struct Tolerances {
     /// Savings, absolute, as a fraction of the baseline air (0.002 = 0.2 percentage points).
     pub savings: f64,
+    /// Air per cycle (or per stroke), relative.
+    pub air_rel: f64,
     /// Stop coordinate, absolute, m.
     pub x_stop_m: f64,
     /// Chosen precharge, relative (0.01 = 1 %).
@@ -53,19 +84,27 @@ pub struct Tolerances {
     pub switch_at_m: f64,
     /// Simulation count of the optimisation, relative.
     pub simulations_rel: f64,
+    /// The steady cycle's precharge, relative.
+    pub steady_precharge_rel: f64,
+    /// The steady cycle's time, absolute, s.
+    pub cycle_time_s: f64,
 }
 
 impl Default for Tolerances {
     /// The optimiser states its air to 0.2 % and solves x_stop to 1 um; the settings along the
-    /// flat valley of the air cost move more than the air does, hence the looser settings.
+    /// flat valley of the air cost move more than the air does, hence the looser settings, and
+    /// the steady precharge and the cycle time follow the settings.
     fn default() -> Self {
         Tolerances {
             savings: 0.002,
+            air_rel: 0.005,
             x_stop_m: 2e-4,
             precharge_rel: 0.01,
             volume_rel: 0.01,
             switch_at_m: 5e-4,
             simulations_rel: 0.10,
+            steady_precharge_rel: 0.01,
+            cycle_time_s: 0.01,
         }
     }
 }
@@ -83,14 +122,17 @@ impl Tolerances {
         Ok(())
     }
 
-    fn named(&self) -> [(&'static str, f64); 6] {
+    fn named(&self) -> [(&'static str, f64); 9] {
         [
             ("savings", self.savings),
+            ("air_rel", self.air_rel),
             ("x_stop_m", self.x_stop_m),
             ("precharge_rel", self.precharge_rel),
             ("volume_rel", self.volume_rel),
             ("switch_at_m", self.switch_at_m),
             ("simulations_rel", self.simulations_rel),
+            ("steady_precharge_rel", self.steady_precharge_rel),
+            ("cycle_time_s", self.cycle_time_s),
         ]
     }
 }
@@ -99,11 +141,14 @@ impl Tolerances {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ToleranceOverrides {
     pub savings: Option<f64>,
+    pub air_rel: Option<f64>,
     pub x_stop_m: Option<f64>,
     pub precharge_rel: Option<f64>,
     pub volume_rel: Option<f64>,
     pub switch_at_m: Option<f64>,
     pub simulations_rel: Option<f64>,
+    pub steady_precharge_rel: Option<f64>,
+    pub cycle_time_s: Option<f64>,
 }
 
 impl ToleranceOverrides {
@@ -111,27 +156,44 @@ impl ToleranceOverrides {
     pub fn apply(&self, base: Tolerances) -> Result<Tolerances, InverseError> {
         let t = Tolerances {
             savings: self.savings.unwrap_or(base.savings),
+            air_rel: self.air_rel.unwrap_or(base.air_rel),
             x_stop_m: self.x_stop_m.unwrap_or(base.x_stop_m),
             precharge_rel: self.precharge_rel.unwrap_or(base.precharge_rel),
             volume_rel: self.volume_rel.unwrap_or(base.volume_rel),
             switch_at_m: self.switch_at_m.unwrap_or(base.switch_at_m),
             simulations_rel: self.simulations_rel.unwrap_or(base.simulations_rel),
+            steady_precharge_rel: self
+                .steady_precharge_rel
+                .unwrap_or(base.steady_precharge_rel),
+            cycle_time_s: self.cycle_time_s.unwrap_or(base.cycle_time_s),
         };
         t.validate()?;
         Ok(t)
     }
 }
 
-/// What is compared of one config's optimisation.
+/// What is compared of one config's optimisation (at its `machine.mass`), as judged.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CaseResult {
+    /// Judged by the cycle: the steady cycle's savings against the conventional cycle over
+    /// the same travel; by one stroke: the stroke's.
     pub savings: f64,
+    /// The air the design is judged by, kg: per steady cycle (forward + return + top-up), or
+    /// per stroke (supply + precharge).
+    pub air_kg: f64,
+    /// The stop (under the cycle: the steady cycle's forward stroke's), machine coordinates.
     pub x_stop_m: f64,
+    /// The configured precharge p_PB (under the cycle with `"recovered"` only the first
+    /// cycle's: the steady one is `steady_precharge_pa`).
     pub precharge_pa: f64,
     pub volume_m3: f64,
     pub switch_at_m: f64,
     pub simulations: u64,
+    /// The precharge the steady cycle runs with, Pa (null judged by one stroke).
+    pub steady_precharge_pa: Option<f64>,
+    /// The steady cycle's time (forward, dwells, return), s (null judged by one stroke).
+    pub cycle_time_s: Option<f64>,
 }
 
 /// One baseline entry.
@@ -148,10 +210,41 @@ pub struct BaselineCase {
 #[serde(deny_unknown_fields)]
 pub struct Baseline {
     pub format: String,
+    /// What the designs were judged by: `"cycle"` or `"stroke"`.
+    #[serde(with = "JudgeDef")]
+    pub judged_by: Judge,
     #[serde(default)]
     pub tolerances: Tolerances,
     /// Sorted by config name.
     pub cases: Vec<BaselineCase>,
+}
+
+/// A baseline file as `--update` finds it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Previous {
+    /// Of the current format.
+    Current(Baseline),
+    /// Of an older format: its tolerances carry over (the defaults for what it lacks); its
+    /// cases are not compared.
+    Older {
+        format: String,
+        tolerances: Tolerances,
+    },
+}
+
+/// The `format` of a baseline's text, if it is JSON with a string `format`.
+fn format_of(text: &str) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_str(text).ok()?;
+    v.get("format")?.as_str().map(str::to_string)
+}
+
+/// The version number of a baseline format name (`recovol-regress-baseline/N`).
+fn version_of(format: &str) -> Option<u32> {
+    format.strip_prefix(BASELINE_FORMAT_STEM)?.parse().ok()
+}
+
+fn current_version() -> u32 {
+    version_of(BASELINE_FORMAT).unwrap_or(0)
 }
 
 impl Baseline {
@@ -168,17 +261,78 @@ impl Baseline {
                 }
             ))
         })?;
-        Self::parse(&text)
-            .map_err(|e| InverseError::BadInput(format!("baseline {}: {e}", path.display())))
+        Self::parse(&text).map_err(|e| {
+            let e = e.to_string();
+            let rerun = if e.contains("older baseline format") {
+                format!(
+                    ": rewrite it with `recovol regress CONFIGS_DIR --baseline {} --update`",
+                    path.display()
+                )
+            } else {
+                String::new()
+            };
+            InverseError::BadInput(format!("baseline {}: {e}{rerun}", path.display()))
+        })
+    }
+
+    /// Read a baseline for `--update`: one of the current format, or the tolerances of an
+    /// older one. Anything else (not a baseline, a newer format) is refused as by [`read`].
+    ///
+    /// [`read`]: Baseline::read
+    pub fn read_previous(path: &Path) -> Result<Previous, InverseError> {
+        let text = std::fs::read_to_string(path)
+            .or_else(|e| bad(format!("cannot read the baseline {}: {e}", path.display())))?;
+        match format_of(&text) {
+            Some(f) if version_of(&f).is_some_and(|v| v < current_version()) => {
+                let tolerances = serde_json::from_str::<serde_json::Value>(&text)
+                    .ok()
+                    .and_then(|v| v.get("tolerances").cloned())
+                    .map(serde_json::from_value::<Tolerances>)
+                    .transpose()
+                    .or_else(|e| {
+                        bad(format!(
+                            "baseline {}: its tolerances do not read: {e}",
+                            path.display()
+                        ))
+                    })?
+                    .unwrap_or_default();
+                tolerances.validate().map_err(|e| {
+                    InverseError::BadInput(format!("baseline {}: {e}", path.display()))
+                })?;
+                Ok(Previous::Older {
+                    format: f,
+                    tolerances,
+                })
+            }
+            _ => Self::parse(&text)
+                .map(Previous::Current)
+                .map_err(|e| InverseError::BadInput(format!("baseline {}: {e}", path.display()))),
+        }
     }
 
     /// Parse and check a baseline's text.
     pub fn parse(text: &str) -> Result<Baseline, InverseError> {
+        // The format first: an older baseline lacks fields of this one.
+        match format_of(text) {
+            Some(f) if f == BASELINE_FORMAT => {}
+            Some(f) if version_of(&f).is_some_and(|v| v < current_version()) => {
+                return bad(format!(
+                    "format {f:?} is an older baseline format than {BASELINE_FORMAT:?} (it \
+                     judged designs by one stroke and lacks the air, the steady precharge and \
+                     the cycle time)"
+                ));
+            }
+            Some(f) if version_of(&f).is_some() => {
+                return bad(format!(
+                    "format {f:?} is newer than {BASELINE_FORMAT:?}: it was written by a newer \
+                     recovol"
+                ));
+            }
+            Some(f) => return bad(format!("format {f:?} is not {BASELINE_FORMAT:?}")),
+            None => {}
+        }
         let mut b: Baseline = serde_json::from_str(text)
             .or_else(|e| bad(format!("not a valid baseline file: {e}")))?;
-        if b.format != BASELINE_FORMAT {
-            return bad(format!("format {:?} is not {BASELINE_FORMAT:?}", b.format));
-        }
         b.tolerances.validate()?;
         b.cases.sort_by(|a, c| a.config.cmp(&c.config));
         if let Some(w) = b.cases.windows(2).find(|w| w[0].config == w[1].config) {
@@ -187,8 +341,9 @@ impl Baseline {
         Ok(b)
     }
 
-    /// The baseline a run's current results make, with the run's tolerances. Fails when a case
-    /// has no result (failed) or only a baseline (missing is dropped: the config is gone).
+    /// The baseline a run's current results make, with the run's tolerances and judgement.
+    /// Fails when a case has no result (failed); a case with only a baseline (missing) is
+    /// dropped: the config is gone.
     pub fn from_run(run: &Run) -> Result<Baseline, InverseError> {
         let failed: Vec<&str> = run
             .cases
@@ -204,6 +359,7 @@ impl Baseline {
         }
         Ok(Baseline {
             format: BASELINE_FORMAT.into(),
+            judged_by: run.judged_by,
             tolerances: run.tolerances,
             cases: run
                 .cases
@@ -307,7 +463,8 @@ impl Status {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Moved {
-    /// `savings`, `x_stop_m`, `precharge_pa`, `volume_m3`, `switch_at_m` or `simulations`.
+    /// `savings`, `air_kg`, `x_stop_m`, `precharge_pa`, `volume_m3`, `switch_at_m`,
+    /// `simulations`, `steady_precharge_pa` or `cycle_time_s`.
     pub field: String,
     pub baseline: f64,
     pub current: f64,
@@ -315,7 +472,8 @@ pub struct Moved {
     pub change: f64,
     /// The allowed |change| in the field's unit (a relative tolerance times the baseline).
     pub allowed: f64,
-    /// `regressed` (less savings, more simulations), `improved` (the opposite) or `changed`.
+    /// `regressed` (less savings, more air, more simulations), `improved` (the opposite) or
+    /// `changed`.
     pub verdict: String,
 }
 
@@ -351,6 +509,10 @@ pub struct Run {
     /// Present in a shard's output only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
+    /// What the designs were judged by (`"cycle"`: `savings` and `air_kg` are per steady
+    /// cycle; `"stroke"`: per stroke).
+    #[serde(with = "JudgeDef")]
+    pub judged_by: Judge,
     pub tolerances: Tolerances,
     pub summary: Summary,
     /// Sorted by config name.
@@ -358,7 +520,12 @@ pub struct Run {
 }
 
 impl Run {
-    fn new(shard: Option<Shard>, tolerances: Tolerances, mut cases: Vec<CaseReport>) -> Run {
+    fn new(
+        shard: Option<Shard>,
+        judged_by: Judge,
+        tolerances: Tolerances,
+        mut cases: Vec<CaseReport>,
+    ) -> Run {
         cases.sort_by(|a, b| a.config.cmp(&b.config));
         let count = |s: Status| cases.iter().filter(|c| c.status == s).count();
         let summary = Summary {
@@ -372,6 +539,7 @@ impl Run {
         Run {
             format: RUN_FORMAT.into(),
             shard,
+            judged_by,
             tolerances,
             summary,
             cases,
@@ -396,7 +564,13 @@ impl Run {
 }
 
 /// Compare one current result with its baseline.
+///
+/// The cycle's own fields (`steady_precharge_pa`, `cycle_time_s`) are compared where both
+/// have them; one without the other (a baseline judged otherwise) is `changed`, NaN against
+/// the number (a run is never compared with a baseline judged otherwise: [`run`] refuses).
 pub fn compare(current: &CaseResult, baseline: &CaseResult, tol: &Tolerances) -> Vec<Moved> {
+    let opt = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let either = |a: Option<f64>, b: Option<f64>| a.is_some() || b.is_some();
     // (field, baseline, current, allowed, sign: +1 higher is better, -1 lower is better, 0 neither)
     let fields = [
         (
@@ -405,6 +579,13 @@ pub fn compare(current: &CaseResult, baseline: &CaseResult, tol: &Tolerances) ->
             current.savings,
             tol.savings,
             1.0,
+        ),
+        (
+            "air_kg",
+            baseline.air_kg,
+            current.air_kg,
+            tol.air_rel * baseline.air_kg.abs(),
+            -1.0,
         ),
         (
             "x_stop_m",
@@ -442,8 +623,26 @@ pub fn compare(current: &CaseResult, baseline: &CaseResult, tol: &Tolerances) ->
             -1.0,
         ),
     ];
+    let cycle_fields = [
+        (
+            "steady_precharge_pa",
+            baseline.steady_precharge_pa,
+            current.steady_precharge_pa,
+            tol.steady_precharge_rel * opt(baseline.steady_precharge_pa).abs(),
+        ),
+        (
+            "cycle_time_s",
+            baseline.cycle_time_s,
+            current.cycle_time_s,
+            tol.cycle_time_s,
+        ),
+    ]
+    .into_iter()
+    .filter(|(_, b, c, _)| either(*b, *c))
+    .map(|(field, b, c, allowed)| (field, opt(b), opt(c), allowed, 0.0));
     fields
         .into_iter()
+        .chain(cycle_fields)
         .filter_map(|(field, b, c, allowed, sign)| {
             let change = c - b;
             // NaN never compares within tolerance.
@@ -532,36 +731,84 @@ fn optimise(problem: &DesignProblem) -> Result<CaseResult, String> {
     let r = Optimizer::default()
         .optimize(problem)
         .map_err(|e| format!("optimisation failed: {e}"))?;
-    let x_stop_m = match r.x_stop_m {
-        StopCoordinates::One(x) => x,
+    case_of(&r, problem.judge())
+}
+
+/// What is compared of an optimum judged by `judge`; an optimum whose nominal run did not
+/// complete (or has a non-finite figure) is a failure, said as such.
+fn case_of(r: &DesignResult, judge: Judge) -> Result<CaseResult, String> {
+    let x_stop_m = match &r.x_stop_m {
+        StopCoordinates::One(x) => *x,
         StopCoordinates::Each(xs) => xs[xs.len() / 2],
     };
-    let out = CaseResult {
-        savings: r.savings,
-        x_stop_m,
-        precharge_pa: r.settings.precharge_pa,
-        volume_m3: r.settings.volume_m3,
-        switch_at_m: r.settings.switch_at_m,
-        simulations: r.simulations as u64,
+    let out = match judge {
+        Judge::Stroke => CaseResult {
+            savings: r.savings,
+            air_kg: r.supply_air_kg + r.precharge_air_kg,
+            x_stop_m,
+            precharge_pa: r.settings.precharge_pa,
+            volume_m3: r.settings.volume_m3,
+            switch_at_m: r.settings.switch_at_m,
+            simulations: r.simulations as u64,
+            steady_precharge_pa: None,
+            cycle_time_s: None,
+        },
+        Judge::Cycle => {
+            let Some(c) = &r.steady else {
+                return Err("the optimum judged by the steady cycle has no steady cycle".into());
+            };
+            let cr = &c.result;
+            let (Some(savings), Some(cycle_time_s)) = (cr.savings, cr.cycle_time_s) else {
+                return Err(format!(
+                    "the optimum's steady cycle did not complete: the cycle iteration from the \
+                     configured state ended after {} cycle(s) in `{}` (precharge {:.0} Pa, \
+                     volume {:.4e} m3, switch at {:.6} m), so it has no cycle savings",
+                    c.cycles,
+                    serde_json::to_value(cr.outcome)
+                        .ok()
+                        .and_then(|v| v.as_str().map(str::to_string))
+                        .unwrap_or_else(|| format!("{:?}", cr.outcome)),
+                    r.settings.precharge_pa,
+                    r.settings.volume_m3,
+                    r.settings.switch_at_m,
+                ));
+            };
+            CaseResult {
+                savings,
+                air_kg: cr.air.total_kg,
+                x_stop_m,
+                precharge_pa: r.settings.precharge_pa,
+                volume_m3: r.settings.volume_m3,
+                switch_at_m: r.settings.switch_at_m,
+                simulations: r.simulations as u64,
+                steady_precharge_pa: Some(cr.precharge_pa),
+                cycle_time_s: Some(cycle_time_s),
+            }
+        }
     };
-    if ![
+    let finite = [
         out.savings,
+        out.air_kg,
         out.x_stop_m,
         out.precharge_pa,
         out.volume_m3,
         out.switch_at_m,
     ]
-    .iter()
-    .all(|v| v.is_finite())
-    {
+    .into_iter()
+    .chain(out.steady_precharge_pa)
+    .chain(out.cycle_time_s)
+    .all(f64::is_finite);
+    if !finite {
         return Err(format!("the optimum has a non-finite value: {out:?}"));
     }
     Ok(out)
 }
 
-/// Optimise the configs of `dir` (only `shard`'s share when given) in parallel and compare
-/// them with `baseline` (None: every case is new, as for a first `--update`).
+/// Optimise the configs of `dir` (only `shard`'s share when given) in parallel, each judged by
+/// `judge`, and compare them with `baseline` (None: every case is new, as for a first
+/// `--update`).
 ///
+/// A baseline judged otherwise than `judge` is bad input (its savings are another quantity).
 /// Every config of the share is loaded first: one that does not load, or lacks `[design]`, is
 /// bad input and stops the run before any optimisation.
 pub fn run(
@@ -569,15 +816,29 @@ pub fn run(
     baseline: Option<&Baseline>,
     tolerances: Tolerances,
     shard: Option<Shard>,
+    judge: Judge,
 ) -> Result<Run, InverseError> {
     tolerances.validate()?;
+    if let Some(b) = baseline.filter(|b| b.judged_by != judge) {
+        return bad(format!(
+            "the baseline was judged by {} but this run is judged by {}: compare like with \
+             like ({} --stroke-only), or rewrite the baseline with --update",
+            judged_by_text(b.judged_by),
+            judged_by_text(judge),
+            if b.judged_by == Judge::Stroke {
+                "add"
+            } else {
+                "drop"
+            },
+        ));
+    }
     let files: Vec<ConfigFile> = discover(dir)?
         .into_iter()
         .filter(|c| shard.is_none_or(|s| s.holds(&c.name)))
         .collect();
     let problems: Vec<(String, DesignProblem)> = files
         .iter()
-        .map(|c| Ok((c.name.clone(), problem_of(c)?)))
+        .map(|c| Ok((c.name.clone(), problem_of(c)?.with_judge(judge))))
         .collect::<Result<_, InverseError>>()?;
     let mut cases: Vec<CaseReport> = problems
         .par_iter()
@@ -601,7 +862,7 @@ pub fn run(
             }
         }
     }
-    Ok(Run::new(shard, tolerances, cases))
+    Ok(Run::new(shard, judge, tolerances, cases))
 }
 
 fn report(
@@ -679,6 +940,13 @@ pub fn merge(shards: &[(String, Run)]) -> Result<Run, InverseError> {
                 "{name} was compared with other tolerances than {first_name}: rerun the shards alike"
             ));
         }
+        if r.judged_by != first.judged_by {
+            return bad(format!(
+                "{name} was judged by {} but {first_name} by {}: rerun the shards alike",
+                judged_by_text(r.judged_by),
+                judged_by_text(first.judged_by)
+            ));
+        }
         for c in &r.cases {
             if !s.holds(&c.config) {
                 return bad(format!(
@@ -699,7 +967,7 @@ pub fn merge(shards: &[(String, Run)]) -> Result<Run, InverseError> {
             absent.join(", ")
         ));
     }
-    Ok(Run::new(None, first.tolerances, cases))
+    Ok(Run::new(None, first.judged_by, first.tolerances, cases))
 }
 
 #[cfg(test)]
@@ -709,11 +977,14 @@ mod tests {
     fn case() -> CaseResult {
         CaseResult {
             savings: 0.7,
+            air_kg: 4e-3,
             x_stop_m: 0.4,
             precharge_pa: 2e5,
             volume_m3: 3e-4,
             switch_at_m: 0.005,
             simulations: 1000,
+            steady_precharge_pa: Some(2.5e5),
+            cycle_time_s: Some(1.8),
         }
     }
 
@@ -760,12 +1031,39 @@ mod tests {
         let mut c = case();
         c.x_stop_m = f64::NAN;
         assert_eq!(compare(&c, &case(), &t)[0].field, "x_stop_m");
+        // The cycle's figures: more air regresses; the steady precharge and the cycle time
+        // change.
+        let mut c = case();
+        c.air_kg *= 1.01;
+        c.steady_precharge_pa = Some(2.6e5);
+        c.cycle_time_s = Some(1.82);
+        let m = compare(&c, &case(), &t);
+        let names: Vec<_> = m
+            .iter()
+            .map(|m| (m.field.as_str(), m.verdict.as_str()))
+            .collect();
+        assert_eq!(
+            names,
+            vec![
+                ("air_kg", "regressed"),
+                ("steady_precharge_pa", "changed"),
+                ("cycle_time_s", "changed")
+            ]
+        );
+        // Judged by one stroke: no cycle figures on either side, none compared.
+        let stroke = CaseResult {
+            steady_precharge_pa: None,
+            cycle_time_s: None,
+            ..case()
+        };
+        assert!(compare(&stroke, &stroke, &t).is_empty());
     }
 
     #[test]
     fn baseline_round_trips_and_refuses_bad_files() {
         let b = Baseline {
             format: BASELINE_FORMAT.into(),
+            judged_by: Judge::Cycle,
             tolerances: Tolerances::default(),
             cases: vec![BaselineCase {
                 config: "a.toml".into(),
@@ -775,13 +1073,52 @@ mod tests {
         let text = serde_json::to_string_pretty(&b).unwrap();
         assert_eq!(Baseline::parse(&text).unwrap(), b);
         assert!(Baseline::parse("{}").is_err());
-        assert!(Baseline::parse(&text.replace("baseline/1", "baseline/9")).is_err());
-        let partial = r#"{"format": "recovol-regress-baseline/1", "tolerances": {"savings": 0.01}, "cases": []}"#;
+        assert!(text.contains(r#""judged_by": "cycle""#), "{text}");
+        let stroke = text.replace(r#""judged_by": "cycle""#, r#""judged_by": "stroke""#);
+        assert_eq!(Baseline::parse(&stroke).unwrap().judged_by, Judge::Stroke);
+        let newer = Baseline::parse(&text.replace("baseline/2", "baseline/9")).unwrap_err();
+        assert!(newer.to_string().contains("newer"), "{newer}");
+        let other = Baseline::parse(&text.replace("regress-baseline/2", "map/2")).unwrap_err();
+        assert!(other.to_string().contains("is not"), "{other}");
+        let partial = r#"{"format": "recovol-regress-baseline/2", "judged_by": "cycle", "tolerances": {"savings": 0.01}, "cases": []}"#;
         let p = Baseline::parse(partial).unwrap();
         assert_eq!(p.tolerances.savings, 0.01);
         assert_eq!(p.tolerances.x_stop_m, Tolerances::default().x_stop_m);
         let negative = partial.replace("0.01", "-1");
         assert!(Baseline::parse(&negative).is_err());
+        // No judgement: not a baseline of this format.
+        assert!(Baseline::parse(&partial.replace(r#""judged_by": "cycle", "#, "")).is_err());
+    }
+
+    /// The format before the cycle: refused with the instruction to rewrite it, and read by
+    /// `--update` for its tolerances only.
+    #[test]
+    fn an_older_baseline_is_refused_and_updated() {
+        let old = r#"{"format": "recovol-regress-baseline/1",
+            "tolerances": {"savings": 0.003, "x_stop_m": 0.0002, "precharge_rel": 0.01,
+                           "volume_rel": 0.01, "switch_at_m": 0.0005, "simulations_rel": 0.1},
+            "cases": [{"config": "a.toml", "savings": 0.5, "x_stop_m": 0.4,
+                       "precharge_pa": 101325.0, "volume_m3": 3e-5, "switch_at_m": 0.14,
+                       "simulations": 929}]}"#;
+        let e = Baseline::parse(old).unwrap_err().to_string();
+        assert!(e.contains("older baseline format"), "{e}");
+        assert!(e.contains("recovol-regress-baseline/1"), "{e}");
+        let dir = std::env::temp_dir().join(format!("recovol-regress-old-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("baseline.json");
+        std::fs::write(&path, old).unwrap();
+        let e = Baseline::read(&path).unwrap_err().to_string();
+        assert!(e.contains("--update"), "{e}");
+        match Baseline::read_previous(&path).unwrap() {
+            Previous::Older { format, tolerances } => {
+                assert_eq!(format, "recovol-regress-baseline/1");
+                assert_eq!(tolerances.savings, 0.003);
+                // What /1 lacks: the defaults.
+                assert_eq!(tolerances.cycle_time_s, Tolerances::default().cycle_time_s);
+            }
+            other => panic!("{other:?}"),
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -795,10 +1132,11 @@ mod tests {
                 .filter(|n| s.holds(n))
                 .map(|n| report(n.to_string(), Ok(case()), Some(case()), &t))
                 .collect();
-            Run::new(Some(s), t, cases)
+            Run::new(Some(s), Judge::Cycle, t, cases)
         };
         let all = Run::new(
             None,
+            Judge::Cycle,
             t,
             names
                 .iter()
@@ -810,5 +1148,13 @@ mod tests {
         assert!(merge(&[("1".into(), shard_run(1))]).is_err());
         assert!(merge(&[("1".into(), shard_run(1)), ("1b".into(), shard_run(1))]).is_err());
         assert!(merge(&[("all".into(), all.clone())]).is_err());
+        // Shards judged otherwise than each other are refused.
+        let mut stroke = shard_run(1);
+        stroke.judged_by = Judge::Stroke;
+        let e = merge(&[("2".into(), shard_run(2)), ("1".into(), stroke)]).unwrap_err();
+        assert!(e.to_string().contains("judged by"), "{e}");
+        // A run round-trips through its JSON (the shard files).
+        let text = serde_json::to_string(&shard_run(1)).unwrap();
+        assert_eq!(Run::parse(&text).unwrap(), shard_run(1));
     }
 }
