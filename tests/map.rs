@@ -742,26 +742,30 @@ fn a_recovered_precharge_axis_under_the_cycle_exits_2_saying_why() {
 /// (its limits included; a return that never gets home is not feasible) and by the stroke.
 #[test]
 fn points_are_feasible_only_when_they_stop_return_and_meet_every_limit() {
-    // The config's limits (cycle_time among them); this switch leaves some points feasible
-    // and some whose return does not get home.
+    // The config's limits (cycle_time among them) with a stroke time of 0.74 s: at this switch
+    // the stroke takes 0.733-0.745 s over the volumes, so some points are feasible and some
+    // stop but break the limit.
     let set = ("recovery.switch_at", "150mm");
+    let time = ("design.limits.stroke_time", "0.74s");
     let v = map_json(&[
         REFERENCE,
         "--set",
         "recovery.switch_at=150mm",
+        "--set",
+        "design.limits.stroke_time=0.74s",
         "--precharge",
         "400kPa",
         "--volume",
         "10cm3..400cm3:6",
     ]);
     assert_eq!(v["judged_by"], "cycle");
-    let l = limits(REFERENCE, &[set]);
+    let l = limits(REFERENCE, &[set, time]);
     assert!(l.cycle_time_s.is_some());
     let (feasible, stopped_but_infeasible) = check_feasibility(&v, &l);
     assert!(feasible > 0, "the grid has a feasible point");
     assert!(
         stopped_but_infeasible > 0,
-        "the grid has a stop that breaks a limit or does not return"
+        "the grid has a stop that breaks a limit"
     );
     let names: Vec<&str> = v["limits_broken"]
         .as_array()

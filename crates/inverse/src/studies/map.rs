@@ -761,8 +761,11 @@ mod tests {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
         let mut p = recovol_model::config::load(&path, &[]).unwrap();
-        // At 100 N of dry friction this point's return does not get home.
-        p.machine.dry_friction_n = 100.0;
+        // Dry friction between what the supply does on the piston area (forward) and on the
+        // rod-side area (back): the table goes out and cannot return.
+        let (fp, fr) = (p.cylinder.piston_area_m2(), p.cylinder.rod_side_area_m2());
+        let dp = p.supply.pressure_pa - p.ambient.pressure_pa;
+        p.machine.dry_friction_n = dp * (0.2 * fr + 0.8 * fp);
         p.design = None;
         let (pre, vol) = (4e5, 3e-4);
         let m = MapStudy::new(p, axis(pre, pre, 1), axis(vol, vol, 1))
