@@ -1236,6 +1236,31 @@ impl Optimizer {
             within_tolerance = false;
         }
         let results = check.results;
+        // The check re-runs every payload from the configured first state: a payload whose
+        // stroke or cycle does not complete there makes the answer no design (never NaN).
+        if let Some((m, r)) = payloads
+            .iter()
+            .zip(&results)
+            .find(|(_, r)| r.stroke.outcome != Outcome::Stopped || !r.returns())
+        {
+            let name = |v: serde_json::Result<serde_json::Value>| {
+                v.ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default()
+            };
+            let outcome = match (&r.cycle, r.stroke.outcome) {
+                (Some(c), _) => name(serde_json::to_value(c.result.outcome)),
+                (None, o) => name(serde_json::to_value(o)),
+            };
+            return Err(InverseError::Unreachable(format!(
+                "the best design found (volume {}, switch at {}) does not complete its cycle at \
+                 {} when re-run from the configured state (outcome {outcome}); widen the \
+                 [design] bounds or check the payload range",
+                readable(best.volume_m3, Dim::Volume),
+                readable(switch_at_m, Dim::Length),
+                readable(*m, Dim::Mass),
+            )));
+        }
         let nominal = results[ev_full.nominal_index].clone();
 
         // Binding limits and bounds, and the marginal saving of relaxing each.
