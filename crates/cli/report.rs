@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use recovol_inverse::judge::Judge;
 use recovol_model::config;
 use recovol_report::signoff::{self, Header, Inputs, ReportOptions};
 
@@ -89,21 +90,38 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     }
     write_all_atomic(&files)?;
     let d = &report.design;
-    eprintln!(
-        "wrote {}{}: p_PB {:.1} kPa, V_A {:.2} cm3, x_SP {:.4} m, {:.3} NL per stroke, savings \
-         {:.1} % ({:.2} s)",
+    let written = format!(
+        "wrote {}{}",
         args.out.display(),
         args.json
             .as_ref()
             .map(|p| format!(" and {}", p.display()))
-            .unwrap_or_default(),
-        d.settings.precharge_pa / 1e3,
-        d.settings.volume_m3 * 1e6,
-        d.settings.switch_at_m,
-        d.free_air_nl,
-        d.savings * 100.0,
-        report.extras.timing.total_s
+            .unwrap_or_default()
     );
+    let secs = report.extras.timing.total_s;
+    match d.steady.as_ref().filter(|_| d.judged_by == Judge::Cycle) {
+        Some(c) => eprintln!(
+            "{written}: judged by the steady cycle: V_A {:.2} cm3, x_SP {:.4} m, steady precharge \
+             {:.1} kPa, {:.3} NL per cycle, cycle savings {:.1} % (single-stroke view {:.3} NL, \
+             {:.1} %) ({secs:.2} s)",
+            d.settings.volume_m3 * 1e6,
+            d.settings.switch_at_m,
+            c.start.p_a_pa / 1e3,
+            c.result.air.free_air_nl,
+            c.result.savings.unwrap_or(f64::NAN) * 100.0,
+            d.free_air_nl,
+            d.savings * 100.0,
+        ),
+        None => eprintln!(
+            "{written}: judged by one stroke (--stroke-only): p_PB {:.1} kPa, V_A {:.2} cm3, x_SP \
+             {:.4} m, {:.3} NL per stroke, savings {:.1} % ({secs:.2} s)",
+            d.settings.precharge_pa / 1e3,
+            d.settings.volume_m3 * 1e6,
+            d.settings.switch_at_m,
+            d.free_air_nl,
+            d.savings * 100.0,
+        ),
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -9,13 +9,17 @@
 
 use std::fmt::Write as _;
 
-use recovol_inverse::design::StopCoordinates;
+use recovol_inverse::design::{DesignResult, StopCoordinates};
+use recovol_inverse::judge::{Judge, SteadyCycle};
 use recovol_model::config::key_dim;
+use recovol_model::cycle::{CycleOutcome, Leg, SwitchReason};
 use recovol_model::units::{self, Dim};
 use recovol_model::Outcome;
 
-use crate::plots::{self, Bar, Cell, Curve, Event, HeatMap, Level, Tradeoff};
-use crate::signoff::{Perturbed, ReportError, SignOff};
+use crate::plots::{
+    self, AirGroup, Band, Bar, Cell, Curve, Event, HeatMap, Level, Panel, Tradeoff,
+};
+use crate::signoff::{judged_air, Perturbed, ReportError, SignOff};
 
 /// Escape text for HTML content and attribute values.
 pub fn esc(s: &str) -> String {
@@ -47,6 +51,84 @@ pub fn num(key: &str, value: f64, scale: f64, dec: usize) -> String {
         r#"<span class="num" data-key="{}" data-si="{value}" data-scale="{scale}">{shown:.dec$}</span>"#,
         esc(key)
     )
+}
+
+/// A tagged number in scientific notation with `dec` decimals of the mantissa (`2.14e-9`).
+pub fn num_sci(key: &str, value: f64, dec: usize) -> String {
+    if !value.is_finite() {
+        return num(key, value, 1.0, dec);
+    }
+    format!(
+        r#"<span class="num" data-key="{}" data-si="{value}" data-scale="1">{value:.dec$e}</span>"#,
+        esc(key)
+    )
+}
+
+/// The design's steady cycle when it was judged by the cycle (None under `--stroke-only`).
+pub fn steady_of(d: &DesignResult) -> Option<&SteadyCycle> {
+    d.steady.as_ref().filter(|_| d.judged_by == Judge::Cycle)
+}
+
+/// What the air is counted per: `cycle` or `stroke`.
+fn per(d: &DesignResult) -> &'static str {
+    if steady_of(d).is_some() {
+        "cycle"
+    } else {
+        "stroke"
+    }
+}
+
+/// A configured limit's row in the design result (its index in `/limits`).
+fn limit_index(d: &DesignResult, name: &str) -> Option<usize> {
+    d.limits.iter().position(|l| l.name == name)
+}
+
+/// "against the limit L (margin M %)" for the limit `name`, or that none is configured.
+fn against_limit(d: &DesignResult, name: &str, scale: f64, dec: usize, unit: &str) -> String {
+    match limit_index(d, name) {
+        Some(i) => {
+            let l = &d.limits[i];
+            format!(
+                "{} limit {} {unit} (design.limits.{name}), margin {} %",
+                if l.margin >= 0.0 {
+                    "<span class=\"ok\">within</span> the"
+                } else {
+                    "<span class=\"bad\">over</span> the"
+                },
+                num(&format!("/limits/{i}/limit"), l.limit, scale, dec),
+                num(&format!("/limits/{i}/margin"), l.margin, 100.0, 1)
+            )
+        }
+        None => format!("no limit configured (design.limits.{name})"),
+    }
+}
+
+fn switch_reason(r: SwitchReason) -> &'static str {
+    match r {
+        SwitchReason::Position => "the table reached x_R",
+        SwitchReason::Stick => "the table stuck on the recovered air before x_R",
+        SwitchReason::NoBreakaway => {
+            "no breakaway: the air of E and A cannot start the return against friction, so A is \
+             isolated at the stop and the whole return runs on the supply"
+        }
+    }
+}
+
+fn switch_reason_short(r: SwitchReason) -> &'static str {
+    match r {
+        SwitchReason::Position => "at x_R",
+        SwitchReason::Stick => "stuck",
+        SwitchReason::NoBreakaway => "no breakaway",
+    }
+}
+
+fn cycle_outcome_text(o: CycleOutcome) -> &'static str {
+    match o {
+        CycleOutcome::Stopped => "a whole cycle: stopped forward, returned home, dwelt there",
+        CycleOutcome::EndOfStroke => "end of stroke (the forward stroke did not stop)",
+        CycleOutcome::NoMotion => "no motion",
+        CycleOutcome::NoReturn => "no return (the table does not get home)",
+    }
 }
 
 /// An untagged number for derived values (perturbations, sweeps) that live in the extra data
@@ -99,6 +181,8 @@ code, .mono { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-
 .legend span.sw { display: inline-block; width: 26px; height: 0; border-top: 3px solid; vertical-align: middle; margin: 0 5px 0 14px; }
 .legend span.sw.dashed { border-top-style: dashed; border-top-width: 2px; }
 .legend span.sw.thin { border-top-width: 1px; }
+.legend span.box { display: inline-block; width: 20px; height: 12px; vertical-align: middle; margin: 0 5px 0 14px; border: 1px solid #bbb; }
+.legend span.bar { display: inline-block; width: 14px; height: 14px; vertical-align: middle; margin: 0 5px 0 14px; }
 .legend span.dot { display: inline-block; width: 10px; height: 10px; border-radius: 5px; background: #c01c28; vertical-align: middle; margin: 0 5px 0 14px; }
 .summary { background: #f4f7fd; border: 1px solid #c7d3ee; padding: 8px 12px; margin: 10px 0; }
 .warn { background: #fff4e0; border: 1px solid #e0b060; padding: 6px 10px; margin: 8px 0; }
@@ -110,6 +194,8 @@ tr.beyond td { background: #fde2e2; }
 figure { margin: 6px 0; }
 figure svg { display: block; width: 100%; height: auto; }
 figure.single svg { max-width: 780px; }
+.figs.one { grid-template-columns: minmax(0, 1fr); gap: 4px; }
+.judged { font-size: 15px; }
 figcaption { font-size: 12.5px; color: #444; margin-top: 4px; }
 .note { font-size: 12.5px; color: #444; }
 .tag { display: inline-block; padding: 0 5px; border-radius: 3px; font-size: 12px; }
@@ -123,6 +209,7 @@ footer { margin-top: 24px; font-size: 12px; color: #666; border-top: 1px solid #
   body { max-width: none; padding: 0; font-size: 11px; }
   h2, h3 { break-after: avoid; page-break-after: avoid; }
   figure, .figs, .keep, .summary, .sign, .warn, tr { break-inside: avoid; page-break-inside: avoid; }
+  .figs.one { break-inside: auto; page-break-inside: auto; }
   code, .mono { font-size: 10px; }
   figcaption, .note { font-size: 10px; }
 }
@@ -216,7 +303,7 @@ pub fn render(s: &SignOff) -> Result<String, ReportError> {
     o.push_str("</header>\n");
 
     design_section(&mut o, s);
-    air_section(&mut o, s);
+    air_section(&mut o, s)?;
     traces_section(&mut o, s)?;
     map_section(&mut o, s)?;
     tradeoff_section(&mut o, s)?;
@@ -287,20 +374,122 @@ fn summary(o: &mut String, s: &SignOff) {
             format!("stops between x = {lo:.4} m and {hi:.4} m over the payload range")
         }
     };
-    let _ = writeln!(
-        o,
-        "<div class=\"summary\" id=\"summary\"><b>Design.</b> Precharge p_PB = {} kPa (absolute), \
-         additional volume V_A = {} cm&#179;, switch at x_SP = {} m: the table {stop} (target {} m \
-         &#177; {} mm, payload {}). Air per stroke {} NL, {} % less than the throttled baseline.</div>",
-        num("/settings/precharge_pa", st.precharge_pa, 1e-3, 1),
-        num("/settings/volume_m3", st.volume_m3, 1e6, 2),
-        num("/settings/switch_at_m", st.switch_at_m, 1.0, 4),
+    let target = format!(
+        "target {} m &#177; {} mm, payload {}",
         num("/target_x_m", d.target_x_m, 1.0, 4),
         num("/tolerance_m", d.tolerance_m, 1e3, 1),
-        payload_text(s),
-        num("/free_air_nl", d.free_air_nl, 1.0, 3),
-        num("/savings", d.savings, 100.0, 1),
+        payload_text(s)
     );
+    o.push_str("<div class=\"summary\" id=\"summary\">\n");
+    match steady_of(d) {
+        Some(c) => {
+            let r = &c.result;
+            let a = &r.air;
+            let recovered = s.extras.geometry.precharge_source == "recovered";
+            let precharge = if recovered {
+                format!(
+                    "The cycle makes its own precharge: A holds p_A* = {} kPa (absolute) at the \
+                     start of each forward stroke; the configured {} kPa only starts the first cycle",
+                    num(
+                        "/settings/steady_precharge_pa",
+                        st.steady_precharge_pa.unwrap_or(f64::NAN),
+                        1e-3,
+                        1
+                    ),
+                    num("/settings/precharge_pa", st.precharge_pa, 1e-3, 1),
+                )
+            } else {
+                format!(
+                    "Precharge p_PB = {} kPa (absolute), topped up from the supply by the \
+                     regulator before each stroke",
+                    num("/settings/precharge_pa", st.precharge_pa, 1e-3, 1),
+                )
+            };
+            let xr = match st.return_switch_at_m {
+                Some(x) => format!(
+                    ", return switch x_R = {} m",
+                    num("/settings/return_switch_at_m", x, 1.0, 4)
+                ),
+                None => String::new(),
+            };
+            let _ = writeln!(
+                o,
+                "<p id=\"judged-by\" data-judge=\"cycle\" class=\"judged\"><b>Judged by the periodic \
+                 steady cycle</b>: forward stroke, dwell at the stop, return on the recovered air, \
+                 return switch, supplied return, dwell at home, repeated until the cycle returns to \
+                 its own start (docs/model.md, \"The cycle\").</p>\n<p><b>Design.</b> Additional \
+                 volume V_A = {} cm&#179;, switch at x_SP = {} m{xr}: the table {stop}; {target}. \
+                 {precharge} (steady state after {} cycles, residual {}). Air per cycle {} NL \
+                 (forward supply {}, return supply {}, top-up {} NL), {} % less than the \
+                 conventional cycle; cycle time {} s, return impact velocity {} m/s.</p>",
+                num("/settings/volume_m3", st.volume_m3, 1e6, 2),
+                num("/settings/switch_at_m", st.switch_at_m, 1.0, 4),
+                num("/steady/cycles", c.cycles as f64, 1.0, 0),
+                num_sci("/steady/residual", c.residual.unwrap_or(f64::NAN), 1),
+                num("/steady/air/free_air_nl", a.free_air_nl, 1.0, 3),
+                num(
+                    "/report/air/cycle/parts/0/design_nl",
+                    s.extras.air.cycle.as_ref().map_or(f64::NAN, |c| c.parts[0].design_nl),
+                    1.0,
+                    3
+                ),
+                num(
+                    "/report/air/cycle/parts/1/design_nl",
+                    s.extras.air.cycle.as_ref().map_or(f64::NAN, |c| c.parts[1].design_nl),
+                    1.0,
+                    3
+                ),
+                num(
+                    "/report/air/cycle/parts/2/design_nl",
+                    s.extras.air.cycle.as_ref().map_or(f64::NAN, |c| c.parts[2].design_nl),
+                    1.0,
+                    3
+                ),
+                num("/steady/savings", r.savings.unwrap_or(f64::NAN), 100.0, 1),
+                num("/steady/cycle_time_s", r.cycle_time_s.unwrap_or(f64::NAN), 1.0, 3),
+                num(
+                    "/steady/return_impact_velocity_m_s",
+                    r.return_impact_velocity_m_s.unwrap_or(f64::NAN),
+                    1.0,
+                    2
+                ),
+            );
+            let _ = writeln!(
+                o,
+                "<p class=\"note\" id=\"single-stroke-view\">The paper's single-stroke view of \
+                 the same design (its forward stroke against a throttled cylinder filling W to \
+                 the supply pressure, the return left out): {} NL per stroke, {} % less than the \
+                 throttled stroke. It is not what the machine saves: the return's air counts too \
+                 (section 2).</p>",
+                num("/free_air_nl", d.free_air_nl, 1.0, 3),
+                num("/savings", d.savings, 100.0, 1),
+            );
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "<p id=\"judged-by\" data-judge=\"stroke\" class=\"judged\"><b>Judged by one stroke \
+                 (--stroke-only): the paper's single-stroke view, not the machine's cycle.</b> The \
+                 design is one forward stroke from the configured state (A at p_PB, as the paper's \
+                 Table 2 runs were); the return, the periodic steady cycle and its air are not \
+                 evaluated, and a \"recovered\" precharge is taken as given though the machine's own \
+                 cycle may not make it. Without --stroke-only the report judges the design by its \
+                 steady cycle.</p>"
+            );
+            let _ = writeln!(
+                o,
+                "<p><b>Design.</b> Precharge p_PB = {} kPa (absolute), additional volume V_A = {} \
+                 cm&#179;, switch at x_SP = {} m: the table {stop}; {target}. Air per stroke {} \
+                 NL, {} % less than the throttled baseline.</p>",
+                num("/settings/precharge_pa", st.precharge_pa, 1e-3, 1),
+                num("/settings/volume_m3", st.volume_m3, 1e6, 2),
+                num("/settings/switch_at_m", st.switch_at_m, 1.0, 4),
+                num("/free_air_nl", d.free_air_nl, 1.0, 3),
+                num("/savings", d.savings, 100.0, 1),
+            );
+        }
+    }
+    o.push_str("</div>\n");
     if !d.within_tolerance {
         o.push_str(
             "<div class=\"warn\"><b>Not within tolerance:</b> no design holds x_stop within the \
@@ -313,6 +502,22 @@ fn summary(o: &mut String, s: &SignOff) {
              optimiser's result: the plots may not match the numbers.</div>\n",
         );
     }
+    if let Some(f) = &s.extras.traces.from_configured {
+        let off = f.state_difference.is_none_or(|x| x.is_nan() || x >= 1e-6);
+        if off {
+            let _ = writeln!(
+                o,
+                "<div class=\"warn\" id=\"fixed-point-warning\">The steady state searched for \
+                 from the configured first state {}: the fixed point the optimiser reached may \
+                 not be the machine's.</div>",
+                match (&f.error, f.state_difference) {
+                    (Some(e), _) => format!("failed ({})", esc(e)),
+                    (None, Some(x)) => format!("differs from the design's by {x:.1e} (relative)"),
+                    (None, None) => "did not complete a cycle".to_string(),
+                }
+            );
+        }
+    }
 }
 
 fn limit_cells(i: usize, l: &recovol_inverse::design::LimitReport) -> Vec<String> {
@@ -322,6 +527,7 @@ fn limit_cells(i: usize, l: &recovol_inverse::design::LimitReport) -> Vec<String
         "m/s2" => (1.0, 3, "m/s&#178;"),
         "s" => (1.0, 4, "s"),
         "m" => (1e3, 3, "mm"),
+        "m/s" => (1.0, 3, "m/s"),
         _ => (1.0, 0, ""),
     };
     if l.name == "must_hold" {
@@ -360,18 +566,63 @@ fn design_section(o: &mut String, s: &SignOff) {
     let st = &d.settings;
     let g = &s.extras.geometry;
     let sim = &d.simulate;
+    let cycle = steady_of(d);
     o.push_str("<section id=\"design\">\n<h2>1. The design</h2>\n");
-    o.push_str("<table class=\"kv\">\n");
-    tr(
+    let _ = writeln!(
         o,
-        "Precharge p_PB",
-        &[format!(
-            "{} kPa absolute ({} kPa gauge); source: {}",
-            num("/settings/precharge_pa", st.precharge_pa, 1e-3, 2),
-            fmt(Some(st.precharge_pa - g.ambient_pressure_pa), 1e-3, 2),
-            esc(&g.precharge_source)
-        )],
+        "<p class=\"note\">Judged by: <b>{}</b>.</p>",
+        if cycle.is_some() {
+            "the periodic steady cycle (air per cycle, the precharge the cycle makes)"
+        } else {
+            "one stroke from the configured state (--stroke-only, the paper's single-stroke view)"
+        }
     );
+    o.push_str("<table class=\"kv\">\n");
+    match (cycle, g.precharge_source.as_str()) {
+        (Some(_), "recovered") => tr(
+            o,
+            "Precharge",
+            &[format!(
+                "steady p_A* = {} kPa absolute ({} kPa gauge), made by the cycle (source: \
+                 recovered): what the brake and the return switch leave in V_A; the configured \
+                 p_PB = {} kPa only starts the first cycle",
+                num(
+                    "/settings/steady_precharge_pa",
+                    st.steady_precharge_pa.unwrap_or(f64::NAN),
+                    1e-3,
+                    2
+                ),
+                fmt(
+                    st.steady_precharge_pa.map(|p| p - g.ambient_pressure_pa),
+                    1e-3,
+                    2
+                ),
+                num("/settings/precharge_pa", st.precharge_pa, 1e-3, 2),
+            )],
+        ),
+        (Some(_), _) => tr(
+            o,
+            "Precharge p_PB",
+            &[format!(
+                "{} kPa absolute ({} kPa gauge); source: {}, topped up by the regulator at the \
+                 end of each dwell at home; steady p_A* before the top-up: see the steady cycle \
+                 below",
+                num("/settings/precharge_pa", st.precharge_pa, 1e-3, 2),
+                fmt(Some(st.precharge_pa - g.ambient_pressure_pa), 1e-3, 2),
+                esc(&g.precharge_source)
+            )],
+        ),
+        (None, _) => tr(
+            o,
+            "Precharge p_PB",
+            &[format!(
+                "{} kPa absolute ({} kPa gauge); source: {}",
+                num("/settings/precharge_pa", st.precharge_pa, 1e-3, 2),
+                fmt(Some(st.precharge_pa - g.ambient_pressure_pa), 1e-3, 2),
+                esc(&g.precharge_source)
+            )],
+        ),
+    }
     tr(
         o,
         "Additional volume V_A",
@@ -408,6 +659,40 @@ fn design_section(o: &mut String, s: &SignOff) {
             )
         )],
     );
+    if cycle.is_some() {
+        let home = g.return_switch_at_m == g.coordinate_offset_m;
+        let x_r = match st.return_switch_at_m {
+            Some(x) => format!(
+                "{} m (chosen by the optimiser)",
+                num("/settings/return_switch_at_m", x, 1.0, 4)
+            ),
+            None => format!(
+                "{} m ({})",
+                num(
+                    "/report/geometry/return_switch_at_m",
+                    g.return_switch_at_m,
+                    1.0,
+                    4
+                ),
+                if home {
+                    "home, the config's cycle.return_switch_at: the recovered air drives the \
+                     return until home or until it stalls"
+                } else {
+                    "the config's cycle.return_switch_at"
+                }
+            ),
+        };
+        tr(o, "Return switch x_R", &[x_r]);
+        tr(
+            o,
+            "Dwells",
+            &[format!(
+                "{} s at the stop, {} s at home (the config's [cycle])",
+                num("/report/geometry/dwell_stop_s", g.dwell_stop_s, 1.0, 2),
+                num("/report/geometry/dwell_home_s", g.dwell_home_s, 1.0, 2)
+            )],
+        );
+    }
     tr(
         o,
         "Target x",
@@ -454,7 +739,14 @@ fn design_section(o: &mut String, s: &SignOff) {
     }
     o.push_str("</table>\n");
 
-    o.push_str("<h3>The stroke at the nominal payload</h3>\n<table class=\"kv\">\n");
+    if let Some(c) = cycle {
+        steady_table(o, s, c);
+        o.push_str(
+            "<h3>The forward stroke of the steady cycle (nominal payload)</h3>\n<table class=\"kv\">\n",
+        );
+    } else {
+        o.push_str("<h3>The stroke at the nominal payload</h3>\n<table class=\"kv\">\n");
+    }
     let outcome = match sim.outcome {
         Outcome::Stopped => format!(
             "stopped; static friction {} the table there",
@@ -536,7 +828,13 @@ fn design_section(o: &mut String, s: &SignOff) {
     } else {
         o.push_str("<table>\n<tr><th>limit</th><th>value</th><th>limit</th><th>margin</th></tr>\n");
         for (i, l) in d.limits.iter().enumerate() {
-            let c = limit_cells(i, l);
+            let mut c = limit_cells(i, l);
+            // One stroke has no cycle: its limits are not evaluated (limit_values gives 0).
+            let of_cycle = ["cycle_time", "return_impact_velocity"].contains(&l.name.as_str());
+            if of_cycle && cycle.is_none() {
+                c[1] = "not evaluated (--stroke-only: no cycle)".to_string();
+                c[3] = "&#8212;".to_string();
+            }
             let _ = writeln!(
                 o,
                 "<tr><td>{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
@@ -549,9 +847,11 @@ fn design_section(o: &mut String, s: &SignOff) {
     if d.binding.is_empty() {
         o.push_str("<p>None: no limit or bound is active at the answer.</p>\n");
     } else {
-        o.push_str(
+        let _ = writeln!(
+            o,
             "<table>\n<tr><th>constraint</th><th>kind</th><th>value</th><th>relaxed by</th>\
-             <th>air saved per stroke [g]</th><th>[NL]</th></tr>\n",
+             <th>air saved per {} [g]</th><th>[NL]</th></tr>",
+            per(d)
         );
         let rho = s.extras.air.anr_density_kg_m3;
         for (i, b) in d.binding.iter().enumerate() {
@@ -580,24 +880,307 @@ fn design_section(o: &mut String, s: &SignOff) {
     }
     let _ = writeln!(
         o,
-        "<p class=\"note\">The optimiser's stated tolerance on the air: {} g per stroke; {} \
-         simulations.</p>\n</section>",
+        "<p class=\"note\">The optimiser's stated tolerance on the air: {} g per {}; {} \
+         {}.</p>\n</section>",
         num("/air_tolerance_kg", d.air_tolerance_kg, 1e3, 5),
-        num("/simulations", d.simulations as f64, 1.0, 0)
+        per(d),
+        num("/simulations", d.simulations as f64, 1.0, 0),
+        if cycle.is_some() {
+            "evaluations (each a steady cycle)"
+        } else {
+            "simulations"
+        }
     );
 }
 
-fn air_section(o: &mut String, s: &SignOff) {
+/// The steady cycle at the nominal payload: how it was found and its events against the
+/// cycle's limits.
+fn steady_table(o: &mut String, s: &SignOff, c: &SteadyCycle) {
+    let d = &s.design;
+    let r = &c.result;
+    o.push_str("<h3 id=\"steady-cycle\">The steady cycle at the nominal payload</h3>\n<table class=\"kv\">\n");
+    tr(o, "Outcome", &[esc(cycle_outcome_text(r.outcome))]);
+    tr(
+        o,
+        "Steady state",
+        &[format!(
+            "reached after {} cycles (the optimiser's, from a neighbouring design's steady \
+             state), residual {}: one more cycle changes no carried pressure or mass (W, E, A) \
+             by more than that, relative (the criterion is 1e-8)",
+            num("/steady/cycles", c.cycles as f64, 1.0, 0),
+            num_sci("/steady/residual", c.residual.unwrap_or(f64::NAN), 2),
+        )],
+    );
+    if let Some(f) = &s.extras.traces.from_configured {
+        let k = |f: &str| format!("/report/traces/from_configured/{f}");
+        let text = match &f.error {
+            Some(e) => format!("<span class=\"bad\">failed: {}</span>", esc(e)),
+            None => format!(
+                "from the configured first state (W at p_B, E at p_E0, A at {} kPa), as \
+                 <code>recovol cycle</code> starts: {} cycles, residual {}; the same fixed point: \
+                 the largest relative difference of a carried value is {}, x_stop {} m",
+                num(&k("first_precharge_pa"), f.first_precharge_pa, 1e-3, 1),
+                num(
+                    &k("cycles"),
+                    f.cycles.map_or(f64::NAN, |n| n as f64),
+                    1.0,
+                    0
+                ),
+                num_sci(&k("residual"), f.residual.unwrap_or(f64::NAN), 2),
+                match f.state_difference {
+                    // The same iteration as the optimiser's (both from the configured state).
+                    Some(0.0) =>
+                        format!("{} (identical)", num(&k("state_difference"), 0.0, 1.0, 0)),
+                    x => num_sci(&k("state_difference"), x.unwrap_or(f64::NAN), 1),
+                },
+                num(&k("x_stop_m"), f.x_stop_m.unwrap_or(f64::NAN), 1.0, 6),
+            ),
+        };
+        tr(o, "Checked", &[text]);
+    }
+    tr(
+        o,
+        "Start of the forward stroke",
+        &[format!(
+            "A at {} kPa, {} K (the precharge); W at {} kPa, E at {} kPa (absolute)",
+            num("/steady/precharge_pa", r.precharge_pa, 1e-3, 2),
+            num(
+                "/steady/precharge_temperature_k",
+                r.precharge_temperature_k,
+                1.0,
+                1
+            ),
+            num("/steady/start/p_w_pa", c.start.p_w_pa, 1e-3, 1),
+            num("/steady/start/p_e_pa", c.start.p_e_pa, 1e-3, 1),
+        )],
+    );
+    tr(
+        o,
+        "Stop",
+        &[format!(
+            "x_stop = {} m at t = {} s",
+            num("/steady/x_stop_m", r.x_stop_m.unwrap_or(f64::NAN), 1.0, 6),
+            num("/steady/t_stop_s", r.t_stop_s.unwrap_or(f64::NAN), 1.0, 4),
+        )],
+    );
+    if let Some(rs) = &r.return_switch {
+        tr(
+            o,
+            "Return switch",
+            &[format!(
+                "at t = {} s, x = {} m: {}",
+                num("/steady/return_switch/t_s", rs.t_s, 1.0, 4),
+                num("/steady/return_switch/x_m", rs.x_m, 1.0, 4),
+                esc(switch_reason(rs.reason)),
+            )],
+        );
+    }
+    tr(
+        o,
+        "Home",
+        &[format!(
+            "at t = {} s; return impact velocity {} m/s, {}",
+            num(
+                "/steady/home_time_s",
+                r.home_time_s.unwrap_or(f64::NAN),
+                1.0,
+                4
+            ),
+            num(
+                "/steady/return_impact_velocity_m_s",
+                r.return_impact_velocity_m_s.unwrap_or(f64::NAN),
+                1.0,
+                3
+            ),
+            against_limit(d, "return_impact_velocity", 1.0, 3, "m/s"),
+        )],
+    );
+    tr(
+        o,
+        "Cycle time",
+        &[format!(
+            "{} s (home + the dwell at home), {}",
+            num(
+                "/steady/cycle_time_s",
+                r.cycle_time_s.unwrap_or(f64::NAN),
+                1.0,
+                4
+            ),
+            against_limit(d, "cycle_time", 1.0, 4, "s"),
+        )],
+    );
+    tr(
+        o,
+        "Peak pressure, E and A",
+        &[format!(
+            "{} kPa (abs.) over the forward stroke and the dwell at the stop",
+            num(
+                "/steady/peak_pressure_exhaust_pa",
+                r.peak_pressure_exhaust_pa,
+                1e-3,
+                1
+            ),
+        )],
+    );
+    tr(
+        o,
+        "Air per cycle",
+        &[format!(
+            "{} g = {} NL, {} % less than the conventional cycle's {} g (section 2)",
+            num("/steady/air/total_kg", r.air.total_kg, 1e3, 4),
+            num("/steady/air/free_air_nl", r.air.free_air_nl, 1.0, 4),
+            num("/steady/savings", r.savings.unwrap_or(f64::NAN), 100.0, 1),
+            num(
+                "/steady/baseline_cycle_kg",
+                r.baseline_cycle_kg.unwrap_or(f64::NAN),
+                1e3,
+                4
+            ),
+        )],
+    );
+    o.push_str("</table>\n");
+}
+
+fn air_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     let d = &s.design;
     let a = &s.extras.air;
-    o.push_str("<section id=\"air\">\n<h2>2. Air</h2>\n");
+    let cycle = steady_of(d).zip(a.cycle.as_ref());
+    let _ = writeln!(
+        o,
+        "<section id=\"air\">\n<h2>2. Air{}</h2>",
+        if cycle.is_some() {
+            " per cycle"
+        } else {
+            " per stroke (--stroke-only)"
+        }
+    );
     let _ = writeln!(
         o,
         "<p>Free air in normal litres (ISO 8778: 100 kPa, 293.15 K, &#961; = {} kg/m&#179;).</p>",
         num("/report/air/anr_density_kg_m3", a.anr_density_kg_m3, 1.0, 4)
     );
+    if let Some((c, parts)) = cycle {
+        cycle_air(o, c, parts)?;
+        o.push_str(
+            "<h3 id=\"single-stroke\">The paper's single-stroke view of the same design</h3>\n\
+             <p class=\"note\">For comparison only: the steady cycle's forward stroke counted as \
+             the paper counts a stroke, its supply (and precharge) air against a throttled \
+             cylinder that fills W to the supply pressure over the same travel. It leaves out \
+             the return (the design's return supply and the conventional cycle's return fill), \
+             so its savings are not the machine's.</p>\n",
+        );
+    } else {
+        o.push_str(
+            "<p class=\"note\" id=\"stroke-only-air\">Judged by one stroke (--stroke-only): \
+             the air of one forward stroke from the configured state, the paper's single-stroke \
+             view; the return and the steady cycle are not counted.</p>\n",
+        );
+    }
+    stroke_air(o, s);
+    economics(o, s);
+    o.push_str("</section>\n");
+    Ok(())
+}
+
+/// The steady cycle's air part by part against the conventional cycle's: a table and the bars.
+fn cycle_air(
+    o: &mut String,
+    c: &SteadyCycle,
+    parts: &crate::signoff::CycleAirParts,
+) -> Result<(), ReportError> {
+    let r = &c.result;
+    let _ = writeln!(
+        o,
+        "<p>The design is judged by its steady cycle, so its air is what the supply delivers in \
+         one steady cycle: the forward supply (line 1, S &#8594; W, during the forward stroke), \
+         the return supply (line 2, S &#8594; E, during the supplied return and the dwell at \
+         home) and, with precharge_source = \"supply\", the regulator's top-up of A. The \
+         conventional cycle is docs/model.md's over the same travel: a 5/2 valve without brake \
+         fills W from p_B to p_M on the way out and E on the way back, m = (p_M V_W(x_stop) - \
+         p_B V_W(0) + p_M V_E(0) - p_B V_E(x_stop)) / (R T_B).</p>"
+    );
     o.push_str(
-        "<table>\n<tr><th>per stroke</th><th class=\"r\">[g]</th><th class=\"r\">[NL]</th></tr>\n",
+        "<table id=\"air-per-cycle\">\n<tr><th>per cycle</th><th class=\"r\">design [g]</th>\
+         <th class=\"r\">design [NL]</th><th class=\"r\">conventional cycle [g]</th>\
+         <th class=\"r\">conventional [NL]</th></tr>\n",
+    );
+    let design_key = [
+        "forward_supply_kg",
+        "return_supply_kg",
+        "topup_kg",
+        "total_kg",
+    ];
+    let what = [
+        "forward supply (line 1, S &#8594; W)",
+        "return supply (line 2, S &#8594; E)",
+        "regulator top-up of A",
+        "per cycle",
+    ];
+    for (i, p) in parts.parts.iter().enumerate() {
+        let k = |f: &str| format!("/report/air/cycle/parts/{i}/{f}");
+        let g = num(
+            &format!("/steady/air/{}", design_key.get(i).copied().unwrap_or("")),
+            p.design_kg,
+            1e3,
+            4,
+        );
+        let nl = if p.part == "total" {
+            num("/steady/air/free_air_nl", r.air.free_air_nl, 1.0, 4)
+        } else {
+            num(&k("design_nl"), p.design_nl, 1.0, 4)
+        };
+        let (cg, cnl) = match (p.conventional_kg, p.conventional_nl) {
+            (Some(kg), Some(n)) => (
+                if p.part == "total" {
+                    num("/steady/baseline_cycle_kg", kg, 1e3, 4)
+                } else {
+                    num(&k("conventional_kg"), kg, 1e3, 4)
+                },
+                num(&k("conventional_nl"), n, 1.0, 4),
+            ),
+            _ => ("none".to_string(), "none".to_string()),
+        };
+        let cell = if p.part == "total" { "th" } else { "td" };
+        let _ = writeln!(
+            o,
+            "<tr><{cell}>{}</{cell}><td class=\"r\">{g}</td><td class=\"r\">{nl}</td><td class=\"r\">{cg}</td><td class=\"r\">{cnl}</td></tr>",
+            what.get(i).copied().unwrap_or("")
+        );
+    }
+    let _ = writeln!(
+        o,
+        "<tr><th>cycle savings</th><td class=\"r\" colspan=\"4\">{} %</td></tr>\n</table>",
+        num("/steady/savings", r.savings.unwrap_or(f64::NAN), 100.0, 2)
+    );
+    let groups: Vec<AirGroup> = parts
+        .parts
+        .iter()
+        .map(|p| AirGroup {
+            label: p.label.clone(),
+            design: p.design_nl,
+            conventional: p.conventional_nl,
+        })
+        .collect();
+    let bars = plots::air_bars("Air per cycle, part by part", "air per cycle [NL]", &groups)?;
+    let _ = writeln!(
+        o,
+        "<figure id=\"air-bars\" class=\"single keep\"><p class=\"legend\"><span class=\"bar\" \
+         style=\"background:#1f4eb4\"></span>design, steady cycle<span class=\"bar\" \
+         style=\"background:#808080\"></span>conventional cycle (same travel)</p>{bars}\
+         <figcaption>Each part of the air per cycle (NL, the bar's height and the number on \
+         it): the design's steady cycle beside the conventional cycle's. The conventional cycle \
+         has no additional volume, so no top-up. Cycle savings {} %.</figcaption></figure>",
+        fmt(r.savings, 100.0, 1)
+    );
+    Ok(())
+}
+
+/// The stroke view: the design's stroke against the throttled stroke.
+fn stroke_air(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let a = &s.extras.air;
+    o.push_str(
+        "<table id=\"air-per-stroke\">\n<tr><th>per stroke</th><th class=\"r\">[g]</th><th class=\"r\">[NL]</th></tr>\n",
     );
     let row = |o: &mut String, name: &str, kg_key: &str, kg: f64, nl_key: &str, nl: f64| {
         let _ = writeln!(
@@ -625,7 +1208,7 @@ fn air_section(o: &mut String, s: &SignOff) {
     );
     let _ = writeln!(
         o,
-        "<tr><th>drawn by the design</th><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
+        "<tr><th>drawn by the design's stroke</th><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
         fmt(Some(d.supply_air_kg + d.precharge_air_kg), 1e3, 4),
         num("/free_air_nl", d.free_air_nl, 1.0, 4)
     );
@@ -639,11 +1222,12 @@ fn air_section(o: &mut String, s: &SignOff) {
     );
     let _ = writeln!(
         o,
-        "<tr><th>savings</th><td class=\"r\" colspan=\"2\">{} %</td></tr>\n</table>",
+        "<tr><th>savings (single stroke)</th><td class=\"r\" colspan=\"2\">{} %</td></tr>\n</table>",
         num("/savings", d.savings, 100.0, 2)
     );
-    let source = match s.extras.geometry.precharge_source.as_str() {
-        "recovered" => "The precharge is left in V_A by the previous deceleration (precharge_source = \"recovered\"): it costs no supply air.",
+    let source = match (steady_of(d).is_some(), s.extras.geometry.precharge_source.as_str()) {
+        (true, "recovered") => "The precharge is what the previous cycle's braking left in V_A (precharge_source = \"recovered\"): it costs no supply air.",
+        (false, "recovered") => "The precharge is taken as left in V_A by a previous deceleration (precharge_source = \"recovered\"): it costs no supply air.",
         _ => "The precharge is filled from the supply before each stroke (precharge_source = \"supply\"): (p_PB - p_B) V_A / (R T_B) per stroke.",
     };
     let _ = writeln!(
@@ -652,64 +1236,143 @@ fn air_section(o: &mut String, s: &SignOff) {
          same table the same travel fills its working cavity to the supply pressure, \
          m = (p_M V_W(x_stop) - p_B V_W(0)) / (R T_B). Savings = 1 - (supply + precharge) / baseline.</p>"
     );
-    match &a.economics {
-        None => o.push_str(
+}
+
+/// The air priced per hour and per year.
+fn economics(o: &mut String, s: &SignOff) {
+    let a = &s.extras.air;
+    let Some(e) = &a.economics else {
+        let _ = writeln!(
+            o,
             "<p class=\"warn\" id=\"no-economics\">The config has no <code>[economics]</code> table, so \
-             only the per-stroke figures are shown. Add one (cycles_per_hour, specific_energy in \
+             only the per-{} figures are shown. Add one (cycles_per_hour, specific_energy in \
              kWh/Nm&#179;, energy_price per kWh, currency, hours_per_year) for the hourly and \
-             yearly air, energy and cost.</p>\n",
-        ),
-        Some(e) => {
-            let k = |f: &str| format!("/report/air/economics/{f}");
-            let cur = esc(&e.currency);
-            let _ = writeln!(
-                o,
-                "<h3>Per hour and per year</h3>\n<p>At {} cycles per hour, {} operating hours per \
-                 year, a compressor specific energy of {} kWh/Nm&#179; and {} {cur} per kWh \
-                 (the config's <code>[economics]</code>).</p>",
-                num(&k("cycles_per_hour"), e.cycles_per_hour, 1.0, 0),
-                num(&k("hours_per_year"), e.hours_per_year, 1.0, 0),
-                num(&k("specific_energy_kwh_nm3"), e.specific_energy_kwh_nm3, 1.0, 3),
-                num(&k("energy_price_per_kwh"), e.energy_price_per_kwh, 1.0, 3),
-            );
-            let _ = writeln!(
-                o,
-                "<table>\n<tr><th></th><th class=\"r\">air [Nm&#179;/h]</th><th class=\"r\">air [Nm&#179;/year]</th>\
-                 <th class=\"r\">energy [kWh/year]</th><th class=\"r\">cost [{cur}/year]</th></tr>"
-            );
-            for (name, p) in [
-                ("design", "design"),
-                ("baseline", "baseline"),
-                ("saved", "saved"),
-            ] {
-                let f = |q: &str| match (p, q) {
-                    ("design", "h") => e.design_nm3_per_hour,
-                    ("design", "y") => e.design_nm3_per_year,
-                    ("design", "k") => e.design_kwh_per_year,
-                    ("design", "c") => e.design_cost_per_year,
-                    ("baseline", "h") => e.baseline_nm3_per_hour,
-                    ("baseline", "y") => e.baseline_nm3_per_year,
-                    ("baseline", "k") => e.baseline_kwh_per_year,
-                    ("baseline", "c") => e.baseline_cost_per_year,
-                    (_, "h") => e.saved_nm3_per_hour,
-                    (_, "y") => e.saved_nm3_per_year,
-                    (_, "k") => e.saved_kwh_per_year,
-                    _ => e.saved_cost_per_year,
-                };
-                let cell = if name == "saved" { "th" } else { "td" };
-                let _ = writeln!(
-                    o,
-                    "<tr><{cell}>{name}</{cell}><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
-                    num(&k(&format!("{p}_nm3_per_hour")), f("h"), 1.0, 3),
-                    num(&k(&format!("{p}_nm3_per_year")), f("y"), 1.0, 0),
-                    num(&k(&format!("{p}_kwh_per_year")), f("k"), 1.0, 0),
-                    num(&k(&format!("{p}_cost_per_year")), f("c"), 1.0, 0),
-                );
-            }
-            o.push_str("</table>\n");
+             yearly air, energy and cost.</p>",
+            per(&s.design)
+        );
+        return;
+    };
+    let k = |f: &str| format!("/report/air/economics/{f}");
+    let cur = esc(&e.currency);
+    let cycle = e.basis == Judge::Cycle;
+    let _ =
+        writeln!(
+        o,
+        "<h3 id=\"economics\">Per hour and per year</h3>\n<p>At {} machine cycles per hour, {} \
+         operating hours per year, a compressor specific energy of {} kWh/Nm&#179; and {} {cur} \
+         per kWh (the config's <code>[economics]</code>){}.</p>",
+        num(&k("cycles_per_hour"), e.cycles_per_hour, 1.0, 0),
+        num(&k("hours_per_year"), e.hours_per_year, 1.0, 0),
+        num(&k("specific_energy_kwh_nm3"), e.specific_energy_kwh_nm3, 1.0, 3),
+        num(&k("energy_price_per_kwh"), e.energy_price_per_kwh, 1.0, 3),
+        if cycle {
+            ": the air per steady cycle against the conventional cycle's, and below it, for \
+             comparison, the paper's single-stroke view"
+        } else {
+            ": one stroke per cycle (--stroke-only, the paper's single-stroke view)"
         }
+    );
+    let _ = writeln!(
+        o,
+        "<table id=\"economics-table\">\n<tr><th></th><th class=\"r\">per cycle [NL]</th><th class=\"r\">air [Nm&#179;/h]</th>\
+         <th class=\"r\">air [Nm&#179;/year]</th><th class=\"r\">energy [kWh/year]</th>\
+         <th class=\"r\">cost [{cur}/year]</th></tr>"
+    );
+    let block = |o: &mut String, prefix: &str, p: &crate::signoff::Priced, names: [&str; 3]| {
+        for (name, which) in names.iter().zip(["design", "baseline", "saved"]) {
+            let v = |q: &str| match (which, q) {
+                ("design", "c1") => p.design_nl_per_cycle,
+                ("baseline", "c1") => p.baseline_nl_per_cycle,
+                ("design", "h") => p.design_nm3_per_hour,
+                ("design", "y") => p.design_nm3_per_year,
+                ("design", "k") => p.design_kwh_per_year,
+                ("design", "c") => p.design_cost_per_year,
+                ("baseline", "h") => p.baseline_nm3_per_hour,
+                ("baseline", "y") => p.baseline_nm3_per_year,
+                ("baseline", "k") => p.baseline_kwh_per_year,
+                ("baseline", "c") => p.baseline_cost_per_year,
+                (_, "h") => p.saved_nm3_per_hour,
+                (_, "y") => p.saved_nm3_per_year,
+                (_, "k") => p.saved_kwh_per_year,
+                _ => p.saved_cost_per_year,
+            };
+            let cell = if which == "saved" { "th" } else { "td" };
+            let kk = |f: &str| k(&format!("{prefix}{which}_{f}"));
+            let per_cycle = if which == "saved" {
+                fmt(
+                    Some(p.baseline_nl_per_cycle - p.design_nl_per_cycle),
+                    1.0,
+                    3,
+                )
+            } else {
+                num(&kk("nl_per_cycle"), v("c1"), 1.0, 3)
+            };
+            let _ = writeln!(
+                o,
+                "<tr><{cell}>{name}</{cell}><td class=\"r\">{per_cycle}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
+                num(&kk("nm3_per_hour"), v("h"), 1.0, 3),
+                num(&kk("nm3_per_year"), v("y"), 1.0, 0),
+                num(&kk("kwh_per_year"), v("k"), 1.0, 0),
+                num(&kk("cost_per_year"), v("c"), 1.0, 0),
+            );
+        }
+    };
+    if cycle {
+        block(
+            o,
+            "",
+            &e.priced,
+            [
+                "design (steady cycle)",
+                "conventional cycle",
+                "saved per cycle",
+            ],
+        );
+        if let Some(p) = &e.single_stroke {
+            o.push_str(
+                "<tr><td colspan=\"6\" class=\"note\">The paper's single-stroke view of the same \
+                 design, one stroke per cycle (not the machine's figures: the return's air is \
+                 left out):</td></tr>\n",
+            );
+            block(
+                o,
+                "single_stroke/",
+                p,
+                [
+                    "design, forward stroke",
+                    "throttled stroke",
+                    "saved (single-stroke view)",
+                ],
+            );
+        }
+    } else {
+        block(
+            o,
+            "",
+            &e.priced,
+            [
+                "design (one stroke)",
+                "baseline (throttled stroke)",
+                "saved",
+            ],
+        );
     }
-    o.push_str("</section>\n");
+    o.push_str("</table>\n");
+}
+
+fn leg_name(l: Leg) -> (&'static str, plots::RGBColor) {
+    match l {
+        Leg::Drive => ("drive", plots::LEG_DRIVE),
+        Leg::Brake => ("brake", plots::LEG_BRAKE),
+        Leg::DwellStop => ("dwell at the stop", plots::LEG_DWELL),
+        Leg::RecoveredReturn => ("R1: recovered air", plots::LEG_RECOVERED),
+        Leg::SuppliedReturn => ("R2: supplied return", plots::LEG_SUPPLIED),
+        Leg::DwellHome => ("dwell at home", plots::LEG_DWELL),
+    }
+}
+
+fn css_rgba(c: plots::RGBColor, alpha: f64) -> String {
+    format!("rgba({},{},{},{alpha})", c.0, c.1, c.2)
 }
 
 fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
@@ -717,12 +1380,14 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     let d = &s.design;
     let des = &t.design;
     let base = &t.baseline;
-    let t_max = des
+    let cycle = t.judged_by == Judge::Cycle && !t.legs.is_empty();
+    let t_end = des
         .iter()
         .chain(base.iter())
         .map(|p| p.t_s)
-        .fold(0.0, f64::max)
-        * 1.03;
+        .chain(t.cycle_time_s)
+        .fold(0.0, f64::max);
+    let t_max = t_end * if cycle { 1.02 } else { 1.03 };
     let mut events = Vec::new();
     if let Some(ts) = t.t_switch_s {
         events.push(Event {
@@ -736,6 +1401,39 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
             label: format!("stop x = {xs:.3} m"),
         });
     }
+    if let Some(rs) = &t.return_switch {
+        events.push(Event {
+            t: rs.t_s,
+            label: format!(
+                "return switch x = {:.3} m ({})",
+                rs.x_m,
+                switch_reason_short(rs.reason)
+            ),
+        });
+    }
+    if let Some(th) = t.home_time_s {
+        let v = steady_of(d).and_then(|c| c.result.return_impact_velocity_m_s);
+        events.push(Event {
+            t: th,
+            label: match v {
+                Some(v) => format!("home, impact {v:.2} m/s"),
+                None => "home".to_string(),
+            },
+        });
+    }
+    let bands: Vec<Band> = t
+        .legs
+        .iter()
+        .map(|l| {
+            let (label, color) = leg_name(l.leg);
+            Band {
+                t0: l.t_start_s,
+                t1: l.t_end_s,
+                label: label.to_string(),
+                color,
+            }
+        })
+        .collect();
     let pts = |v: &[recovol_model::Sample], f: &dyn Fn(&recovol_model::Sample) -> f64| {
         v.iter().map(|p| (p.t_s, f(p))).collect::<Vec<_>>()
     };
@@ -746,31 +1444,44 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         dashed,
         width: if dashed { 2 } else { 3 },
     };
-    let base_label = "plain cylinder (no recovery)";
+    let base_label = if cycle {
+        "plain cylinder, forward stroke only (no recovery)"
+    } else {
+        "plain cylinder (no recovery)"
+    };
+    let size = if cycle { (1100, 330) } else { (560, 340) };
     let target_label = format!("target x_stop = {:.3} m", d.target_x_m);
-    let x_panel = plots::trace_panel(
+    let panel = |title: &str, y_desc: &str, curves: &[Curve], hline: Option<(f64, &str)>| {
+        plots::trace_panel(&Panel {
+            title,
+            y_desc,
+            curves,
+            events: &events,
+            bands: &bands,
+            hline,
+            t_max,
+            size,
+        })
+    };
+    let x_panel = panel(
         "a) Displacement",
         "x [m]",
         &[
             curve("design", pts(des, &|p| p.x_m), plots::DESIGN, false),
             curve(base_label, pts(base, &|p| p.x_m), plots::BASELINE, true),
         ],
-        &events,
         Some((d.target_x_m, &target_label)),
-        t_max,
     )?;
-    let v_panel = plots::trace_panel(
+    let v_panel = panel(
         "b) Velocity",
         "v [m/s]",
         &[
             curve("design", pts(des, &|p| p.v_m_s), plots::DESIGN, false),
             curve(base_label, pts(base, &|p| p.v_m_s), plots::BASELINE, true),
         ],
-        &events,
         None,
-        t_max,
     )?;
-    let w_panel = plots::trace_panel(
+    let w_panel = panel(
         "c) Working cavity W",
         "p_W abs. [kPa]",
         &[
@@ -787,11 +1498,9 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
                 true,
             ),
         ],
-        &events,
         None,
-        t_max,
     )?;
-    let e_panel = plots::trace_panel(
+    let e_panel = panel(
         "d) Exhaust cavity E and volume A",
         "p abs. [kPa]",
         &[
@@ -818,29 +1527,71 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
                 true,
             ),
         ],
-        &events,
         None,
-        t_max,
     )?;
-    o.push_str("<section id=\"traces\">\n<h2>3. The stroke (as the paper's Figure 2)</h2>\n");
-    let _ = writeln!(
-        o,
-        "<div class=\"keep\"><p class=\"legend\"><span class=\"sw\" style=\"border-color:#1f4eb4\"></span>design \
-         (p_W in c, p_E in d)<span class=\"sw\" style=\"border-color:#2a9d3c\"></span>design p_A (d)\
-         <span class=\"sw dashed\" style=\"border-color:#808080\"></span>plain cylinder, no \
-         recovery<span class=\"sw thin\" style=\"border-color:#000\"></span>target x_stop (a)\
-         <span class=\"dot\"></span>switch and stop</p>\n\
-         <div class=\"figs\">\n<figure>{x_panel}</figure>\n<figure>{v_panel}</figure>\n\
-         <figure>{w_panel}</figure>\n<figure>{e_panel}</figure>\n</div></div>"
+    let legend_curves = format!(
+        "<span class=\"sw\" style=\"border-color:#1f4eb4\"></span>design (p_W in c, p_E in d)\
+         <span class=\"sw\" style=\"border-color:#2a9d3c\"></span>design p_A (d)\
+         <span class=\"sw dashed\" style=\"border-color:#808080\"></span>{base_label}\
+         <span class=\"sw thin\" style=\"border-color:#000\"></span>target x_stop (a)\
+         <span class=\"dot\"></span>{}",
+        if cycle {
+            "switch, stop, return switch, home"
+        } else {
+            "switch and stop"
+        }
     );
+    if cycle {
+        o.push_str(
+            "<section id=\"traces\">\n<h2>3. The steady cycle (the paper's Figure 2, over the \
+             whole cycle)</h2>\n",
+        );
+        let mut legs = String::new();
+        let mut seen = Vec::new();
+        for b in &bands {
+            if seen.contains(&b.label) {
+                continue;
+            }
+            seen.push(b.label.clone());
+            let _ = write!(
+                legs,
+                "<span class=\"box\" style=\"background:{}\"></span>{}",
+                css_rgba(b.color, plots::BAND_ALPHA * 2.0),
+                esc(&b.label)
+            );
+        }
+        let _ = writeln!(
+            o,
+            "<div class=\"keep\"><p class=\"legend\">{legend_curves}</p>\n<p class=\"legend\" \
+             id=\"legs\">legs of the cycle:{legs}</p></div>\n<div class=\"figs one\">\n\
+             <figure>{x_panel}</figure>\n<figure>{v_panel}</figure>\n<figure>{w_panel}</figure>\n\
+             <figure>{e_panel}</figure>\n</div>"
+        );
+    } else {
+        o.push_str(
+            "<section id=\"traces\">\n<h2>3. The stroke (as the paper's Figure 2; \
+             --stroke-only: one stroke, not the cycle)</h2>\n",
+        );
+        let _ = writeln!(
+            o,
+            "<div class=\"keep\"><p class=\"legend\">{legend_curves}</p>\n\
+             <div class=\"figs\">\n<figure>{x_panel}</figure>\n<figure>{v_panel}</figure>\n\
+             <figure>{w_panel}</figure>\n<figure>{e_panel}</figure>\n</div></div>"
+        );
+    }
     let baseline_text = match (t.baseline_t_at_x_stop_s, t.baseline_v_at_x_stop_m_s) {
         (Some(tb), Some(vb)) => format!(
             "The dashed grey curves are the same cylinder without recovery (the switch moved beyond \
-             the stroke end: supply open, exhaust venting throughout), drawn up to x_stop, which it \
+             the stroke end: supply open, exhaust venting throughout{}), drawn up to x_stop, which it \
              reaches at t = {} s still moving at {} m/s: a conventional actuator needs an end stop \
              or shock absorber there, and its working cavity then fills to the supply pressure. \
              By then it has drawn {} NL; the air baseline of section 2 is that cavity filled to \
-             p_M.",
+             p_M{}.",
+            if cycle {
+                ", from the configured state with E vented"
+            } else {
+                ""
+            },
             num("/report/traces/baseline_t_at_x_stop_s", tb, 1.0, 3),
             num("/report/traces/baseline_v_at_x_stop_m_s", vb, 1.0, 2),
             fmt(
@@ -849,6 +1600,12 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
                 1.0,
                 3
             ),
+            if cycle {
+                " (and, for the conventional cycle, E filled to p_M on the way back); recovol \
+                 has no trajectory of a conventional return, so only the forward stroke is drawn"
+            } else {
+                ""
+            },
         ),
         _ => format!(
             "The dashed grey curves are the same cylinder without recovery; it does not reach \
@@ -856,13 +1613,39 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
             outcome_text(Some(t.baseline_outcome))
         ),
     };
-    let _ = writeln!(
-        o,
-        "<p class=\"note\">The design at payload {} kg (solid): the valves switch at x_SP (supply \
-         and exhaust closed, V_A connected to the exhaust cavity), the table brakes on its own \
-         air and stops. Pressures are absolute. {baseline_text}</p>\n</section>",
-        fmt(Some(t.mass_kg), 1.0, 2)
+    let fine = format!(
+        "The curves are integrated at rtol {:.0e} (the design's numbers at the config's \
+         tolerance; the plotted stop lies {} mm from the design's).",
+        t.trace_rtol,
+        fmt(
+            t.x_stop_fine_m.zip(t.x_stop_m).map(|(a, b)| (a - b).abs()),
+            1e3,
+            4
+        )
     );
+    if cycle {
+        let _ = writeln!(
+            o,
+            "<p class=\"note\">The design's steady cycle at payload {} kg (solid), from the \
+             opening of S &#8594; W at t = 0 to the end of the dwell at home: the valves switch \
+             at x_SP (supply and exhaust closed, V_A connected to the exhaust cavity), the table \
+             brakes on its own air and stops; the main valve reverses (W vented, E and A push \
+             the table back: R1) until the return switch closes line 3, A keeping the next \
+             cycle's precharge, and the supply drives the rest of the way home (R2); the table \
+             then waits at home with E at the supply pressure. The shaded spans are the legs; a \
+             leg of zero length (no dwell at the stop, an R1 that cannot break away) has no span. \
+             Pressures are absolute. {baseline_text} {fine}</p>\n</section>",
+            fmt(Some(t.mass_kg), 1.0, 2)
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            "<p class=\"note\">The design at payload {} kg (solid): the valves switch at x_SP \
+             (supply and exhaust closed, V_A connected to the exhaust cavity), the table brakes \
+             on its own air and stops. Pressures are absolute. {baseline_text}</p>\n</section>",
+            fmt(Some(t.mass_kg), 1.0, 2)
+        );
+    }
     Ok(())
 }
 
@@ -936,17 +1719,19 @@ fn map_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         missing_label: "no stop before the stroke end",
         infeasible_label: "",
     })?;
+    let (_, judged_nl, _) = judged_air(d);
+    let air_desc = format!("air per {} [NL]", per(d));
     let air_map = plots::heat_map(&HeatMap {
         title: "Air with x_SP solved for the target",
         x_desc: "precharge p_PB abs. [kPa]",
         y_desc: "additional volume V_A [cm³]",
-        bar_desc: "air per stroke [NL]",
+        bar_desc: &air_desc,
         xs: &xs,
         ys: &ys,
         cells: &air_cells,
         levels: &[],
         marks: std::slice::from_ref(&opt),
-        include: &[d.free_air_nl],
+        include: &[judged_nl],
         missing_label: "target out of reach",
         infeasible_label: "breaks a limit",
     })?;
@@ -967,13 +1752,30 @@ fn map_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     let _ = writeln!(
         o,
         "<div class=\"figs\">\n<figure>{stop_map}<figcaption>Left: x_stop with the switching point \
-         fixed at the chosen x_SP, one stroke per grid point. The black line is x_stop = target, \
+         fixed at the chosen x_SP, one stroke per grid point{}. The black line is x_stop = target, \
          the dashed lines the tolerance; grey: the table does not stop before the stroke end. \
          The optimum lies on the target line.</figcaption></figure>\n<figure>{air_map}<figcaption>Right: \
-         the air per stroke when x_SP is solved at each point so that the table stops at the \
-         target, as the optimiser does. Washed-out cells break a limit; grey: no x_SP within the \
+         the air per {} when x_SP is solved at each point so that the table stops at the \
+         target, as the optimiser does ({}).{} Washed-out cells break a limit; grey: no x_SP within the \
          bounds reaches the target. An optimum at a bound of x_SP (section 1, binding) lies on the \
-         edge of the grey region.</figcaption></figure>\n</div>"
+         edge of the grey region.</figcaption></figure>\n</div>",
+        if steady_of(d).is_some() {
+            " from the configured state (not the steady cycle)"
+        } else {
+            ""
+        },
+        per(d),
+        if steady_of(d).is_some() {
+            "each point judged by its steady cycle"
+        } else {
+            "each point judged by one stroke"
+        },
+        if m.solved_per_precharge {
+            ""
+        } else {
+            " The cycle makes the precharge (\"recovered\"): p_PB only starts the first \
+             cycle, so each V_A's steady cycle holds for every p_PB (computed once per V_A)."
+        }
     );
     let _ = writeln!(
         o,
@@ -990,12 +1792,16 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     let p = &s.extras.pareto;
     let d = &s.design;
     let rho = s.extras.air.anr_density_kg_m3;
+    // The map's stroke times are single strokes from the configured precharge (MapStudy):
+    // under the cycle they are not the steady cycle's, so its points are not drawn here.
+    let map_comparable = steady_of(d).is_none();
     let cloud: Vec<(f64, f64)> = s
         .extras
         .map
         .points
         .iter()
         .flatten()
+        .filter(|_| map_comparable)
         .filter(|m| m.solved_other_limits_met && m.solved_air_kg.is_finite())
         .filter_map(|m| {
             m.solved_stroke_time_s
@@ -1037,28 +1843,57 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         .map(|l| l.value)
         .or(d.simulate.t_stop_s)
         .unwrap_or(f64::NAN);
+    let (_, chosen_nl, _) = judged_air(d);
+    let y_desc = format!("air per {} [NL]", per(d));
     let svg = plots::tradeoff(&Tradeoff {
+        y_desc: &y_desc,
         cloud: &cloud,
         front: &front,
         points: &achieved,
-        chosen: (chosen_t, d.free_air_nl),
+        chosen: (chosen_t, chosen_nl),
         limit: s.extras.limits_configured.stroke_time_s,
     })?;
     o.push_str("<section id=\"tradeoff\">\n<h2>5. The trade-off: air against stroke time</h2>\n");
     let _ = writeln!(
         o,
-        "<figure class=\"single\">{svg}<figcaption>The blue staircase is the least air found for each stroke time. \
+        "<figure class=\"single\">{svg}<figcaption>The blue staircase is the least air per {} found for each stroke time. \
          Blue dots: the optimisation re-run with design.limits.stroke_time set to each limit in \
-         the table (in parallel; every other limit and bound as configured). Grey dots: the \
-         design map's points with x_SP solved for the target that meet the other limits (for a \
-         single payload they count towards the staircase too: the optimiser can miss a small \
-         feasible region that the map's grid hits). The red dot is the chosen design.</figcaption></figure>"
+         the table (in parallel; every other limit and bound as configured, each design judged \
+         {}). {} The red dot is the chosen design.</figcaption></figure>",
+        per(d),
+        if steady_of(d).is_some() {
+            "by its steady cycle, the stroke time that of the cycle's forward stroke"
+        } else {
+            "by one stroke"
+        },
+        if map_comparable {
+            "Grey dots: the design map's points with x_SP solved for the target that meet the \
+             other limits (for a single payload they count towards the staircase too: the \
+             optimiser can miss a small feasible region that the map's grid hits)."
+        } else {
+            "The design map's points are not drawn: its stroke times are single strokes from \
+             the configured precharge, not the steady cycle's."
+        }
     );
-    o.push_str(
-        "<table>\n<tr><th class=\"r\">stroke-time limit [s]</th><th class=\"r\">stroke time [s]</th>\
-         <th class=\"r\">air [NL]</th><th class=\"r\">savings [%]</th><th class=\"r\">p_PB [kPa]</th>\
-         <th class=\"r\">V_A [cm&#179;]</th><th class=\"r\">x_SP [m]</th><th></th></tr>\n",
+    let cyc = steady_of(d).is_some();
+    let _ = writeln!(
+        o,
+        "<table>\n<tr><th class=\"r\">stroke-time limit [s]</th><th class=\"r\">stroke time [s]</th>{}\
+         <th class=\"r\">air per {} [NL]</th><th class=\"r\">savings [%]</th><th class=\"r\">{}</th>\
+         <th class=\"r\">V_A [cm&#179;]</th><th class=\"r\">x_SP [m]</th><th></th></tr>",
+        if cyc {
+            "<th class=\"r\">cycle time [s]</th>"
+        } else {
+            ""
+        },
+        per(d),
+        if cyc {
+            "steady p_A* [kPa]"
+        } else {
+            "p_PB [kPa]"
+        }
     );
+    let cols = if cyc { 8 } else { 7 };
     // By stroke-time limit, the unlimited design last.
     let mut rows: Vec<&crate::signoff::ParetoPoint> = p.points.iter().collect();
     rows.sort_by(|a, b| {
@@ -1084,17 +1919,30 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         if q.error.is_some() {
             let _ = writeln!(
                 o,
-                "<tr><td class=\"r\">{limit}</td><td colspan=\"7\">no design stops at the target this fast within the other limits</td></tr>"
+                "<tr><td class=\"r\">{limit}</td><td colspan=\"{cols}\">no design stops at the target this fast within the other limits</td></tr>"
             );
             continue;
         }
         let _ = writeln!(
             o,
-            "<tr><td class=\"r\">{limit}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{which}</td></tr>",
+            "<tr><td class=\"r\">{limit}</td><td class=\"r\">{}</td>{}<td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{which}</td></tr>",
             fmt(q.stroke_time_s, 1.0, 4),
+            if cyc {
+                format!("<td class=\"r\">{}</td>", fmt(q.cycle_time_s, 1.0, 4))
+            } else {
+                String::new()
+            },
             fmt(q.free_air_nl, 1.0, 4),
             fmt(q.savings, 100.0, 1),
-            fmt(q.precharge_pa, 1e-3, 1),
+            fmt(
+                if cyc {
+                    q.steady_precharge_pa
+                } else {
+                    q.precharge_pa
+                },
+                1e-3,
+                1
+            ),
             fmt(q.volume_m3, 1e6, 1),
             fmt(q.switch_at_m, 1.0, 4),
         );
@@ -1120,7 +1968,7 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         .points
         .iter()
         .filter(|q| q.error.is_none())
-        .filter(|q| q.free_air_nl.is_some_and(|a| a <= d.free_air_nl + tol_nl))
+        .filter(|q| q.free_air_nl.is_some_and(|a| a <= chosen_nl + tol_nl))
         .filter(|q| q.stroke_time_s.is_some_and(|t| t < chosen_t - 1e-3))
         .min_by(|a, b| {
             a.stroke_time_s
@@ -1131,11 +1979,20 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         let _ = writeln!(
             o,
             "<p class=\"warn\" id=\"faster-alternative\">A design with the same air (within the \
-             optimiser's tolerance of {tol_nl:.4} NL) stops {} s sooner: p_PB = {} kPa, V_A = {} \
+             optimiser's tolerance of {tol_nl:.4} NL) stops {} s sooner: {} = {} kPa, V_A = {} \
              cm&#179;, x_SP = {} m, stroke time {} s. The optimiser minimises air only, so it does \
              not prefer it; tighten design.limits.stroke_time to {} s to get it.</p>",
             fmt(q.stroke_time_s.map(|t| chosen_t - t), 1.0, 4),
-            fmt(q.precharge_pa, 1e-3, 1),
+            if cyc { "steady p_A*" } else { "p_PB" },
+            fmt(
+                if cyc {
+                    q.steady_precharge_pa
+                } else {
+                    q.precharge_pa
+                },
+                1e-3,
+                1
+            ),
             fmt(q.volume_m3, 1e6, 1),
             fmt(q.switch_at_m, 1.0, 4),
             fmt(q.stroke_time_s, 1.0, 4),
@@ -1161,20 +2018,36 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         .collect();
     let svg = plots::tornado(&bars, r.tolerance_m * 1e3)?;
     o.push_str("<section id=\"robustness\">\n<h2>6. Robustness</h2>\n");
+    let cyc = r.judged_by == Judge::Cycle;
     let _ = writeln!(
         o,
         "<p>x_stop with the chosen settings when the plant differs from the config, one factor at \
-         a time (the others at the config's values, payload {} kg). The green band is the design \
-         tolerance (&#177;{} mm).</p>\n<figure class=\"single\">{svg}</figure>",
+         a time (the others at the config's values, payload {} kg), {}. The green band is the \
+         design tolerance (&#177;{} mm).</p>\n<figure class=\"single\">{svg}</figure>",
         fmt(Some(s.extras.traces.mass_kg), 1.0, 2),
+        if cyc {
+            "each perturbed plant judged as the design is: by its own periodic steady cycle \
+             (warm-started from the design's steady state; the fixed point does not depend on \
+             the start), so x_stop is that cycle's, with the precharge that cycle makes"
+        } else {
+            "each judged by one stroke from the configured state (--stroke-only)"
+        },
         fmt(Some(r.tolerance_m), 1e3, 1),
     );
     robustness_warnings(o, s);
-    o.push_str(
+    let _ = writeln!(
+        o,
         "<table>\n<tr><th>factor</th><th>change</th><th>outcome</th><th class=\"r\">x_stop [m]</th>\
          <th class=\"r\">&#916; [mm]</th><th class=\"r\">stroke time [s]</th>\
-         <th class=\"r\">peak decel. [m/s&#178;]</th><th>holds</th></tr>\n",
+         <th class=\"r\">peak decel. [m/s&#178;]</th><th>holds</th>{}</tr>",
+        if cyc {
+            "<th class=\"r\">steady p_A* [kPa]</th><th class=\"r\">cycle time [s]</th>\
+             <th class=\"r\">air per cycle [NL]</th>"
+        } else {
+            ""
+        }
     );
+    let rho = s.extras.air.anr_density_kg_m3;
     for f in &r.factors {
         for (lbl, p) in [(&f.low_label, &f.low), (&f.high_label, &f.high)] {
             let holds = match p.holds {
@@ -1182,17 +2055,33 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
                 Some(false) => "no",
                 None => "&#8212;",
             };
-            let row = if p.beyond_tolerance {
+            let no_return = p.cycle_outcome == Some(CycleOutcome::NoReturn);
+            let row = if p.beyond_tolerance || no_return {
                 " class=\"beyond\""
             } else {
                 ""
             };
+            let extra = if cyc {
+                format!(
+                    "<td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td>",
+                    fmt(p.steady_precharge_pa, 1e-3, 1),
+                    fmt(p.cycle_time_s, 1.0, 3),
+                    fmt(p.air_per_cycle_kg.map(|kg| kg / rho * 1e3), 1.0, 3),
+                )
+            } else {
+                String::new()
+            };
+            let outcome = if no_return {
+                "stopped, no return"
+            } else {
+                outcome_text(p.outcome)
+            };
             let _ = writeln!(
                 o,
-                "<tr{row}><td>{}</td><td>{}</td><td>{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{holds}</td></tr>",
+                "<tr{row}><td>{}</td><td>{}</td><td>{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td><td>{holds}</td>{extra}</tr>",
                 esc(&f.label),
                 esc(lbl),
-                outcome_text(p.outcome),
+                outcome,
                 fmt(p.x_stop_m, 1.0, 4),
                 fmt(delta(p), 1.0, 1),
                 fmt(p.t_stop_s, 1.0, 3),
@@ -1229,13 +2118,22 @@ fn robustness_warnings(o: &mut String, s: &SignOff) {
         );
         return;
     }
+    let ends = r.factors.iter().flat_map(|f| [&f.low, &f.high]);
+    let beyond = ends.clone().filter(|p| p.beyond_tolerance).count();
+    let no_return = ends
+        .filter(|p| p.cycle_outcome == Some(CycleOutcome::NoReturn))
+        .count();
+    let returns = if no_return > 0 {
+        format!(", and {no_return} leave a return that does not get home")
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         o,
-        "<div id=\"robustness-warning\" class=\"warn\"><b class=\"bad\">Warning: {} of the \
-         perturbations below move x_stop beyond the tolerance of &#177;{} mm</b> (rows marked \
-         in the table): the stop depends on these values more than the tolerance allows, so \
-         check them on the machine (or calibrate them) before signing off.<ul>",
-        r.warnings.len(),
+        "<div id=\"robustness-warning\" class=\"warn\"><b class=\"bad\">Warning: {beyond} of the \
+         perturbations below move x_stop beyond the tolerance of &#177;{} mm{returns}</b> (rows \
+         marked in the table): the design depends on these values more than the tolerance \
+         allows, so check them on the machine (or calibrate them) before signing off.<ul>",
         fmt(Some(r.tolerance_m), 1e3, 1)
     );
     for w in &r.warnings {

@@ -13,6 +13,8 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+pub use plotters::style::RGBColor;
+
 use crate::signoff::ReportError;
 
 /// DejaVu Sans (Bitstream Vera licence: `assets/DejaVuSans-LICENSE`).
@@ -84,11 +86,29 @@ pub struct Curve {
     pub width: u32,
 }
 
-/// A vertical event line (switch, stop) on a trace panel.
+/// A vertical event line (switch, stop, return switch, home) on a trace panel.
 pub struct Event {
     pub t: f64,
     pub label: String,
 }
+
+/// A shaded span of time on a trace panel (a leg of the cycle), labelled inside the plot
+/// area when it is wide enough for its label.
+pub struct Band {
+    pub t0: f64,
+    pub t1: f64,
+    pub label: String,
+    pub color: RGBColor,
+}
+
+/// The cycle's leg colours (light tints, drawn at [`BAND_ALPHA`] under the curves).
+pub const LEG_DRIVE: RGBColor = RGBColor(0x4c, 0x8b, 0xf5);
+pub const LEG_BRAKE: RGBColor = RGBColor(0xf0, 0x8c, 0x28);
+pub const LEG_DWELL: RGBColor = RGBColor(0x9a, 0x9a, 0x9a);
+pub const LEG_RECOVERED: RGBColor = RGBColor(0x2a, 0x9d, 0x3c);
+pub const LEG_SUPPLIED: RGBColor = RGBColor(0x8e, 0x44, 0xad);
+/// Opacity of the leg bands.
+pub const BAND_ALPHA: f64 = 0.13;
 
 /// Decimals for tick labels over a span of `span` with about six ticks.
 pub fn tick_decimals(span: f64) -> usize {
@@ -112,54 +132,101 @@ fn padded(lo: f64, hi: f64, frac: f64) -> (f64, f64) {
     (lo - frac * span, hi + frac * span)
 }
 
-/// One Figure 2 style panel: quantities over time with the events marked.
-pub fn trace_panel(
-    title: &str,
-    y_desc: &str,
-    curves: &[Curve],
-    events: &[Event],
-    hline: Option<(f64, &str)>,
-    t_max: f64,
-) -> Result<String, ReportError> {
-    svg(title, (560, 340), |root| {
-        let ys = curves
+fn anchored(h: plotters::style::text_anchor::HPos) -> plotters::style::text_anchor::Pos {
+    plotters::style::text_anchor::Pos::new(h, plotters::style::text_anchor::VPos::Center)
+}
+
+/// One Figure 2 style panel: quantities over time with the events marked and (for a cycle)
+/// its legs shaded; `size` in pixels.
+pub struct Panel<'a> {
+    pub title: &'a str,
+    pub y_desc: &'a str,
+    pub curves: &'a [Curve],
+    pub events: &'a [Event],
+    pub bands: &'a [Band],
+    pub hline: Option<(f64, &'a str)>,
+    pub t_max: f64,
+    pub size: (u32, u32),
+}
+
+/// Draw a [`Panel`].
+pub fn trace_panel(p: &Panel) -> Result<String, ReportError> {
+    let t_max = p.t_max;
+    svg(p.title, p.size, |root| {
+        let ys = p
+            .curves
             .iter()
-            .flat_map(|c| c.points.iter().map(|p| p.1))
-            .chain(hline.map(|h| h.0));
+            .flat_map(|c| c.points.iter().map(|q| q.1))
+            .chain(p.hline.map(|h| h.0));
         let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
             (a.min(y), b.max(y))
         });
         let (y0, y1) = padded(lo, hi, 0.08);
-        // Head room for the legend and the event labels.
-        let y1 = y1 + 0.16 * (y1 - y0);
+        // Head room for the event labels, one row each, and a row at the foot for the legs.
+        let rows = p.events.len().max(2) as f64;
+        let foot = if p.bands.is_empty() { 0.0 } else { 0.09 };
+        let y0 = y0 - foot * (y1 - y0);
+        // The head takes this fraction of the whole range.
+        let head = 0.03 + 0.075 * rows;
+        let y1 = y1 + head / (1.0 - head) * (y1 - y0);
         let (xd, yd) = (tick_decimals(t_max), tick_decimals(y1 - y0));
         let xf = move |v: &f64| format!("{v:.xd$}");
         let yf = move |v: &f64| format!("{v:.yd$}");
         let mut chart = ChartBuilder::on(root)
-            .caption(title, (FAMILY, TITLE))
+            .caption(p.title, (FAMILY, TITLE))
             .margin(8)
             .margin_right(18)
             .x_label_area_size(50)
             .y_label_area_size(78)
             .build_cartesian_2d(0.0..t_max, y0..y1)
             .map_err(e2s)?;
+        // The legs first, under the grid and the curves.
+        for b in p.bands.iter().filter(|b| b.t1 > b.t0) {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(b.t0, y0), (b.t1, y1)],
+                    b.color.mix(BAND_ALPHA).filled(),
+                )))
+                .map_err(e2s)?;
+        }
         chart
             .configure_mesh()
             .x_desc("t [s]")
-            .y_desc(y_desc)
+            .y_desc(p.y_desc)
             .label_style((FAMILY, TICK))
             .axis_desc_style((FAMILY, DESC))
             .light_line_style(RGBColor(0xf1, 0xf1, 0xf1))
             .max_light_lines(1)
-            .x_labels(8)
+            .x_labels(if p.size.0 > 700 { 14 } else { 8 })
             .y_labels(6)
             .x_label_formatter(&xf)
             .y_label_formatter(&yf)
             .draw()
             .map_err(e2s)?;
+        let (px, _) = chart.plotting_area().get_pixel_range();
+        let small = (FAMILY, TICK - 2).into_font();
+        // Leg names at the foot, centred in their band where they fit.
+        for b in p.bands.iter().filter(|b| b.t1 > b.t0) {
+            let (a, _) = chart.backend_coord(&(b.t0, y0));
+            let (c, yb) = chart.backend_coord(&(b.t1, y0));
+            let (w, _) = root
+                .estimate_text_size(&b.label, &TextStyle::from(small.clone()))
+                .map_err(e2s)?;
+            if (c - a) as u32 > w + 6 {
+                root.draw(&Text::new(
+                    b.label.clone(),
+                    ((a + c) / 2, yb - 12),
+                    small
+                        .clone()
+                        .color(&b.color.mix(1.0))
+                        .pos(anchored(plotters::style::text_anchor::HPos::Center)),
+                ))
+                .map_err(e2s)?;
+            }
+        }
         // A reference level (the target): solid black and labelled above the line, unlike
         // the dashed grey plain-cylinder curves.
-        if let Some((y, label)) = hline {
+        if let Some((y, label)) = p.hline {
             chart
                 .draw_series(LineSeries::new(
                     vec![(0.0, y), (t_max, y)],
@@ -180,39 +247,44 @@ pub fn trace_panel(
                 )))
                 .map_err(e2s)?;
         }
-        for (k, ev) in events.iter().enumerate() {
+        let label_font = (FAMILY, TICK).into_font();
+        for (k, ev) in p.events.iter().enumerate() {
             chart
                 .draw_series(DashedLineSeries::new(
-                    vec![(ev.t, y0), (ev.t, y1 - 0.1 * (y1 - y0))],
+                    vec![(ev.t, y0), (ev.t, y1 - 0.05 * (y1 - y0))],
                     5,
                     4,
                     MARK.mix(0.8).stroke_width(1),
                 ))
                 .map_err(e2s)?;
-            // Stagger the labels so that close events do not overlap.
-            let yl = y1 - (0.04 + 0.07 * k as f64) * (y1 - y0);
-            let right = ev.t > 0.6 * t_max;
-            let style = (FAMILY, TICK).into_font().color(&MARK).pos(
-                plotters::style::text_anchor::Pos::new(
-                    if right {
-                        plotters::style::text_anchor::HPos::Right
-                    } else {
-                        plotters::style::text_anchor::HPos::Left
-                    },
-                    plotters::style::text_anchor::VPos::Center,
-                ),
-            );
-            let dx = if right { -0.01 } else { 0.01 } * t_max;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    ev.label.clone(),
-                    (ev.t + dx, yl),
-                    style,
-                )))
+            // One row per event, so that close (or equal) events do not overlap; the label
+            // on the right of its line where it fits, else on the left, else against the
+            // nearer edge of the plot.
+            let yl = y1 - (0.045 + 0.075 * k as f64) * (y1 - y0);
+            let (xe, ye) = chart.backend_coord(&(ev.t, yl));
+            let (w, _) = root
+                .estimate_text_size(&ev.label, &TextStyle::from(label_font.clone()))
                 .map_err(e2s)?;
+            let w = w as i32;
+            let gap = 5;
+            let (x, h) = if xe + gap + w <= px.end {
+                (xe + gap, plotters::style::text_anchor::HPos::Left)
+            } else if xe - gap - w >= px.start {
+                (xe - gap, plotters::style::text_anchor::HPos::Right)
+            } else if xe - px.start > px.end - xe {
+                (px.end, plotters::style::text_anchor::HPos::Right)
+            } else {
+                (px.start, plotters::style::text_anchor::HPos::Left)
+            };
+            root.draw(&Text::new(
+                ev.label.clone(),
+                (x, ye),
+                label_font.clone().color(&MARK).pos(anchored(h)),
+            ))
+            .map_err(e2s)?;
         }
         // The legend is the page's (one for all four panels), so no curve is hidden under it.
-        for c in curves {
+        for c in p.curves {
             let style = c.color.stroke_width(c.width);
             if c.dashed {
                 chart
@@ -225,8 +297,8 @@ pub fn trace_panel(
             }
         }
         // Markers where the design's curve meets the events.
-        if let Some(c) = curves.first() {
-            for ev in events {
+        if let Some(c) = p.curves.first() {
+            for ev in p.events {
                 if let Some(y) = interpolate(&c.points, ev.t) {
                     chart
                         .draw_series(std::iter::once(Circle::new((ev.t, y), 5, MARK.filled())))
@@ -596,8 +668,120 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
     })
 }
 
+/// One group of the air bars: a part of the air per cycle, the design's bar beside the
+/// conventional cycle's.
+pub struct AirGroup {
+    pub label: String,
+    pub design: f64,
+    /// None: the conventional cycle has no such part (it draws no bar, and says so).
+    pub conventional: Option<f64>,
+}
+
+/// The bars' colours: the design's and the conventional cycle's.
+pub const BAR_DESIGN: RGBColor = DESIGN;
+pub const BAR_CONVENTIONAL: RGBColor = BASELINE;
+
+/// The air per cycle, a bar per part (the design's, filled [`BAR_DESIGN`]) against the
+/// conventional cycle's ([`BAR_CONVENTIONAL`]), each labelled with its value; the y axis starts
+/// at 0, so a bar's height is its value. Bars are drawn in group order, design then
+/// conventional; the legend is the page's.
+pub fn air_bars(title: &str, y_desc: &str, groups: &[AirGroup]) -> Result<String, ReportError> {
+    svg(title, (760, 400), |root| {
+        let n = groups.len().max(1) as f64;
+        let top = groups
+            .iter()
+            .flat_map(|g| [Some(g.design), g.conventional])
+            .flatten()
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max);
+        let top = if top > 0.0 { top * 1.16 } else { 1.0 };
+        let yd = tick_decimals(top);
+        let yf = move |v: &f64| format!("{v:.yd$}");
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FAMILY, TITLE))
+            .margin(8)
+            .margin_right(18)
+            .x_label_area_size(40)
+            .y_label_area_size(78)
+            .build_cartesian_2d(0.0..n, 0.0..top)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc(y_desc)
+            .label_style((FAMILY, TICK))
+            .axis_desc_style((FAMILY, DESC))
+            .light_line_style(RGBColor(0xf1, 0xf1, 0xf1))
+            .max_light_lines(1)
+            .y_labels(6)
+            .y_label_formatter(&yf)
+            .draw()
+            .map_err(e2s)?;
+        let value = |v: f64| format!("{v:.3}");
+        let above =
+            (FAMILY, TICK)
+                .into_font()
+                .color(&BLACK)
+                .pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Center,
+                    plotters::style::text_anchor::VPos::Bottom,
+                ));
+        let name =
+            (FAMILY, TICK)
+                .into_font()
+                .color(&BLACK)
+                .pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Center,
+                    plotters::style::text_anchor::VPos::Top,
+                ));
+        for (i, g) in groups.iter().enumerate() {
+            let x = i as f64;
+            let bars = [
+                (x + 0.14, x + 0.48, Some(g.design), BAR_DESIGN),
+                (x + 0.52, x + 0.86, g.conventional, BAR_CONVENTIONAL),
+            ];
+            for (a, b, v, color) in bars {
+                let mid = 0.5 * (a + b);
+                match v.filter(|v| v.is_finite()) {
+                    Some(v) => {
+                        chart
+                            .draw_series(std::iter::once(Rectangle::new(
+                                [(a, 0.0), (b, v)],
+                                color.filled(),
+                            )))
+                            .map_err(e2s)?;
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                value(v),
+                                (mid, v + 0.012 * top),
+                                above.clone(),
+                            )))
+                            .map_err(e2s)?;
+                    }
+                    None => {
+                        chart
+                            .draw_series(std::iter::once(Text::new(
+                                "none".to_string(),
+                                (mid, 0.012 * top),
+                                above.clone(),
+                            )))
+                            .map_err(e2s)?;
+                    }
+                }
+            }
+            let (cx, cy) = chart.backend_coord(&(x + 0.5, 0.0));
+            root.draw(&Text::new(g.label.clone(), (cx, cy + 10), name.clone()))
+                .map_err(e2s)?;
+        }
+        Ok(())
+    })
+}
+
 /// The trade-off plot: air against stroke time.
 pub struct Tradeoff<'a> {
+    /// The y axis: `air per cycle [NL]` or `air per stroke [NL]`.
+    pub y_desc: &'a str,
     /// (stroke time s, air NL) of the map's designs (meeting the other limits).
     pub cloud: &'a [(f64, f64)],
     /// The front as a staircase, ascending in time.
@@ -648,7 +832,7 @@ pub fn tradeoff(t: &Tradeoff) -> Result<String, ReportError> {
         chart
             .configure_mesh()
             .x_desc("stroke time (start to stop) [s]")
-            .y_desc("air per stroke [NL]")
+            .y_desc(t.y_desc)
             .label_style((FAMILY, TICK))
             .axis_desc_style((FAMILY, DESC))
             .light_line_style(RGBColor(0xf1, 0xf1, 0xf1))
@@ -886,23 +1070,25 @@ mod tests {
 
     #[test]
     fn panel_has_axis_labels_with_units() {
-        let s = trace_panel(
-            "x",
-            "x [m]",
-            &[Curve {
+        let s = trace_panel(&Panel {
+            title: "x",
+            y_desc: "x [m]",
+            curves: &[Curve {
                 label: "design".into(),
                 points: vec![(0.0, 0.0), (1.0, 0.4)],
                 color: DESIGN,
                 dashed: false,
                 width: 3,
             }],
-            &[Event {
+            events: &[Event {
                 t: 0.5,
                 label: "switch".into(),
             }],
-            None,
-            1.0,
-        )
+            bands: &[],
+            hline: None,
+            t_max: 1.0,
+            size: (560, 340),
+        })
         .unwrap();
         assert!(s.contains("t [s]") && s.contains("x [m]"));
     }
@@ -918,14 +1104,16 @@ mod tests {
             dashed: true,
             width: 2,
         };
-        let s = trace_panel(
-            "x",
-            "x [m]",
-            &[plain],
-            &[],
-            Some((0.4, "target 0.4 m")),
-            1.0,
-        )
+        let s = trace_panel(&Panel {
+            title: "x",
+            y_desc: "x [m]",
+            curves: &[plain],
+            events: &[],
+            bands: &[],
+            hline: Some((0.4, "target 0.4 m")),
+            t_max: 1.0,
+            size: (560, 340),
+        })
         .unwrap();
         assert!(s.contains("target 0.4 m"), "the target is labelled");
         let lines: Vec<&str> = s.split('<').filter(|e| e.starts_with("polyline")).collect();
@@ -941,6 +1129,95 @@ mod tests {
                 .all(|l| !l.contains("#000000")),
             "the plain curve is grey, the target black"
         );
+    }
+
+    /// Four events, two of them at the same time and one near the right edge: every label is
+    /// drawn, inside the drawing, on a row of its own; a leg wide enough is named.
+    #[test]
+    fn event_labels_stay_inside_and_apart() {
+        let ev = |t: f64, label: &str| Event {
+            t,
+            label: label.into(),
+        };
+        let events = [
+            ev(0.3, "switch x_SP = 0.149 m"),
+            ev(0.73, "stop x = 0.400 m"),
+            ev(0.73, "return switch x = 0.400 m (no breakaway)"),
+            ev(1.29, "home, impact 1.04 m/s"),
+        ];
+        let bands = [Band {
+            t0: 0.73,
+            t1: 1.29,
+            label: "R2 supplied return".into(),
+            color: LEG_SUPPLIED,
+        }];
+        let s = trace_panel(&Panel {
+            title: "x",
+            y_desc: "x [m]",
+            curves: &[Curve {
+                label: "design".into(),
+                points: vec![(0.0, 0.0), (0.73, 0.4), (1.29, 0.0), (1.8, 0.0)],
+                color: DESIGN,
+                dashed: false,
+                width: 3,
+            }],
+            events: &events,
+            bands: &bands,
+            hline: None,
+            t_max: 1.85,
+            size: (560, 340),
+        })
+        .unwrap();
+        let mut ys = Vec::new();
+        for e in &events {
+            let at = s.find(&format!(">\n{}\n<", e.label)).expect(&e.label);
+            let tag = &s[s[..at].rfind("<text").unwrap()..at];
+            let attr = |name: &str| -> f64 {
+                let i = tag.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+                tag[i..i + tag[i..].find('"').unwrap()].parse().unwrap()
+            };
+            let x = attr("x");
+            assert!((0.0..=560.0).contains(&x), "{} at x = {x}", e.label);
+            ys.push(attr("y"));
+        }
+        for w in ys.windows(2) {
+            assert!(w[1] - w[0] >= 14.0, "labels on rows too close: {ys:?}");
+        }
+        assert!(s.contains(">\nR2 supplied return\n<"));
+    }
+
+    /// The bars start at zero and their heights are their values on the y axis; a part the
+    /// conventional cycle does not have gets no bar but a "none".
+    #[test]
+    fn air_bars_are_their_values() {
+        let groups = [
+            AirGroup {
+                label: "forward".into(),
+                design: 1.5,
+                conventional: Some(3.0),
+            },
+            AirGroup {
+                label: "top-up".into(),
+                design: 0.0,
+                conventional: None,
+            },
+        ];
+        let s = air_bars("air", "air per cycle [NL]", &groups).unwrap();
+        let heights: Vec<f64> = s
+            .split("<rect")
+            .skip(1)
+            .filter(|r| r.contains("#1F4EB4") || r.contains("#808080"))
+            .map(|r| {
+                let i = r.find("height=\"").unwrap() + 8;
+                r[i..i + r[i..].find('"').unwrap()].parse().unwrap()
+            })
+            .collect();
+        assert_eq!(heights.len(), 3, "{heights:?}");
+        assert!((heights[1] - 2.0 * heights[0]).abs() <= 1.0, "{heights:?}");
+        assert_eq!(heights[2], 0.0);
+        for text in ["none", "3.000", "1.500", "0.000", "top-up"] {
+            assert!(s.contains(&format!(">\n{text}\n<")), "no {text}");
+        }
     }
 
     /// A mark on the edge of the data range gets its radius of room: the axis widens by 10 px

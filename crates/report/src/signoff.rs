@@ -5,8 +5,11 @@
 //! from the same inputs, and keeps its [`DesignResult`] untouched: every design number in the
 //! report is that result, formatted. Around it, with the chosen settings:
 //!
-//! * traces: the stroke of the design with its trajectory, and the plain cylinder (no recovery:
-//!   the switch moved beyond the stroke end, so the exhaust vents throughout) up to x_stop;
+//! * what the design is judged by ([`Judge`]): its periodic steady cycle (the default) or, with
+//!   `--stroke-only`, one stroke (the paper's view); every study below judges as the design was;
+//! * traces: the design's steady cycle (or stroke) with its trajectory, and the plain cylinder's
+//!   forward stroke (no recovery: the switch moved beyond the stroke end, so the exhaust vents
+//!   throughout) up to x_stop;
 //! * a design map over the `[design]` box of (p_PB, V_A): x_stop at the chosen switching point
 //!   (one stroke per point), and the air with the switching point solved per point for the
 //!   target as the optimiser does ([`Optimizer::evaluate`]); all points in parallel;
@@ -14,7 +17,10 @@
 //!   `design.limits.stroke_time` values between the fastest design seen on the map and the
 //!   design that ignores the stroke time;
 //! * robustness: x_stop over the payload range and under +/-20 % dry (and viscous) friction and
-//!   +/-10 % flow coefficients;
+//!   +/-10 % flow coefficients (under the cycle, each perturbed plant's steady cycle);
+//! * air: under the cycle, the air per steady cycle part by part (forward supply, return
+//!   supply, regulator top-up) against the conventional cycle's, and the paper's single-stroke
+//!   view of the same design beside it; `[economics]` prices the air per cycle;
 //! * provenance: what the config's comments and `[calibration]` table say about where each
 //!   plant value comes from and, for values written by `recovol calibrate`, the adequacy test
 //!   of the config against the data it names.
@@ -40,11 +46,12 @@ use recovol_inverse::studies::GridAxis;
 use recovol_inverse::InverseError;
 use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::orifice::anr_density;
+use recovol_model::plant::{Plant, CORE};
 use recovol_model::{Outcome, Params};
 
 pub use recovol_inverse::studies::robustness::{Factor, PayloadStop, Perturbed, Robustness};
-pub use recovol_inverse::studies::traces::Traces;
-pub use recovol_inverse::studies::tradeoff::{Pareto, ParetoPoint};
+pub use recovol_inverse::studies::traces::{FromConfigured, LegSpan, Traces};
+pub use recovol_inverse::studies::tradeoff::{judged_air, Pareto, ParetoPoint};
 
 /// Why a report could not be made: the report crate's one error type.
 #[derive(Debug, thiserror::Error)]
@@ -189,6 +196,11 @@ pub struct Geometry {
     pub ambient_pressure_pa: f64,
     pub precharge_source: String,
     pub connection: String,
+    /// The cycle: the return switch x_R (machine coordinates, m; the design's when it chose
+    /// one) and the dwells at the stop and at home, s.
+    pub return_switch_at_m: f64,
+    pub dwell_stop_s: f64,
+    pub dwell_home_s: f64,
     /// The design box.
     pub precharge_bounds_pa: [f64; 2],
     pub volume_bounds_m3: [f64; 2],
@@ -202,22 +214,58 @@ pub struct LimitsConfigured {
     pub peak_deceleration_m_s2: Option<f64>,
     pub stroke_time_s: Option<f64>,
     pub must_hold: bool,
+    /// The cycle's limits (they apply only when the design is judged by the cycle).
+    pub cycle_time_s: Option<f64>,
+    pub return_impact_velocity_m_s: Option<f64>,
 }
 
-/// Air per stroke in normal litres and, with `[economics]`, per hour and per year.
+/// The design's air in normal litres and, with `[economics]`, per hour and per year.
 #[derive(Clone, Debug, Serialize)]
 pub struct Air {
     /// rho_ANR, kg/m3 (ISO 8778: 100 kPa, 293.15 K).
     pub anr_density_kg_m3: f64,
+    /// What the design's air is counted over (what it was judged by): `cycle` (per steady
+    /// cycle, against the conventional cycle) or `stroke` (per stroke, against the throttled
+    /// stroke).
+    pub basis: Judge,
+    /// The steady cycle's air, part by part against the conventional cycle's (null under
+    /// `--stroke-only`).
+    pub cycle: Option<CycleAirParts>,
+    /// The stroke view, the paper's: the design's stroke (under the cycle, the steady cycle's
+    /// forward stroke) against the throttled stroke over the same travel. Supply, precharge,
+    /// their sum (= `free_air_nl` of the design) and the baseline, NL.
     pub supply_nl: f64,
     pub precharge_nl: f64,
-    /// Supply plus precharge (= `free_air_nl` of the design).
     pub total_nl: f64,
     pub baseline_nl: f64,
     /// Null when the config has no `[economics]`.
     pub economics: Option<Economics>,
 }
 
+/// The air per steady cycle against docs/model.md's conventional cycle over the same travel.
+#[derive(Clone, Debug, Serialize)]
+pub struct CycleAirParts {
+    /// `forward_supply`, `return_supply`, `topup` and `total`, in that order: the bars of the
+    /// air plot, each the design's (the design result's `steady.air`) beside the conventional
+    /// cycle's.
+    pub parts: Vec<AirPart>,
+    /// 1 - design / conventional, per cycle (the design result's `steady.savings`).
+    pub savings: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct AirPart {
+    pub part: String,
+    pub label: String,
+    pub design_kg: f64,
+    pub design_nl: f64,
+    /// The conventional cycle's share (its forward fill of W, its return fill of E; it has
+    /// no top-up: null), kg and NL.
+    pub conventional_kg: Option<f64>,
+    pub conventional_nl: Option<f64>,
+}
+
+/// Air, energy and cost per hour and per year at `cycles_per_hour` machine cycles.
 #[derive(Clone, Debug, Serialize)]
 pub struct Economics {
     pub cycles_per_hour: f64,
@@ -225,6 +273,23 @@ pub struct Economics {
     pub specific_energy_kwh_nm3: f64,
     pub energy_price_per_kwh: f64,
     pub currency: String,
+    /// What the figures below price: `cycle` (the air per steady cycle against the
+    /// conventional cycle's) or `stroke` (one stroke per cycle against the throttled stroke's).
+    pub basis: Judge,
+    #[serde(flatten)]
+    pub priced: Priced,
+    /// Under the cycle, for comparison: the paper's single-stroke view of the same design (its
+    /// forward stroke against the throttled stroke, one stroke per cycle). Null under
+    /// `--stroke-only`, where the figures above are that view.
+    pub single_stroke: Option<Priced>,
+}
+
+/// One design air and its baseline, priced.
+#[derive(Clone, Debug, Serialize)]
+pub struct Priced {
+    /// The air per machine cycle priced, NL: the design's and its baseline's.
+    pub design_nl_per_cycle: f64,
+    pub baseline_nl_per_cycle: f64,
     pub design_nm3_per_hour: f64,
     pub baseline_nm3_per_hour: f64,
     pub saved_nm3_per_hour: f64,
@@ -242,6 +307,10 @@ pub struct Economics {
 /// The design map over the `[design]` box.
 #[derive(Clone, Debug, Serialize)]
 pub struct DesignMap {
+    /// Whether the solved map was computed at every p_PB; false where the cycle makes the
+    /// precharge (`"recovered"`): then each V_A's solved point, computed once at the configured
+    /// p_PB, holds for every p_PB.
+    pub solved_per_precharge: bool,
     /// The switching point of the x_stop map (the chosen one), m.
     pub switch_at_m: f64,
     pub mass_kg: f64,
@@ -411,7 +480,7 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
     let nominal_mass = nominal_mass(&design, inputs.payload);
     let mut at_nominal = params.clone();
     at_nominal.machine.mass_kg = nominal_mass;
-    let at_design = design.settings.applied_to(&at_nominal);
+    let at_design = at_settings(&design, &at_nominal);
     let traces = TracesStudy::new(at_design.clone(), &design).run()?;
     timing.traces_s = lap.elapsed().as_secs_f64();
 
@@ -422,7 +491,12 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
     let lap = Instant::now();
     let pareto = TradeoffStudy::new(&optimizer, params, &problem, inputs.payload, &design)
         .with_points(opts.pareto_points)?
-        .with_fastest_stroke(map.fastest_stroke_s())
+        .with_fastest_stroke(match inputs.judge {
+            Judge::Stroke => map.fastest_stroke_s(),
+            // The map's stroke times are single strokes from the configured precharge
+            // (MapStudy), not the steady cycle's: the sweep starts at 0.8 of the free design's.
+            Judge::Cycle => None,
+        })
         .run();
     timing.pareto_s = lap.elapsed().as_secs_f64();
 
@@ -455,6 +529,9 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
         ambient_pressure_pa: params.ambient.pressure_pa,
         precharge_source: enum_name(&params.recovery.precharge_source),
         connection: enum_name(&params.recovery.connection),
+        return_switch_at_m: at_design.cycle.return_switch_at_m,
+        dwell_stop_s: params.cycle.dwell_stop_s,
+        dwell_home_s: params.cycle.dwell_home_s,
         precharge_bounds_pa: [d.precharge_pa.lo, d.precharge_pa.hi],
         volume_bounds_m3: [d.volume_m3.lo, d.volume_m3.hi],
         switch_at_bounds_m: [d.switch_at_m.lo, d.switch_at_m.hi],
@@ -464,8 +541,10 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
         peak_deceleration_m_s2: d.limits.peak_deceleration_m_s2,
         stroke_time_s: d.limits.stroke_time_s,
         must_hold: d.limits.must_hold,
+        cycle_time_s: d.limits.cycle_time_s,
+        return_impact_velocity_m_s: d.limits.return_impact_velocity_m_s,
     };
-    let air = air(params, &design);
+    let air = air(&at_design, &design);
     timing.total_s = started.elapsed().as_secs_f64();
     Ok(SignOff {
         design,
@@ -482,6 +561,16 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
             timing,
         },
     })
+}
+
+/// `params` with the design's settings: the recovery's three and, when the design chose one,
+/// the return switch x_R.
+fn at_settings(design: &DesignResult, params: &Params) -> Params {
+    let mut p = design.settings.applied_to(params);
+    if let Some(x_r) = design.settings.return_switch_at_m {
+        p.cycle.return_switch_at_m = x_r;
+    }
+    p
 }
 
 /// The problem exactly as `recovol optimize` builds it.
@@ -541,18 +630,35 @@ fn design_map(
     let fixed = MapStudy::new(at_switch, pa, va)
         .with_axis_names(names.0, names.1)
         .run(None)?;
-    let solved = MapStudy::new(at_nominal.clone(), pa, va)
+    // Where the cycle makes the precharge ("recovered"), p_PB only starts the first cycle: the
+    // steady state, so the solved point, is the same at every p_PB of a column (the fixed
+    // point does not depend on the start). The solved map is then computed at the configured
+    // precharge once per V_A (as the optimiser, whose precharge axis is that one value) and
+    // shown across the p_PB axis, instead of the same steady cycles n times over.
+    let per_precharge = problem.judge().precharge_is_variable(at_nominal);
+    let solved_pa = if per_precharge {
+        pa
+    } else {
+        let p0 = at_nominal.recovery.precharge_pa;
+        GridAxis::new("design.precharge", "Pa", p0, p0, 1)?
+    };
+    let solved = MapStudy::new(at_nominal.clone(), solved_pa, va)
         .with_axis_names(names.0, names.1)
         .with_problem(problem.clone())
         .with_optimizer(optimizer.clone())
         .run(None)?;
+    let solved_rows = solved.rows();
     let points = fixed
         .rows()
         .iter()
-        .zip(solved.rows())
-        .map(|(f, s)| f.iter().zip(s).map(|(f, s)| map_point(f, s)).collect())
+        .enumerate()
+        .map(|(i, f)| {
+            let s = solved_rows[if per_precharge { i } else { 0 }];
+            f.iter().zip(s).map(|(f, s)| map_point(f, s)).collect()
+        })
         .collect();
     Ok(DesignMap {
+        solved_per_precharge: per_precharge,
         switch_at_m: design.settings.switch_at_m,
         mass_kg: at_nominal.machine.mass_kg,
         precharge_pa: pa.values(),
@@ -594,43 +700,122 @@ impl DesignMap {
     }
 }
 
-fn air(params: &Params, design: &DesignResult) -> Air {
-    let rho = anr_density(&params.gas);
+/// The conventional cycle's air over the piston travel `x`, split into its forward fill of W
+/// (p_B to p_M: the throttled stroke's baseline) and its return fill of E (docs/model.md), kg.
+pub fn conventional_parts(params: &Params, x: f64) -> (f64, f64) {
+    let pl = Plant::<CORE>::new(params);
+    let (p_m, p_b) = (pl.supply_pressure_pa, pl.ambient_pressure_pa);
+    let rt = pl.gas_constant_j_kg_k * pl.ambient_temperature_k;
+    (
+        (p_m * pl.vol_w(x) - p_b * pl.vol_w(0.0)) / rt,
+        (p_m * pl.vol_e(0.0) - p_b * pl.vol_e(x)) / rt,
+    )
+}
+
+/// `at_design`: the plant at the design's settings and the nominal payload.
+fn air(at_design: &Params, design: &DesignResult) -> Air {
+    let rho = anr_density(&at_design.gas);
     let nl = |kg: f64| kg / rho * 1e3;
-    let total_nl = design.free_air_nl;
-    let baseline_nl = nl(design.baseline_air_kg);
-    let economics = params.economics.as_ref().map(|e| {
-        let per_hour = |nl: f64| nl * e.cycles_per_hour / 1e3;
-        let (dh, bh) = (per_hour(total_nl), per_hour(baseline_nl));
-        let (dy, by) = (dh * e.hours_per_year, bh * e.hours_per_year);
-        let kwh = |nm3: f64| nm3 * e.specific_energy_kwh_nm3;
-        let cost = |nm3: f64| kwh(nm3) * e.energy_price_per_kwh;
+    let cycle = match (&design.steady, design.judged_by) {
+        (Some(s), Judge::Cycle) => {
+            let r = &s.result;
+            let a = &r.air;
+            let base = r.baseline_cycle_kg.unwrap_or(f64::NAN);
+            // The forward share from its closed form; the return share the rest of the
+            // model's conventional cycle, so that the two add up to it exactly.
+            let travel = r.x_stop_m.unwrap_or(f64::NAN) - at_design.machine.coordinate_offset_m;
+            let (fwd, _) = conventional_parts(at_design, travel);
+            let part = |part: &str, label: &str, kg: f64, conv: Option<f64>| AirPart {
+                part: part.to_string(),
+                label: label.to_string(),
+                design_kg: kg,
+                design_nl: nl(kg),
+                conventional_kg: conv,
+                conventional_nl: conv.map(nl),
+            };
+            Some(CycleAirParts {
+                parts: vec![
+                    part(
+                        "forward_supply",
+                        "forward supply",
+                        a.forward_supply_kg,
+                        Some(fwd),
+                    ),
+                    part(
+                        "return_supply",
+                        "return supply",
+                        a.return_supply_kg,
+                        Some(base - fwd),
+                    ),
+                    part("topup", "regulator top-up", a.topup_kg, None),
+                    part("total", "per cycle", a.total_kg, Some(base)),
+                ],
+                savings: r.savings.unwrap_or(f64::NAN),
+            })
+        }
+        _ => None,
+    };
+    let stroke_total_nl = design.free_air_nl;
+    let stroke_baseline_nl = nl(design.baseline_air_kg);
+    let economics = at_design.economics.as_ref().map(|e| {
+        let price = |design_nl: f64, baseline_nl: f64| {
+            let per_hour = |nl: f64| nl * e.cycles_per_hour / 1e3;
+            let (dh, bh) = (per_hour(design_nl), per_hour(baseline_nl));
+            let (dy, by) = (dh * e.hours_per_year, bh * e.hours_per_year);
+            let kwh = |nm3: f64| nm3 * e.specific_energy_kwh_nm3;
+            let cost = |nm3: f64| kwh(nm3) * e.energy_price_per_kwh;
+            Priced {
+                design_nl_per_cycle: design_nl,
+                baseline_nl_per_cycle: baseline_nl,
+                design_nm3_per_hour: dh,
+                baseline_nm3_per_hour: bh,
+                saved_nm3_per_hour: bh - dh,
+                design_nm3_per_year: dy,
+                baseline_nm3_per_year: by,
+                saved_nm3_per_year: by - dy,
+                design_kwh_per_year: kwh(dy),
+                baseline_kwh_per_year: kwh(by),
+                saved_kwh_per_year: kwh(by - dy),
+                design_cost_per_year: cost(dy),
+                baseline_cost_per_year: cost(by),
+                saved_cost_per_year: cost(by - dy),
+            }
+        };
+        let stroke = price(stroke_total_nl, stroke_baseline_nl);
+        let (basis, priced, single_stroke) = match (&cycle, design.steady.as_ref()) {
+            (Some(c), Some(s)) => {
+                let conv = c.parts.last().and_then(|p| p.conventional_nl);
+                (
+                    Judge::Cycle,
+                    price(s.result.air.free_air_nl, conv.unwrap_or(f64::NAN)),
+                    Some(stroke),
+                )
+            }
+            _ => (Judge::Stroke, stroke, None),
+        };
         Economics {
             cycles_per_hour: e.cycles_per_hour,
             hours_per_year: e.hours_per_year,
             specific_energy_kwh_nm3: e.specific_energy_kwh_nm3,
             energy_price_per_kwh: e.energy_price_per_kwh,
             currency: e.currency.clone(),
-            design_nm3_per_hour: dh,
-            baseline_nm3_per_hour: bh,
-            saved_nm3_per_hour: bh - dh,
-            design_nm3_per_year: dy,
-            baseline_nm3_per_year: by,
-            saved_nm3_per_year: by - dy,
-            design_kwh_per_year: kwh(dy),
-            baseline_kwh_per_year: kwh(by),
-            saved_kwh_per_year: kwh(by - dy),
-            design_cost_per_year: cost(dy),
-            baseline_cost_per_year: cost(by),
-            saved_cost_per_year: cost(by - dy),
+            basis,
+            priced,
+            single_stroke,
         }
     });
     Air {
         anr_density_kg_m3: rho,
+        basis: if cycle.is_some() {
+            Judge::Cycle
+        } else {
+            Judge::Stroke
+        },
+        cycle,
         supply_nl: nl(design.supply_air_kg),
         precharge_nl: nl(design.precharge_air_kg),
-        total_nl,
-        baseline_nl,
+        total_nl: stroke_total_nl,
+        baseline_nl: stroke_baseline_nl,
         economics,
     }
 }
@@ -837,6 +1022,23 @@ mod tests {
             sha256_hex(b"abc"),
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
         );
+    }
+
+    /// The conventional cycle's two fills add up to the model's conventional cycle, and the
+    /// forward fill is the throttled stroke's baseline.
+    #[test]
+    fn the_conventional_cycle_splits_into_its_two_fills() {
+        let p = recovol_model::testing::reference_params();
+        for x in [0.05, 0.3, 0.45] {
+            let (fwd, ret) = conventional_parts(&p, x);
+            let total = recovol_model::cycle::baseline_cycle_air(&p, x);
+            assert!((fwd + ret - total).abs() <= 1e-12 * total, "{x}");
+            let fp = p.cylinder.piston_area_m2();
+            let v01 = p.cylinder.dead_volume_work_m3;
+            let rt = p.gas.gas_constant_j_kg_k * p.ambient.temperature_k;
+            let want = (p.supply.pressure_pa * (v01 + fp * x) - p.ambient.pressure_pa * v01) / rt;
+            assert!((fwd - want).abs() <= 1e-12 * want, "{fwd} vs {want}");
+        }
     }
 
     #[test]

@@ -1,19 +1,29 @@
 //! Robustness: x_stop with a design's settings when the plant differs from the config, one
 //! factor at a time: the payload range (or +/-10 %), +/-20 % dry and viscous friction and
-//! +/-10 % flow coefficients. A perturbation that carries the stop out of the design's
-//! tolerance band (or stops the table nowhere) is flagged and listed in `warnings`.
+//! +/-10 % flow coefficients. Each perturbed plant is judged as the design was
+//! ([`crate::judge::judge`]): under the cycle its own periodic steady cycle (warm-started from
+//! the design's steady state; the fixed point does not depend on the start), so x_stop is that
+//! cycle's, with its precharge, cycle time and air; under `--stroke-only` one stroke from the
+//! configured state. A perturbation that carries the stop out of the design's tolerance band,
+//! stops the table nowhere or (cycle) leaves a return that does not get home is flagged and
+//! listed in `warnings`.
 
 use rayon::prelude::*;
 use serde::Serialize;
 
+use recovol_model::cycle::CycleOutcome;
 use recovol_model::orifice::Orifice;
-use recovol_model::{simulate, Outcome, Params, SimOptions};
+use recovol_model::{Outcome, Params};
 
 use crate::design::{DesignResult, Payload, StopCoordinates};
+use crate::judge::{judge, Judge};
 
 /// x_stop under the chosen settings when the plant differs from the config.
 #[derive(Clone, Debug, Serialize)]
 pub struct Robustness {
+    /// What each perturbation is judged by (the design's judgement).
+    pub judged_by: Judge,
+    /// The design's x_stop at the nominal payload (under the cycle: its steady cycle's), m.
     pub x_stop_nominal_m: Option<f64>,
     pub target_x_m: f64,
     pub tolerance_m: f64,
@@ -55,6 +65,15 @@ pub struct Perturbed {
     pub error: Option<String>,
     /// The stop lies outside target +/- tolerance, or there is none.
     pub beyond_tolerance: bool,
+    /// Cycle only (null under `--stroke-only`): the perturbed plant's steady cycle: its
+    /// outcome (`no_return`: the return does not get home), cycles to the steady state,
+    /// precharge, cycle time, return impact velocity and air per cycle.
+    pub cycle_outcome: Option<CycleOutcome>,
+    pub cycles: Option<usize>,
+    pub steady_precharge_pa: Option<f64>,
+    pub cycle_time_s: Option<f64>,
+    pub return_impact_velocity_m_s: Option<f64>,
+    pub air_per_cycle_kg: Option<f64>,
 }
 
 /// Changes a plant by a factor (or, for the payload, -1/+1 for its low/high end) and returns
@@ -106,6 +125,7 @@ impl<'a> RobustnessStudy<'a> {
         let factors = self.factors(&specs, results);
         let warnings = factors.iter().flat_map(|f| self.warnings(f)).collect();
         Robustness {
+            judged_by: self.design.judged_by,
             x_stop_nominal_m: self.design.simulate.x_stop_m,
             target_x_m: self.design.target_x_m,
             tolerance_m: self.design.tolerance_m,
@@ -223,17 +243,30 @@ impl<'a> RobustnessStudy<'a> {
     fn perturbed(&self, p: &Params, value: f64) -> Perturbed {
         let (target, tol) = (self.design.target_x_m, self.design.tolerance_m);
         let beyond = |x: Option<f64>| x.is_none_or(|x| (x - target).abs() > tol);
-        match simulate(p, &SimOptions::default()) {
-            Ok(s) => Perturbed {
-                value,
-                outcome: Some(s.result.outcome),
-                x_stop_m: s.result.x_stop_m,
-                t_stop_s: s.result.t_stop_s,
-                peak_deceleration_m_s2: Some(s.result.peak_deceleration_m_s2),
-                holds: s.result.holds,
-                error: None,
-                beyond_tolerance: beyond(s.result.x_stop_m),
-            },
+        let warm = self.design.steady.as_ref().map(|s| s.start);
+        match judge(p, self.design.judged_by, warm.as_ref()) {
+            Ok(point) => {
+                let s = &point.stroke;
+                let c = point.cycle.as_ref();
+                Perturbed {
+                    value,
+                    outcome: Some(s.outcome),
+                    x_stop_m: s.x_stop_m,
+                    t_stop_s: s.t_stop_s,
+                    peak_deceleration_m_s2: Some(s.peak_deceleration_m_s2),
+                    holds: s.holds,
+                    error: None,
+                    beyond_tolerance: beyond(s.x_stop_m),
+                    cycle_outcome: c.map(|c| c.result.outcome),
+                    cycles: c.map(|c| c.cycles),
+                    steady_precharge_pa: c.map(|c| c.start.p_a_pa),
+                    cycle_time_s: c.and_then(|c| c.result.cycle_time_s),
+                    return_impact_velocity_m_s: c.and_then(|c| c.result.return_impact_velocity_m_s),
+                    air_per_cycle_kg: c
+                        .filter(|c| c.result.outcome == CycleOutcome::Stopped)
+                        .map(|c| c.result.air.total_kg),
+                }
+            }
             Err(e) => Perturbed {
                 value,
                 outcome: None,
@@ -243,33 +276,49 @@ impl<'a> RobustnessStudy<'a> {
                 holds: None,
                 error: Some(e.to_string()),
                 beyond_tolerance: true,
+                cycle_outcome: None,
+                cycles: None,
+                steady_precharge_pa: None,
+                cycle_time_s: None,
+                return_impact_velocity_m_s: None,
+                air_per_cycle_kg: None,
             },
         }
     }
 
-    /// A line for each end of `f` whose stop leaves the tolerance band.
+    /// A line for each end of `f` whose stop leaves the tolerance band, and (cycle) each
+    /// whose return does not get home.
     fn warnings(&self, f: &Factor) -> Vec<String> {
         let (target, tol) = (self.design.target_x_m, self.design.tolerance_m);
-        [(&f.low_label, &f.low), (&f.high_label, &f.high)]
-            .into_iter()
-            .filter(|(_, p)| p.beyond_tolerance)
-            .map(|(end, p)| match p.x_stop_m {
-                Some(x) => format!(
-                    "{} at {end}: x_stop {x:.4} m is {:.1} mm from the target {target:.4} m, \
-                     beyond the tolerance of +/-{:.1} mm",
-                    f.label,
-                    (x - target) * 1e3,
-                    tol * 1e3
-                ),
-                None => format!(
-                    "{} at {end}: the table does not stop ({}), so x_stop is outside the \
-                     tolerance of +/-{:.1} mm",
-                    f.label,
-                    p.error.as_deref().unwrap_or("it runs to the stroke end"),
-                    tol * 1e3
-                ),
-            })
-            .collect()
+        let mut out = Vec::new();
+        for (end, p) in [(&f.low_label, &f.low), (&f.high_label, &f.high)] {
+            if p.beyond_tolerance {
+                out.push(match p.x_stop_m {
+                    Some(x) => format!(
+                        "{} at {end}: x_stop {x:.4} m is {:.1} mm from the target {target:.4} m, \
+                         beyond the tolerance of +/-{:.1} mm",
+                        f.label,
+                        (x - target) * 1e3,
+                        tol * 1e3
+                    ),
+                    None => format!(
+                        "{} at {end}: the table does not stop ({}), so x_stop is outside the \
+                         tolerance of +/-{:.1} mm",
+                        f.label,
+                        p.error.as_deref().unwrap_or("it runs to the stroke end"),
+                        tol * 1e3
+                    ),
+                });
+            }
+            if p.cycle_outcome == Some(CycleOutcome::NoReturn) {
+                out.push(format!(
+                    "{} at {end}: the return does not get home (no_return): the machine cannot \
+                     cycle",
+                    f.label
+                ));
+            }
+        }
+        out
     }
 
     fn payload_stops(&self) -> Vec<PayloadStop> {
