@@ -116,6 +116,14 @@ pub struct LimitReport {
     pub margin: f64,
 }
 
+/// A cycle limit: its configured value, name, the cycle's value and the SI unit.
+type CycleLimit = (
+    Option<f64>,
+    &'static str,
+    fn(&CycleResult) -> Option<f64>,
+    &'static str,
+);
+
 /// Each configured limit's worst value over `results` and its margin (the optimiser's
 /// constraints; a limit is broken where its margin is negative).
 pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
@@ -157,7 +165,7 @@ pub fn limit_values(l: &Limits, results: &[Point]) -> Vec<LimitReport> {
     // The cycle's own limits: not reported for a stroke-only judgement (no cycle to judge); a
     // cycle that did not complete breaks them.
     let cycles = results.iter().any(|r| r.cycle.is_some());
-    let cycle_limits: [(_, _, fn(&CycleResult) -> Option<f64>, _); 2] = [
+    let cycle_limits: [CycleLimit; 2] = [
         (l.cycle_time_s, "cycle_time", |c| c.cycle_time_s, "s"),
         (
             l.return_impact_velocity_m_s,

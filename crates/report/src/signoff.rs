@@ -480,7 +480,7 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
     let nominal_mass = nominal_mass(&design, inputs.payload);
     let mut at_nominal = params.clone();
     at_nominal.machine.mass_kg = nominal_mass;
-    let at_design = at_settings(&design, &at_nominal);
+    let at_design = design.settings.applied_to(&at_nominal);
     let traces = TracesStudy::new(at_design.clone(), &design).run()?;
     timing.traces_s = lap.elapsed().as_secs_f64();
 
@@ -561,16 +561,6 @@ pub fn build(inputs: &Inputs, opts: &ReportOptions) -> Result<SignOff, ReportErr
             timing,
         },
     })
-}
-
-/// `params` with the design's settings: the recovery's three and, when the design chose one,
-/// the return switch x_R.
-fn at_settings(design: &DesignResult, params: &Params) -> Params {
-    let mut p = design.settings.applied_to(params);
-    if let Some(x_r) = design.settings.return_switch_at_m {
-        p.cycle.return_switch_at_m = x_r;
-    }
-    p
 }
 
 /// The problem exactly as `recovol optimize` builds it.
