@@ -149,7 +149,7 @@ fn the_comparison_table_quotes_checked_figures() {
     let mut checked = 0;
     for row in rows {
         let words: Vec<&str> = row
-            .split(|c: char| c == '|' || c == ',' || c == '(' || c == ':')
+            .split(['|', ',', '(', ':'])
             .flat_map(|cell| cell.split_whitespace())
             .collect();
         for w in words.windows(2) {
