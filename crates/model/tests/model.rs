@@ -2,5 +2,6 @@
 //! (`no_alloc` stays its own binary: it installs a counting global allocator).
 
 mod independent;
+mod mutants;
 mod physics;
 mod properties;
