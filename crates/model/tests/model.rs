@@ -3,5 +3,6 @@
 
 mod cycle;
 mod independent;
+mod mutants;
 mod physics;
 mod properties;
