@@ -267,3 +267,34 @@ fn heat_exchange_applies_to_the_cycle() {
         t(&adiabatic)
     );
 }
+
+/// The end caps bound the table: no sample of the steady cycle lies outside [0, stroke], and
+/// through the dwell at home the cap holds it at x = 0 with v = 0. Catches a home cap that does
+/// not stop the table (its kinetic energy then stays in the state, so the energy balance alone
+/// cannot see it) and a home event of the wrong sign (mutants of `start_reached` and of the
+/// StartReached event function that survived the stroke's tests).
+#[test]
+fn the_caps_hold_the_table_within_the_stroke() {
+    let p = reference_config();
+    let o = SimOptions {
+        trajectory: true,
+        ..SimOptions::default()
+    };
+    let s = steady(&p, &o);
+    let traj = &s.steady.trajectory;
+    let (x0, x1) = (
+        p.machine.coordinate_offset_m,
+        p.machine.coordinate_offset_m + p.cylinder.stroke_m,
+    );
+    for q in traj {
+        assert!(q.x_m >= x0 - 1e-12 && q.x_m <= x1 + 1e-12, "{q:?}");
+    }
+    let home: Vec<_> = traj
+        .iter()
+        .filter(|q| q.phase == Some(Leg::DwellHome))
+        .collect();
+    assert!(home.len() >= 2);
+    for q in home {
+        assert!(q.x_m == x0 && q.v_m_s == 0.0, "{q:?}");
+    }
+}
