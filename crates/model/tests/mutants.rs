@@ -278,7 +278,8 @@ fn holds_is_static_friction_at_the_stop() {
 /// `||`) and 647:20 (`rod < bore` -> `<=`).
 #[test]
 fn impossible_sizes_are_refused() {
-    let cases: [(&str, fn(&mut Params)); 6] = [
+    type Case = (&'static str, fn(&mut Params));
+    let cases: [Case; 6] = [
         ("negative mass", |p| p.machine.mass_kg = -34.0),
         ("infinite stroke", |p| p.cylinder.stroke_m = f64::INFINITY),
         ("rod = bore", |p| p.cylinder.rod_m = p.cylinder.bore_m),
@@ -489,6 +490,7 @@ fn timeout_reports_the_machine_coordinate() {
 /// * static friction holds at most P_0: a stuck table has |F| <= P_0 (+ a round-off margin),
 ///   except that at x = 0 the end cap also holds it against a backward force; and the piston
 ///   never passes the end cap (x >= 0).
+///
 /// Kills plant.rs:373:20 and 373:40 (signs of P_0 and k_v v in `derived`'s backward
 /// acceleration), plant.rs:550:33 (the backward friction's sign in the motion equation), and
 /// the rest decision after a stop in the drive: stroke.rs:624:5 (`exhaust_of` -> constants),

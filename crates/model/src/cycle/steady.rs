@@ -82,7 +82,9 @@ pub fn steady_state(
     loop {
         let c = simulate_cycle(params, &x, &quiet)?;
         cycles += 1;
-        let first = first.get_or_insert_with(|| c.clone()).clone();
+        if first.is_none() {
+            first = Some(c.clone());
+        }
         if !c.result.outcome.hands_on() {
             let steady = match opts.trajectory {
                 true => simulate_cycle(params, &x, opts)?,
@@ -91,7 +93,7 @@ pub fn steady_state(
             return Ok(Steady {
                 cycles,
                 residual: f64::NAN,
-                first,
+                first: first.unwrap_or_else(|| steady.clone()),
                 steady,
                 start: x,
             });
@@ -105,7 +107,7 @@ pub fn steady_state(
             return Ok(Steady {
                 cycles,
                 residual,
-                first,
+                first: first.unwrap_or_else(|| steady.clone()),
                 steady,
                 start: x,
             });
