@@ -298,3 +298,35 @@ fn the_caps_hold_the_table_within_the_stroke() {
         assert!(q.x_m == x0 && q.v_m_s == 0.0, "{q:?}");
     }
 }
+
+/// On a table with less friction (60 N) the recovered air does drive the return: R1 begins with
+/// the table at rest at the stop, E and A push it back once W has vented (a backward breakaway
+/// from rest mid-stroke), and the return switch fires below the stop. Catches a backward
+/// breakaway that is never watched or never fires (the table would wait out R1's 20 s cap and
+/// the cycle would be `no_return`).
+#[test]
+fn the_recovered_air_drives_the_return_when_it_can() {
+    let mut p = reference_config();
+    p.machine.dry_friction_n = 60.0;
+    let o = SimOptions {
+        trajectory: true,
+        ..SimOptions::default()
+    };
+    let s = steady(&p, &o);
+    let r = &s.steady.result;
+    let sw = r.return_switch.unwrap();
+    let x_stop = r.x_stop_m.unwrap();
+    assert!(
+        sw.x_m < x_stop - 0.05,
+        "switch at {} m, stop at {x_stop} m",
+        sw.x_m
+    );
+    let r1: Vec<_> = s
+        .steady
+        .trajectory
+        .iter()
+        .filter(|q| q.phase == Some(Leg::RecoveredReturn))
+        .collect();
+    assert!(r1.first().unwrap().v_m_s == 0.0, "R1 starts at rest");
+    assert!(r1.iter().any(|q| q.v_m_s < -0.1), "R1 moves the table back");
+}
