@@ -53,20 +53,11 @@ const COLUMNS: [&str; 31] = [
     "error",
 ];
 
-/// The cycle's columns (empty under --stroke-only).
-const CYCLE_COLUMNS: [&str; 11] = [
-    "cycle_outcome",
-    "cycles",
-    "steady_precharge_pa",
-    "air_per_cycle_kg",
-    "forward_supply_kg",
-    "return_supply_kg",
-    "topup_kg",
-    "free_air_per_cycle_nl",
-    "cycle_savings",
-    "cycle_time_s",
-    "return_impact_velocity_m_s",
-];
+/// The cycle's columns (empty under --stroke-only): cycle_outcome to return_impact_velocity_m_s.
+fn cycle_columns() -> &'static [&'static str] {
+    let at = |name: &str| COLUMNS.iter().position(|c| *c == name).unwrap();
+    &COLUMNS[at("cycle_outcome")..=at("return_impact_velocity_m_s")]
+}
 
 /// A stroke column and the `simulate --json` field it equals.
 const STROKE_FIELDS: [(&str, &str); 12] = [
@@ -300,7 +291,7 @@ fn csv_and_json_have_every_grid_point_in_grid_order() {
         }
         // A whole steady cycle has every cycle figure; the supply's precharge is the grid's.
         if cycle == "stopped" {
-            for c in CYCLE_COLUMNS {
+            for c in cycle_columns() {
                 assert!(!row[col(c)].is_empty(), "{c} empty in row {k}");
             }
             let steady: f64 = row[col("steady_precharge_pa")].parse().unwrap();
@@ -378,7 +369,7 @@ fn stroke_only_points_are_the_strokes_simulate_gives() {
     assert_eq!(header, COLUMNS);
     assert_eq!(rows.len(), 12);
     for row in &rows {
-        for c in CYCLE_COLUMNS {
+        for c in cycle_columns() {
             assert!(row[col(c)].is_empty(), "{c} under --stroke-only: {row:?}");
         }
         let sw: f64 = row[col("switch_at_m")].parse().unwrap();

@@ -637,23 +637,28 @@ mod tests {
 
     /// A fixed-switch point is feasible exactly when it stops and breaks no limit; the
     /// counts add up per limit.
-    #[test]
-    fn fixed_switch_feasibility_and_counts() {
-        let mut p = recovol_model::testing::reference_params();
-        let r = simulate(&p, &SimOptions::default()).unwrap().result;
+    /// A `[design]` for the reference fixture (target 0.4 m) with `limits`.
+    fn design_with(limits: Limits) -> recovol_model::params::Design {
         let b = |lo, hi| recovol_model::params::Bounds { lo, hi };
-        p.design = Some(recovol_model::params::Design {
+        recovol_model::params::Design {
             target_x_m: 0.4,
             tolerance_m: 2e-3,
             precharge_pa: b(1.2e5, 7e5),
             volume_m3: b(1e-5, 4e-4),
             switch_at_m: b(5e-3, 0.25),
             return_switch_at_m: None,
-            limits: Limits {
-                stroke_time_s: Some(r.t_stop_s.unwrap() * 0.999),
-                ..Limits::default()
-            },
-        });
+            limits,
+        }
+    }
+
+    #[test]
+    fn fixed_switch_feasibility_and_counts() {
+        let mut p = recovol_model::testing::reference_params();
+        let r = simulate(&p, &SimOptions::default()).unwrap().result;
+        p.design = Some(design_with(Limits {
+            stroke_time_s: Some(r.t_stop_s.unwrap() * 0.999),
+            ..Limits::default()
+        }));
         let (pre, vol) = (p.recovery.precharge_pa, p.recovery.volume_m3);
         let m = MapStudy::new(p, axis(pre, pre, 1), axis(vol, vol, 1))
             .run(None)
@@ -703,20 +708,11 @@ mod tests {
         let steady = judge(&p, Judge::Cycle, None).unwrap().cycle.unwrap();
         assert_eq!(steady.result.outcome, CycleOutcome::Stopped);
         let t = steady.result.cycle_time_s.unwrap();
-        let b = |lo, hi| recovol_model::params::Bounds { lo, hi };
         let with_limit = |p: &mut Params, f: f64| {
-            p.design = Some(recovol_model::params::Design {
-                target_x_m: 0.4,
-                tolerance_m: 2e-3,
-                precharge_pa: b(1.2e5, 7e5),
-                volume_m3: b(1e-5, 4e-4),
-                switch_at_m: b(5e-3, 0.25),
-                return_switch_at_m: None,
-                limits: Limits {
-                    cycle_time_s: Some(t * f),
-                    ..Limits::default()
-                },
-            })
+            p.design = Some(design_with(Limits {
+                cycle_time_s: Some(t * f),
+                ..Limits::default()
+            }))
         };
         let run = |p: &Params, j: Judge| {
             MapStudy::new(p.clone(), axis(pre, pre, 1), axis(vol, vol, 1))

@@ -316,16 +316,19 @@ impl<'a, const N: usize> Legs<'a, N> {
         let pl = self.run.plant;
         let z = self.z();
         let stopped = outcome == CycleOutcome::Stopped;
+        // A cycle that got home (also after hitting the stroke end) has its return and dwell.
+        let home = outcome.hands_on();
         let mut end = Carried::of(&z);
         let mut topup = 0.0;
-        if stopped && params.recovery.precharge_source == PrechargeSource::Supply {
+        if home && params.recovery.precharge_source == PrechargeSource::Supply {
             let m_pb = params.recovery.precharge_pa * pl.volume_a_m3
                 / (pl.gas_constant_j_kg_k * pl.ambient_temperature_k);
             topup = (m_pb - z[MA]).max(0.0);
             (end.p_a_pa, end.m_a_kg) = (params.recovery.precharge_pa, m_pb);
         }
-        let return_air = match self.switch {
-            Some(_) if stopped => z[ME] - self.switch_me(),
+        // After the return switch the supply feeds E only: the return air is what E gained.
+        let return_air = match (self.switch, self.run.log.supply) {
+            (Some(_), SupplyBasis::Exhaust { m_e0_kg, .. }) if home => z[ME] - m_e0_kg,
             _ => 0.0,
         };
         let total = self.forward_air + return_air + topup;
@@ -374,14 +377,6 @@ impl<'a, const N: usize> Legs<'a, N> {
             end,
             balances,
             trajectory,
-        }
-    }
-
-    /// E's mass at the return switch, kg (what R2's supply air is counted from).
-    fn switch_me(&self) -> f64 {
-        match self.run.log.supply {
-            SupplyBasis::Exhaust { m_e0_kg, .. } => m_e0_kg,
-            SupplyBasis::Work { .. } => self.z()[ME],
         }
     }
 }
