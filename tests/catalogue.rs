@@ -214,7 +214,12 @@ fn a_folder_that_is_not_empty_needs_force_which_replaces_only_the_machines() {
 /// what failed and why).
 #[test]
 fn the_machines_found_failing_optimise_now() {
-    for name in ["missed-stop-16mm-250.toml", "missed-stop-16mm-160.toml"] {
+    for name in [
+        "missed-stop-16mm-250.toml",
+        "missed-stop-16mm-160.toml",
+        "anderson-stall-32mm-400.toml",
+        "anderson-stall-16mm-160.toml",
+    ] {
         let path = Path::new("tests/catalogue").join(name);
         let o = recovol()
             .arg("optimize")
@@ -235,6 +240,32 @@ fn the_machines_found_failing_optimise_now() {
             assert!(l["margin"].as_f64().unwrap() >= -1e-9, "{name}: {l}");
         }
     }
+}
+
+/// The design whose steady state lies at the edge of a jump of the cycle map: Anderson does not
+/// converge in its 100 cycles, plain iteration from the configured state does.
+#[test]
+fn a_steady_state_at_the_edge_of_a_jump_is_found() {
+    let o = recovol()
+        .arg("cycle")
+        .arg("tests/catalogue/anderson-stall-32mm-400.toml")
+        .args([
+            "--set",
+            "recovery.volume=323.3167528004467cm3",
+            "--set",
+            "recovery.switch_at=145.58293204248798mm",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["completed"], true);
+    let cycles = r["cycles"].as_u64().unwrap();
+    assert!((101..=200).contains(&cycles), "{cycles} cycles");
+    let p = r["steady"]["precharge_pa"].as_f64().unwrap();
+    assert!((p - 315_630.0).abs() < 50.0, "steady precharge {p} Pa");
+    assert_eq!(r["steady"]["return_switch"]["reason"], "position");
 }
 
 /// A dwell at home shorter than the rod side's filling time: the best design alternates

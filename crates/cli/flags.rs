@@ -51,11 +51,12 @@ pub enum Command {
     /// the return switch, the supplied return and the dwell at home. Each cycle starts from the
     /// state the previous one left in the work chamber, the exhaust chamber and the additional
     /// volume; the steady state is the start that one cycle returns to itself (every carried
-    /// pressure and mass within 1e-8, relative; Anderson-accelerated, at most 100 cycles).
+    /// pressure and mass within 1e-8, relative; Anderson-accelerated, at most 100 cycles, then
+    /// 100 more of plain iteration from the configured state).
     ///
     /// A cycle that does not complete (end_of_stroke, no_motion, no_return) ends the search: it
     /// is printed as the steady column with its outcome and why, and the exit code is 0, as
-    /// for `simulate`. No steady state within 100 cycles is a failed run (exit 1).
+    /// for `simulate`. No steady state within those cycles is a failed run (exit 1).
     Cycle(CycleArgs),
     /// Find the precharge, volume and switching point that stop the table at the target with
     /// the least compressed air, within the config's [design] bounds and limits.

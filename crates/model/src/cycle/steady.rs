@@ -22,7 +22,8 @@ use super::{simulate_cycle, Carried, Cycle, CycleOutcome};
 /// How the steady state is searched for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SteadyOptions {
-    /// Most cycles evaluated (docs/model.md: 100).
+    /// Most cycles evaluated (docs/model.md: 100), and as many again by plain iteration when the
+    /// accelerated one did not converge in them.
     pub max_cycles: usize,
     /// The steady cycle changes every carried pressure and mass by less than this, relative.
     pub tolerance: f64,
@@ -79,6 +80,7 @@ pub fn steady_state(
     let mut acc = Anderson::new(steady.depth);
     let (mut x, mut cycles) = (x0, 0);
     let mut first = None;
+    let mut budget = steady.max_cycles;
     loop {
         let c = simulate_cycle(params, &x, &quiet)?;
         cycles += 1;
@@ -112,8 +114,25 @@ pub fn steady_state(
                 start: x,
             });
         }
-        if cycles >= steady.max_cycles {
-            return Err(ModelError::NoSteadyState { cycles, residual });
+        if cycles >= budget {
+            if acc.depth == 0 || budget > steady.max_cycles {
+                return Err(ModelError::NoSteadyState { cycles, residual });
+            }
+            // The accelerated iteration did not converge. Seen where the steady state lies at
+            // the edge of a jump of the cycle map (a return that just gets home on the
+            // recovered air and stalls halfway with a little less precharge): the
+            // extrapolated steps cross the edge and back. The machine's own sequence, plain
+            // iteration from the first state, gets as many cycles again: it approaches from
+            // one side.
+            tracing::debug!(
+                cycles,
+                residual,
+                "no convergence: plain iteration from the start"
+            );
+            acc = Anderson::new(0);
+            x = x0;
+            budget += steady.max_cycles;
+            continue;
         }
         tracing::trace!(cycles, residual, "cycle map");
         x = acc.next(&x, &c.end, &scale);
