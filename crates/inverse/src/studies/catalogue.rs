@@ -23,9 +23,12 @@
 //!   size (a catalogue of 200 is the first 200 of one of 1000). Draws are rounded to 2 or 3
 //!   significant digits before anything uses them, and the text is what is simulated (it is
 //!   parsed back first), so the same seed gives the same bytes.
-//! * A drawn machine whose reference design cannot be made to stop inside the stroke and get
-//!   home (the supply cannot move it, the return stalls, the steady state is not found) is
-//!   drawn again from the next stream of its number; the file says how many draws it took.
+//! * A drawn machine whose reference design cannot be made to stop inside the stroke, get home
+//!   and settle (the supply cannot move it, it runs into the stroke end whatever the switch,
+//!   the return stalls, its cycle has no steady state) is drawn again from the next stream of
+//!   its number; the file says how many draws it took. About one draw in ten is: in 200
+//!   machines of seed 2, 14 cycles that did not settle within 200 cycles (mostly 16-20 mm bores
+//!   on short strokes with a dwell at the stop) and 7 that ran too far.
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -584,8 +587,8 @@ fn plant_text(d: &Draft) -> String {
             d.index,
             if d.draws > 1 {
                 format!(
-                    "; drawn {} times: the earlier draws could not stop inside the stroke and \
-                     get home",
+                    "; drawn {} times: the reference design of the earlier draws did not stop \
+                     inside the stroke, get home or settle to a steady cycle",
                     d.draws
                 )
             } else {
