@@ -219,6 +219,8 @@ fn the_machines_found_failing_optimise_now() {
         "missed-stop-16mm-160.toml",
         "anderson-stall-32mm-400.toml",
         "anderson-stall-16mm-160.toml",
+        "short-stroke-16mm-100-a.toml",
+        "short-stroke-16mm-100-b.toml",
     ] {
         let path = Path::new("tests/catalogue").join(name);
         let o = recovol()

@@ -34,7 +34,7 @@ use serde::Serialize;
 use recovol_model::cycle::{baseline_cycle_air, Carried};
 use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
 use recovol_model::units::{readable, readable_as, Dim};
-use recovol_model::{Outcome, SimResult};
+use recovol_model::{ModelError, Outcome, SimResult};
 
 use crate::error::InverseError;
 pub use crate::judge::LimitReport;
@@ -651,7 +651,7 @@ impl<'a> Evaluator<'a> {
         if solved.is_none() {
             let warm = nearest(&memo, s_lo).map_or(seed, Probe::warm);
             let p_lo = self.at_switch(x, s_lo, &warm)?;
-            let p_hi = self.at_switch(x, s_hi, &p_lo.warm())?;
+            let p_hi = self.bracket_top(x, s_lo, s_hi, &p_lo)?;
             reach = (p_lo.lo, p_hi.hi);
             let (g_lo, g_hi) = (p_lo.g, p_hi.g);
             // After any probes of a warm start that did not bracket the root.
@@ -739,6 +739,38 @@ impl<'a> Evaluator<'a> {
             Objective::Spread => cand.spread_m / self.design.tolerance_m,
         };
         Ok(cand)
+    }
+
+    /// The bracket's upper end: the latest switch, or, where its cycle cannot be judged (no
+    /// periodic steady state: a table that alternates between reaching the stroke end and
+    /// stopping short of it), the middle of the switching bounds; the first failure when that
+    /// cannot be judged either. Without this a volume whose root lies well inside the bounds
+    /// was discarded (generated machines of 16-20 mm bores, tests/catalogue/short-stroke-*.toml).
+    fn bracket_top(
+        &self,
+        x: &Coords,
+        s_lo: f64,
+        s_hi: f64,
+        p_lo: &Probe,
+    ) -> Result<Probe, InverseError> {
+        let warm = p_lo.warm();
+        let first = match self.at_switch(x, s_hi, &warm) {
+            Ok(p) => return Ok(p),
+            Err(e) => e,
+        };
+        if matches!(
+            first,
+            InverseError::Runaway { .. } | InverseError::Model(ModelError::Cancelled)
+        ) {
+            return Err(first);
+        }
+        match self.at_switch(x, 0.5 * (s_lo + s_hi), &warm) {
+            Ok(p) => Ok(p),
+            Err(
+                e @ (InverseError::Runaway { .. } | InverseError::Model(ModelError::Cancelled)),
+            ) => Err(e),
+            Err(_) => Err(first),
+        }
     }
 
     /// From a previous solution: probe its switching point, then secant steps until the root
@@ -1570,7 +1602,16 @@ fn unreachable_message(
     let len = |x: f64| readable(x, Dim::Length);
     let t = d.target_x_m;
     let range = format!("{} to {}", len(lo), len(hi));
-    if t > end {
+    if !(lo.is_finite() && hi.is_finite()) {
+        // No point of the grid could be simulated to an outcome: there is no range to quote.
+        format!(
+            "target x = {} cannot be judged: the simulation failed (no periodic steady state, or \
+             a numerical fault) at every point of the coarse grid over the [design] bounds; run \
+             `recovol cycle` on the config to see why (cycle.dwell_home, the friction), or narrow \
+             the bounds",
+            len(t)
+        )
+    } else if t > end {
         format!(
             "target x = {} cannot be reached: it lies beyond the stroke end at {} \
              (cylinder.stroke plus machine.coordinate_offset); within the design bounds x_stop \
