@@ -73,7 +73,10 @@ fn wait(addr: SocketAddr, id: &str, limit: Duration) -> Value {
         if ["succeeded", "failed", "cancelled"].contains(&status.as_str()) {
             return v;
         }
-        assert!(Instant::now() < until, "job {id} still {status} after {limit:?}");
+        assert!(
+            Instant::now() < until,
+            "job {id} still {status} after {limit:?}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -116,11 +119,17 @@ fn every_command_answers_what_the_cli_prints() {
             "optimize.json",
         ),
         (
-            job("optimize", json!({"target_x": 0.40, "payload": "32kg..36kg"})),
+            job(
+                "optimize",
+                json!({"target_x": 0.40, "payload": "32kg..36kg"}),
+            ),
             "optimize-range.json",
         ),
         (
-            job("map", json!({"precharge": "400kPa", "volume": "20cm3..100cm3:3"})),
+            job(
+                "map",
+                json!({"precharge": "400kPa", "volume": "20cm3..100cm3:3"}),
+            ),
             "map.json",
         ),
         (
@@ -152,9 +161,15 @@ fn every_command_answers_what_the_cli_prints() {
             "{name}"
         );
     }
-    for (id, name) in [(&ids[0], "simulate-trajectory.csv"), (&ids[1], "cycle-trajectory.csv")] {
+    for (id, name) in [
+        (&ids[0], "simulate-trajectory.csv"),
+        (&ids[1], "cycle-trajectory.csv"),
+    ] {
         let r = get(s.addr, &format!("/v1/jobs/{id}/trajectory.csv"));
-        assert_eq!((r.status, r.header("content-type")), (200, Some("text/csv")));
+        assert_eq!(
+            (r.status, r.header("content-type")),
+            (200, Some("text/csv"))
+        );
         assert_eq!(r.text(), golden(name), "{name}");
     }
     // Other commands make no trajectory; the answer says which do.
@@ -167,7 +182,14 @@ fn every_command_answers_what_the_cli_prints() {
 fn optimize_equals_a_live_cli_run_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     let s = server(dir.path(), |_| {});
-    let args = ["--target-x", "380mm", "--payload", "30kg", "--set", "design.tolerance=1mm"];
+    let args = [
+        "--target-x",
+        "380mm",
+        "--payload",
+        "30kg",
+        "--set",
+        "design.tolerance=1mm",
+    ];
     let id = submit(
         s.addr,
         &job(
@@ -183,14 +205,20 @@ fn optimize_equals_a_live_cli_run_byte_for_byte() {
         .output()
         .unwrap();
     assert!(cli.status.success());
-    assert_eq!(wait(s.addr, &id, Duration::from_secs(60))["status"], "succeeded");
+    assert_eq!(
+        wait(s.addr, &id, Duration::from_secs(60))["status"],
+        "succeeded"
+    );
     let wall = |t: &str| -> String {
         t.lines()
             .filter(|l| !l.contains("\"wall_time_s\""))
             .collect::<Vec<_>>()
             .join("\n")
     };
-    assert_eq!(wall(&result_of(s.addr, &id)), wall(&String::from_utf8(cli.stdout).unwrap()));
+    assert_eq!(
+        wall(&result_of(s.addr, &id)),
+        wall(&String::from_utf8(cli.stdout).unwrap())
+    );
 }
 
 #[test]
@@ -212,11 +240,18 @@ fn a_report_job_serves_the_report_and_reads_no_file_of_the_server() {
     assert_eq!(check["data_path"], Value::Null);
     assert!(check["error"].is_null(), "{check}");
     served["report"]["header"]["config_path"] = json!(REFERENCE);
-    served["report"]["provenance"]["calibration"]["data_path"] = json!("data/table2-calibration.csv");
-    assert_eq!(masked_json(served.to_string().as_bytes()), golden("report.json"));
+    served["report"]["provenance"]["calibration"]["data_path"] =
+        json!("data/table2-calibration.csv");
+    assert_eq!(
+        masked_json(served.to_string().as_bytes()),
+        golden("report.json")
+    );
     let html = get(s.addr, &format!("/v1/jobs/{id}/report.html"));
     assert_eq!(html.status, 200);
-    assert_eq!(html.header("content-type"), Some("text/html; charset=utf-8"));
+    assert_eq!(
+        html.header("content-type"),
+        Some("text/html; charset=utf-8")
+    );
     assert!(html.text().starts_with("<!DOCTYPE html>") && html.text().contains("<svg"));
     // Without the data the re-check says why, and no path was read.
     let v = wait(s.addr, &bare, Duration::from_secs(180));
@@ -263,13 +298,27 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
         (json!({"command": "simulate", "config": cfg, "data": "x"}).to_string().into_bytes(), 400, "reads no data", Some("data")),
     ];
     for (body, status, words, key) in &cases {
-        let r = client::request(s.addr, "POST", "/v1/jobs", &[("Content-Type", "application/json")], body).unwrap();
+        let r = client::request(
+            s.addr,
+            "POST",
+            "/v1/jobs",
+            &[("Content-Type", "application/json")],
+            body,
+        )
+        .unwrap();
         let shown = String::from_utf8_lossy(&body[..body.len().min(80)]).into_owned();
         assert_eq!(r.status, *status, "{shown}: {}", r.text());
-        assert_eq!(r.header("content-type"), Some("application/json"), "{shown}");
+        assert_eq!(
+            r.header("content-type"),
+            Some("application/json"),
+            "{shown}"
+        );
         let e = &r.json().unwrap()["error"];
         let message = e["message"].as_str().unwrap();
-        assert!(message.contains(words), "{shown}: {message:?} lacks {words:?}");
+        assert!(
+            message.contains(words),
+            "{shown}: {message:?} lacks {words:?}"
+        );
         assert_eq!(e["key"].as_str(), *key, "{shown}: {e}");
     }
     // The CLI's own words for the same payload (the message after clap's prefix).
@@ -282,16 +331,37 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
     assert_eq!(cli.status.code(), Some(2));
     let r = post(s.addr, &job("optimize", json!({"payload": "-34kg"})));
     let e = r.json().unwrap()["error"].clone();
-    let why = e["message"].as_str().unwrap().split_once(": ").unwrap().1.to_string();
+    let why = e["message"]
+        .as_str()
+        .unwrap()
+        .split_once(": ")
+        .unwrap()
+        .1
+        .to_string();
     assert!(String::from_utf8_lossy(&cli.stderr).contains(&why), "{why}");
     assert_eq!(e["allowed"], "> 0 kg");
     // Ids, routes, queries.
     for (method, path, status, words) in [
-        ("GET", "/v1/jobs/0123456789abcdef0123", 404, "no job 0123456789abcdef0123"),
+        (
+            "GET",
+            "/v1/jobs/0123456789abcdef0123",
+            404,
+            "no job 0123456789abcdef0123",
+        ),
         ("GET", "/v1/jobs/not-an-id", 400, "not a job id"),
         ("DELETE", "/v1/jobs/../../etc", 404, "no route"),
-        ("GET", "/v1/jobs/0123456789abcdef0123/report.html", 404, "no job"),
-        ("GET", "/v1/jobs?status=lost", 400, "allowed: queued, running, succeeded, failed, cancelled"),
+        (
+            "GET",
+            "/v1/jobs/0123456789abcdef0123/report.html",
+            404,
+            "no job",
+        ),
+        (
+            "GET",
+            "/v1/jobs?status=lost",
+            400,
+            "allowed: queued, running, succeeded, failed, cancelled",
+        ),
         ("GET", "/v1/jobs?limit=0", 400, "1 to 500"),
         ("GET", "/v1/jobs?after=zzz", 400, "not a job id"),
         ("PUT", "/v1/jobs", 405, "PUT is not allowed"),
@@ -299,14 +369,20 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
     ] {
         let r = client::request(s.addr, method, path, &[], b"").unwrap();
         assert_eq!(r.status, status, "{method} {path}: {}", r.text());
-        let m = r.json().unwrap()["error"]["message"].as_str().unwrap().to_string();
+        let m = r.json().unwrap()["error"]["message"]
+            .as_str()
+            .unwrap()
+            .to_string();
         assert!(m.contains(words), "{method} {path}: {m}");
     }
     // Nothing was stored.
     let list = get(s.addr, "/v1/jobs").json().unwrap();
     assert_eq!(list["jobs"].as_array().unwrap().len(), 0, "{list}");
     let metrics = get(s.addr, "/metrics").text();
-    assert!(metrics.contains("recovol_jobs{status=\"queued\"} 0"), "{metrics}");
+    assert!(
+        metrics.contains("recovol_jobs{status=\"queued\"} 0"),
+        "{metrics}"
+    );
 }
 
 #[test]
@@ -317,18 +393,37 @@ fn the_same_request_is_answered_from_the_store_at_once() {
     let id = submit(s.addr, &body);
     // While it runs, the same request is the same job.
     let again = post(s.addr, &body).json().unwrap();
-    assert_eq!((again["id"].as_str(), again["cached"].as_bool()), (Some(id.as_str()), Some(true)));
+    assert_eq!(
+        (again["id"].as_str(), again["cached"].as_bool()),
+        (Some(id.as_str()), Some(true))
+    );
     wait(s.addr, &id, Duration::from_secs(60));
     let started = Instant::now();
     let r = post(s.addr, &body);
     let elapsed = started.elapsed();
     assert_eq!(r.status, 200, "{}", r.text());
     let v = r.json().unwrap();
-    assert_eq!((v["id"].as_str(), v["cached"].as_bool(), v["status"].as_str()), (Some(id.as_str()), Some(true), Some("succeeded")));
-    assert_eq!(v["result"], get(s.addr, &format!("/v1/jobs/{id}")).json().unwrap()["result"]);
+    assert_eq!(
+        (
+            v["id"].as_str(),
+            v["cached"].as_bool(),
+            v["status"].as_str()
+        ),
+        (Some(id.as_str()), Some(true), Some("succeeded"))
+    );
+    assert_eq!(
+        v["result"],
+        get(s.addr, &format!("/v1/jobs/{id}")).json().unwrap()["result"]
+    );
     assert!(elapsed < Duration::from_millis(500), "{elapsed:?}");
     // Other arguments (or another config text) are another job.
-    let other = submit(s.addr, &job("optimize", json!({"target_x": "0.40", "payload": "34kg", "stroke_only": true})));
+    let other = submit(
+        s.addr,
+        &job(
+            "optimize",
+            json!({"target_x": "0.40", "payload": "34kg", "stroke_only": true}),
+        ),
+    );
     assert_ne!(other, id);
 }
 
@@ -347,13 +442,20 @@ fn cancelling_a_queued_and_a_running_job() {
     assert_eq!(r.status, 202, "{}", r.text());
     let v = wait(s.addr, &running, Duration::from_secs(10));
     assert_eq!(v["status"], "cancelled", "{v}");
-    assert!(started.elapsed() < Duration::from_secs(2), "{:?}", started.elapsed());
+    assert!(
+        started.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        started.elapsed()
+    );
     assert!(v["result"].is_null());
     // An ended job cannot be cancelled; the worker takes the next job.
     let r = client::request(s.addr, "DELETE", &format!("/v1/jobs/{running}"), &[], b"").unwrap();
     assert_eq!(r.status, 409, "{}", r.text());
     let next = submit(s.addr, &job("simulate", json!({})));
-    assert_eq!(wait(s.addr, &next, Duration::from_secs(30))["status"], "succeeded");
+    assert_eq!(
+        wait(s.addr, &next, Duration::from_secs(30))["status"],
+        "succeeded"
+    );
     // A cancelled request, asked again, runs again.
     let again = post(s.addr, &slow_job(1)).json().unwrap();
     assert_ne!(again["id"].as_str(), Some(queued.as_str()));
@@ -383,8 +485,14 @@ fn a_full_queue_answers_503_with_retry_after_and_health_stays_fast() {
     submit(s.addr, &slow_job(2));
     let r = post(s.addr, &slow_job(3));
     assert_eq!(r.status, 503, "{}", r.text());
-    assert!(r.header("retry-after").and_then(|v| v.parse::<u64>().ok()).is_some_and(|s| s >= 1));
-    assert!(r.json().unwrap()["error"]["message"].as_str().unwrap().contains("queue is full"));
+    assert!(r
+        .header("retry-after")
+        .and_then(|v| v.parse::<u64>().ok())
+        .is_some_and(|s| s >= 1));
+    assert!(r.json().unwrap()["error"]["message"]
+        .as_str()
+        .unwrap()
+        .contains("queue is full"));
     // Every worker busy: /healthz still answers at once.
     let mut worst = Duration::ZERO;
     for _ in 0..20 {
@@ -396,7 +504,11 @@ fn a_full_queue_answers_503_with_retry_after_and_health_stays_fast() {
     }
     assert!(worst < Duration::from_millis(50), "{worst:?}");
     let m = get(s.addr, "/metrics").text();
-    for line in ["recovol_queue_depth 2", "recovol_workers_busy 1", "recovol_jobs{status=\"running\"} 1"] {
+    for line in [
+        "recovol_queue_depth 2",
+        "recovol_workers_busy 1",
+        "recovol_jobs{status=\"running\"} 1",
+    ] {
         assert!(m.lines().any(|l| l == line), "{line} missing:\n{m}");
     }
 }
@@ -411,16 +523,33 @@ fn with_a_token_every_v1_route_needs_it() {
         (vec![("Authorization", "Basic s3cret-token")], 401),
         (vec![("Authorization", "Bearer s3cret-token")], 200),
     ] {
-        for path in ["/v1/jobs", "/v1/openapi.json", "/v1/jobs/0123456789abcdef0123"] {
+        for path in [
+            "/v1/jobs",
+            "/v1/openapi.json",
+            "/v1/jobs/0123456789abcdef0123",
+        ] {
             let r = client::request(s.addr, "GET", path, &headers, b"").unwrap();
-            let want = if status == 200 && path.ends_with("0123") { 404 } else { status };
+            let want = if status == 200 && path.ends_with("0123") {
+                404
+            } else {
+                status
+            };
             assert_eq!(r.status, want, "{path} {headers:?}: {}", r.text());
             if want == 401 {
                 assert_eq!(r.header("www-authenticate"), Some("Bearer"));
             }
         }
     }
-    let r = client::request(s.addr, "POST", "/v1/jobs", &[], json!({"command": "simulate", "config": reference()}).to_string().as_bytes()).unwrap();
+    let r = client::request(
+        s.addr,
+        "POST",
+        "/v1/jobs",
+        &[],
+        json!({"command": "simulate", "config": reference()})
+            .to_string()
+            .as_bytes(),
+    )
+    .unwrap();
     assert_eq!(r.status, 401);
     assert_eq!(get(s.addr, "/healthz").status, 200);
     assert_eq!(get(s.addr, "/").status, 200);
@@ -436,7 +565,10 @@ fn a_non_loopback_address_needs_a_token_or_insecure() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("without --token-file") && err.contains("--insecure"), "{err}");
+    assert!(
+        err.contains("without --token-file") && err.contains("--insecure"),
+        "{err}"
+    );
     let mut opts = ServeOptions {
         listen: "0.0.0.0:0".parse().unwrap(),
         ..Default::default()
@@ -453,17 +585,35 @@ fn the_job_list_pages_and_filters() {
     let dir = tempfile::tempdir().unwrap();
     let s = server(dir.path(), |_| {});
     let ids: Vec<String> = (0..3)
-        .map(|i| submit(s.addr, &job("simulate", json!({"set": [format!("recovery.volume={}cm3", 40 + i)]}))))
+        .map(|i| {
+            submit(
+                s.addr,
+                &job(
+                    "simulate",
+                    json!({"set": [format!("recovery.volume={}cm3", 40 + i)]}),
+                ),
+            )
+        })
         .collect();
     for id in &ids {
         wait(s.addr, id, Duration::from_secs(30));
     }
     let page = get(s.addr, "/v1/jobs?limit=2").json().unwrap();
-    let shown: Vec<&str> = page["jobs"].as_array().unwrap().iter().map(|j| j["id"].as_str().unwrap()).collect();
+    let shown: Vec<&str> = page["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["id"].as_str().unwrap())
+        .collect();
     assert_eq!(shown, [ids[2].as_str(), ids[1].as_str()]);
-    assert!(page["jobs"][0]["result"].is_null(), "the list carries no results");
+    assert!(
+        page["jobs"][0]["result"].is_null(),
+        "the list carries no results"
+    );
     let next = page["next"].as_str().unwrap();
-    let rest = get(s.addr, &format!("/v1/jobs?limit=2&after={next}")).json().unwrap();
+    let rest = get(s.addr, &format!("/v1/jobs?limit=2&after={next}"))
+        .json()
+        .unwrap();
     assert_eq!(rest["jobs"][0]["id"].as_str(), Some(ids[0].as_str()));
     assert!(rest["next"].is_null());
     let failed = get(s.addr, "/v1/jobs?status=failed").json().unwrap();
@@ -471,7 +621,12 @@ fn the_job_list_pages_and_filters() {
     let m = get(s.addr, "/metrics").text();
     assert!(m.contains("recovol_jobs{status=\"succeeded\"} 3"), "{m}");
     assert!(m.contains("recovol_job_duration_seconds_count 3"), "{m}");
-    let sims: u64 = m.lines().find_map(|l| l.strip_prefix("recovol_simulations_total ")).unwrap().parse().unwrap();
+    let sims: u64 = m
+        .lines()
+        .find_map(|l| l.strip_prefix("recovol_simulations_total "))
+        .unwrap()
+        .parse()
+        .unwrap();
     assert_eq!(sims, 3, "one stroke per simulate job");
 }
 
@@ -499,7 +654,10 @@ fn the_openapi_document_lists_every_route_and_only_those() {
         let path = path.replace("{id}", "0123456789abcdef0123");
         let r = client::request(s.addr, method, &path, &[], b"{}").unwrap();
         let text = r.text();
-        assert!(!text.contains("no route") && r.status != 405, "{method} {path}: {text}");
+        assert!(
+            !text.contains("no route") && r.status != 405,
+            "{method} {path}: {text}"
+        );
     }
 }
 
@@ -530,7 +688,10 @@ fn spawn_binary(db: &Path, extra: &[&str]) -> (Process, SocketAddr) {
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let addr = loop {
-        let line = lines.next().expect("the server printed its address").unwrap();
+        let line = lines
+            .next()
+            .expect("the server printed its address")
+            .unwrap();
         if let Some(a) = line.strip_prefix("listening on http://") {
             break a.parse().unwrap();
         }
@@ -555,7 +716,12 @@ fn sigkill_loses_no_accepted_job_and_each_finishes_once() {
     let db = dir.path().join("jobs.sqlite");
     let (mut child, addr) = spawn_binary(&db, &[]);
     let bodies: Vec<Value> = (0..3)
-        .map(|i| job("optimize", json!({"target_x": format!("{}mm", 390 + 5 * i), "payload": "32kg..36kg"})))
+        .map(|i| {
+            job(
+                "optimize",
+                json!({"target_x": format!("{}mm", 390 + 5 * i), "payload": "32kg..36kg"}),
+            )
+        })
         .collect();
     let ids: Vec<String> = bodies.iter().map(|b| submit(addr, b)).collect();
     wait_running(addr, &ids[0]);
@@ -577,8 +743,16 @@ fn sigkill_loses_no_accepted_job_and_each_finishes_once() {
     let s = server(fresh.path(), |_| {});
     let again = submit(s.addr, &bodies[0]);
     wait(s.addr, &again, Duration::from_secs(120));
-    let strip = |t: String| t.lines().filter(|l| !l.contains("wall_time_s")).collect::<Vec<_>>().join("\n");
-    assert_eq!(strip(result_of(addr, &ids[0])), strip(result_of(s.addr, &again)));
+    let strip = |t: String| {
+        t.lines()
+            .filter(|l| !l.contains("wall_time_s"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(
+        strip(result_of(addr, &ids[0])),
+        strip(result_of(s.addr, &again))
+    );
     signal(&child, "-TERM");
     assert!(child.0.wait().unwrap().success());
 }
@@ -595,7 +769,10 @@ fn sigterm_stops_accepting_and_queues_the_unfinished_job_again() {
     signal(&child, "-TERM");
     assert!(child.0.wait().unwrap().success());
     assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
-    assert!(client::get(addr, "/healthz").is_err(), "no longer accepting");
+    assert!(
+        client::get(addr, "/healthz").is_err(),
+        "no longer accepting"
+    );
     // Both are queued in the store; the next server runs them.
     let store = recovol_service::store::Store::open(&db).unwrap();
     for id in [&slow, &waiting] {
@@ -604,7 +781,10 @@ fn sigterm_stops_accepting_and_queues_the_unfinished_job_again() {
     drop(store);
     let (mut child, addr) = spawn_binary(&db, &[]);
     for id in [&waiting, &slow] {
-        assert_eq!(wait(addr, id, Duration::from_secs(120))["status"], "succeeded");
+        assert_eq!(
+            wait(addr, id, Duration::from_secs(120))["status"],
+            "succeeded"
+        );
     }
     signal(&child, "-TERM");
     assert!(child.0.wait().unwrap().success());

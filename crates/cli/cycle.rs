@@ -5,8 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use recovol_model::cycle::{
-    steady_state, CycleOutcome, CycleResult, Steady, SteadyOptions, SwitchReason,
-    RETURN_CAP_S,
+    steady_state, CycleOutcome, CycleResult, Steady, SteadyOptions, SwitchReason, RETURN_CAP_S,
 };
 use recovol_model::units::{readable, sig, Dim};
 use recovol_model::{config, Params, SimOptions};

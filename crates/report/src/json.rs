@@ -26,15 +26,15 @@ pub struct CycleReport<'a> {
 impl<'a> CycleReport<'a> {
     /// The report of a steady-state search.
     pub fn new(s: &'a Steady) -> Self {
-    CycleReport {
-        cycles: s.cycles,
-        residual: Some(s.residual).filter(|r| r.is_finite()),
-        completed: s.completed(),
-        steady_state: &s.start,
-        first: &s.first.result,
-        steady: &s.steady.result,
+        CycleReport {
+            cycles: s.cycles,
+            residual: Some(s.residual).filter(|r| r.is_finite()),
+            completed: s.completed(),
+            steady_state: &s.start,
+            first: &s.first.result,
+            steady: &s.steady.result,
+        }
     }
-}
 }
 
 /// A JSON value as pretty-printed text with a trailing newline.
@@ -66,5 +66,6 @@ pub fn to_csv<T: serde::Serialize>(rows: &[T]) -> Result<Vec<u8>, csv::Error> {
         });
         out.write_record(cells)?;
     }
-    out.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+    out.into_inner()
+        .map_err(|e| csv::Error::from(e.into_error()))
 }

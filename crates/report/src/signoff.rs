@@ -971,9 +971,11 @@ fn calibration_check(
         error: None,
     };
     let m = match source {
-        ProvenanceData::Files { config_dir } => {
-            read_data_file(&mut check, config_dir.as_deref(), params.ambient.pressure_pa)
-        }
+        ProvenanceData::Files { config_dir } => read_data_file(
+            &mut check,
+            config_dir.as_deref(),
+            params.ambient.pressure_pa,
+        ),
         ProvenanceData::Given(Some(text)) => {
             check.data_sha256 = Some(sha256_hex(text.as_bytes()));
             measurements::parse_measurements(text, params.ambient.pressure_pa)
@@ -1023,7 +1025,8 @@ fn read_data_file(
     check.data_path = Some(path.display().to_string());
     let bytes = std::fs::read(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
     check.data_sha256 = Some(sha256_hex(&bytes));
-    let text = String::from_utf8(bytes).map_err(|_| format!("{} is not UTF-8 text", path.display()))?;
+    let text =
+        String::from_utf8(bytes).map_err(|_| format!("{} is not UTF-8 text", path.display()))?;
     measurements::parse_measurements(&text, ambient_pa)
         .map_err(|e| format!("reading {}: {e}", path.display()))
 }

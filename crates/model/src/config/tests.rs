@@ -1384,7 +1384,12 @@ fn a_toml_bomb_is_refused_before_the_parser_recurses() {
     let inline = format!("x = {}", "{a = ".repeat(40));
     assert!(super::check_nesting(&inline).is_err());
     // Brackets in strings and comments do not count; a real config passes.
-    let quoted = format!("s = \"{}\"\n# {}\nt = \'\'\'{}\'\'\'", "[".repeat(99), "{".repeat(99), "[".repeat(99));
+    let quoted = format!(
+        "s = \"{}\"\n# {}\nt = \'\'\'{}\'\'\'",
+        "[".repeat(99),
+        "{".repeat(99),
+        "[".repeat(99)
+    );
     super::check_nesting(&quoted).unwrap();
     let reference = include_str!("../../../../configs/alur-1500.toml");
     super::check_nesting(reference).unwrap();
