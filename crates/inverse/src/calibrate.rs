@@ -322,6 +322,8 @@ fn max_drive_force(p: &Params) -> f64 {
 ///   the table would barely move.
 /// * `machine.viscous_friction`: [0, (p_M - p_B) F_p / (1 m/s)].
 /// * `machine.load_force`: ± (p_M - p_B) F_p / 2.
+/// * `machine.seal_friction`: [0, 0.5], the key's own range (at 0.5 the seals would take half
+///   the pressure force across the piston).
 /// * `recovery.switch_at`: the stroke, and before the first (smallest) measured stop.
 /// * `machine.coordinate_offset`: every measured stop inside [offset, offset + stroke].
 /// * `cylinder.stroke`: from what the largest stop needs to 4 times the config's stroke.
@@ -381,6 +383,7 @@ pub fn default_bounds(
             hi: 0.5 * drive,
         },
         "recovery.valve_delay" => Bounds { lo: 0.0, hi: 0.05 },
+        "machine.seal_friction" => Bounds { lo: 0.0, hi: 0.5 },
         "cylinder.stroke" => stroke_bounds(),
         "machine.coordinate_offset" => offset_bounds(),
         "recovery.switch_at" => {

@@ -34,6 +34,10 @@ pub struct Machine {
     pub dry_friction_n: f64,
     /// Viscous friction coefficient k_v, N s/m.
     pub viscous_friction_n_s_m: f64,
+    /// k_s, the pressure-dependent seal friction (docs/model.md "Motion"): the dry friction
+    /// grows by k_s |p_W - p_E| F_p, a fraction of the pressure force across the piston
+    /// (dimensionless, default 0: friction independent of the pressures).
+    pub seal_friction: f64,
     /// Constant load force opposing the stroke, N (default 0).
     pub load_force_n: f64,
     /// Machine coordinate of the piston's start, m (default 0): every position in

@@ -6,6 +6,13 @@
 //! Dry friction is a mode (`Motion`), never a `signum(v)` in the right-hand side; the valves'
 //! state is a `Phase`. Both are switched by events in `stroke.rs`.
 //!
+//! The dry friction may grow with the pressure difference across the piston seal,
+//! F_dry = P0 + k_s F_p |p_W - p_E| ([`Plant::dry_friction`], `machine.seal_friction`; default
+//! k_s = 0, which leaves P0 exactly): measurements on pneumatic cylinders find the chamber
+//! pressures setting the static and the Coulomb friction of the seals (Tran and Yanada,
+//! "Dynamic friction behaviors of pneumatic cylinders", Intelligent Control and Automation 4
+//! (2013), doi:10.4236/ica.2013.42022); docs/model.md "Motion" gives the law and its reading.
+//!
 //! Two sizes of the same plant: [`CORE`] (8 states: what the motion depends on, the one a
 //! design run integrates) and [`FULL`] (14: the core plus six quadratures of the energy and
 //! mass bookkeeping, for the balance checks). The quadratures feed nothing back and stay out
@@ -199,6 +206,9 @@ pub struct Plant<const N: usize = FULL> {
     pub dry_friction_n: f64,
     /// Viscous friction coefficient k_v, N s/m.
     pub viscous_friction_n_s_per_m: f64,
+    /// The seal friction's growth with the pressure difference across the piston, k_s F_p, m^2
+    /// (N per Pa of |p_W - p_E|; 0 unless `machine.seal_friction` is set).
+    pub seal_area_m2: f64,
     /// External load force P_load, N (positive against the stroke).
     pub load_force_n: f64,
     /// Ambient pressure p_B, Pa.
@@ -277,6 +287,7 @@ impl<const N: usize> Plant<N> {
             mass_kg: p.machine.mass_kg,
             dry_friction_n: p.machine.dry_friction_n,
             viscous_friction_n_s_per_m: p.machine.viscous_friction_n_s_m,
+            seal_area_m2: p.machine.seal_friction * fp,
             load_force_n: p.machine.load_force_n,
             ambient_pressure_pa: p.ambient.pressure_pa,
             ambient_temperature_k: t_b,
@@ -308,6 +319,26 @@ impl<const N: usize> Plant<N> {
     #[inline]
     pub fn force_eps(&self) -> f64 {
         1e-9 * self.supply_pressure_pa * self.piston_area_m2
+    }
+
+    /// The dry friction at the chamber pressures `p_w`, `p_e`, N (docs/model.md "Motion"):
+    /// P0 + k_s F_p |p_W - p_E|, the static friction too. With k_s = 0 it is P0 exactly.
+    #[inline]
+    pub fn dry_friction(&self, p_w: f64, p_e: f64) -> f64 {
+        self.dry_friction_n + self.seal_area_m2 * (p_w - p_e).abs()
+    }
+
+    /// d(dry friction)/dp_W (= -d/dp_E), N/Pa: k_s F_p sign(p_W - p_E), 0 at equal pressures.
+    #[inline]
+    fn dry_friction_slope(&self, p_w: f64, p_e: f64) -> f64 {
+        let d = p_w - p_e;
+        if d > 0.0 {
+            self.seal_area_m2
+        } else if d < 0.0 {
+            -self.seal_area_m2
+        } else {
+            0.0
+        }
     }
 
     /// Pressure and temperature of a reservoir, Pa and K.
@@ -420,14 +451,11 @@ impl<const N: usize> Mode<'_, N> {
             ),
         };
         let f = pl.net_force(z[PW], p_e);
+        let dry = pl.dry_friction(z[PW], p_e);
         let a = match self.motion {
             Motion::Stick => 0.0,
-            Motion::Forward => {
-                (f - pl.dry_friction_n - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg
-            }
-            Motion::Backward => {
-                (f + pl.dry_friction_n - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg
-            }
+            Motion::Forward => (f - dry - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg,
+            Motion::Backward => (f + dry - pl.viscous_friction_n_s_per_m * z[V]) / pl.mass_kg,
         };
         Derived {
             x_m: x,
@@ -600,6 +628,7 @@ impl<const N: usize> Mode<'_, N> {
         // Motion.
         let (p_e_force, dpe_dx) = self.exhaust_pressure(z);
         let f = pl.net_force(pw, p_e_force);
+        let dry = pl.dry_friction(pw, p_e_force);
         let fric_sign = match self.motion {
             Motion::Stick => 0.0,
             Motion::Forward => 1.0,
@@ -607,13 +636,12 @@ impl<const N: usize> Mode<'_, N> {
         };
         dz[X] = dx;
         if self.motion != Motion::Stick {
-            dz[V] = (f - fric_sign * pl.dry_friction_n - pl.viscous_friction_n_s_per_m * v)
-                / pl.mass_kg;
+            dz[V] = (f - fric_sign * dry - pl.viscous_friction_n_s_per_m * v) / pl.mass_kg;
         }
 
         // Quadratures.
         if quad {
-            let fric = fric_sign * pl.dry_friction_n + pl.viscous_friction_n_s_per_m * v_eff;
+            let fric = fric_sign * dry + pl.viscous_friction_n_s_per_m * v_eff;
             let [a1s, a1b, a2s, a2b] = port_signs(self.phase);
             dz[MSUP] = a1s * g1 + a2s * g2;
             dz[WFR] = fric * v_eff;
@@ -657,6 +685,15 @@ impl<const N: usize> Mode<'_, N> {
             }
             if self.motion != Motion::Stick {
                 j[(X, V)] = 1.0;
+                // The dry friction's gradient: the seal term's, along p_W and p_E (x under eq 8).
+                let ds = pl.dry_friction_slope(pw, p_e_force);
+                let mut g_dry = Grad::zeros();
+                g_dry[PW] = ds;
+                if eq8 {
+                    g_dry[X] = -ds * dpe_dx;
+                } else {
+                    g_dry[PE] = -ds;
+                }
                 let mut gf = Grad::zeros();
                 gf[PW] = pl.piston_area_m2;
                 if eq8 {
@@ -664,11 +701,12 @@ impl<const N: usize> Mode<'_, N> {
                 } else {
                     gf[PE] = -pl.rod_side_area_m2;
                 }
+                gf -= fric_sign * g_dry;
                 gf[V] = -pl.viscous_friction_n_s_per_m;
                 set_row(j, V, &(gf / pl.mass_kg));
                 if quad {
-                    j[(WFR, V)] =
-                        fric_sign * pl.dry_friction_n + 2.0 * pl.viscous_friction_n_s_per_m * v;
+                    set_row(j, WFR, &(fric_sign * v * g_dry));
+                    j[(WFR, V)] = fric_sign * dry + 2.0 * pl.viscous_friction_n_s_per_m * v;
                 }
             }
             if quad {
@@ -705,7 +743,7 @@ impl<const N: usize> Mode<'_, N> {
                 } else {
                     -1.0
                 };
-                (s * f - pl.dry_friction_n - pl.force_eps())
+                (s * f - pl.dry_friction(z[PW], pe) - pl.force_eps())
                     / (pl.supply_pressure_pa * pl.piston_area_m2)
             }
         }
@@ -849,7 +887,8 @@ mod tests {
 
     fn jacobian_check<const N: usize>() {
         let mut p = crate::testing::reference_params();
-        for heat in [false, true] {
+        for (heat, seal) in [(false, 0.0), (true, 0.0), (false, 0.07), (true, 0.07)] {
+            p.machine.seal_friction = seal;
             p.heat = heat.then_some(crate::params::Heat {
                 coefficient_w_m2_k: 30.0,
                 wall_temperature_k: 300.0,
@@ -892,7 +931,7 @@ mod tests {
                                 let tol = 1e-5 * (col[r].abs().max(ja[(r, c)].abs())) + 1e-6;
                                 assert!(
                                     err <= tol,
-                                    "J[{r},{c}] {phase:?} {motion:?} eq8={} heat={heat}: analytic {} vs fd {}",
+                                    "J[{r},{c}] {phase:?} {motion:?} eq8={} heat={heat} seal={seal}: analytic {} vs fd {}",
                                     e8.is_some(),
                                     ja[(r, c)],
                                     col[r]

@@ -313,7 +313,9 @@ impl<'a, const N: usize> Run<'a, N> {
         let max_force = (plant.supply_pressure_pa - plant.ambient_pressure_pa)
             * plant.piston_area_m2
             - plant.load_force_n;
-        let stuck = motion == Motion::Stick && max_force <= plant.dry_friction_n;
+        // W at p_M, E vented to p_B: the largest force, and the friction it then meets.
+        let friction = plant.dry_friction(plant.supply_pressure_pa, plant.ambient_pressure_pa);
+        let stuck = motion == Motion::Stick && max_force <= friction;
         let keep = opts.trajectory;
         let (peaks, samples) = (Peaks::default(), Vec::new());
         let supply = SupplyBasis::Work {
@@ -626,7 +628,8 @@ impl<'a, const N: usize> Run<'a, N> {
             self.log.record(&final_mode, t, &y);
         }
         let stopped = outcome == Outcome::Stopped;
-        let holds = stopped.then(|| d.net_pressure_force_n.abs() <= plant.dry_friction_n);
+        let holds =
+            stopped.then(|| d.net_pressure_force_n.abs() <= plant.dry_friction(d.p_w_pa, d.p_e_pa));
         let supply_air_kg = z[MW] - self.z0[MW];
         let precharge_air_kg = precharge_air(self.params, plant);
         let drawn = supply_air_kg + precharge_air_kg;
@@ -763,13 +766,14 @@ fn sizes_are_sane(p: &Params) -> bool {
         && c.rod_m < c.bore_m
         && p.machine.dry_friction_n >= 0.0
         && p.machine.viscous_friction_n_s_m >= 0.0
+        && p.machine.seal_friction >= 0.0
 }
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
 /// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
 pub(crate) fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
     let f = plant.net_force(p_w, p_e);
-    let hold = plant.dry_friction_n + plant.force_eps();
+    let hold = plant.dry_friction(p_w, p_e) + plant.force_eps();
     if f > hold {
         Motion::Forward
     } else if f < -hold && x > 0.0 {

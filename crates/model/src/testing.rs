@@ -16,6 +16,7 @@ pub fn reference_params() -> Params {
             mass_kg: 34.0,
             dry_friction_n: 60.0,
             viscous_friction_n_s_m: 40.0,
+            seal_friction: 0.0,
             load_force_n: 0.0,
             coordinate_offset_m: 0.0,
         },

@@ -6,3 +6,4 @@ mod independent;
 mod mutants;
 mod physics;
 mod properties;
+mod seal;

@@ -372,6 +372,16 @@ static KEYS: &[Key] = &[
         at!(p => p.machine.viscous_friction_n_s_m),
     ),
     num(
+        "machine.seal_friction",
+        plant(
+            Dim::Dimensionless,
+            range(0.0, false, 0.5, false),
+            "the seal friction k_s is the fraction of the pressure force across the piston, k_s |p_W - p_E| F_p, that the seals add to the dry friction: 0 for none (the default), at most 0.5",
+        ),
+        Fill::Value(0.0),
+        at!(p => p.machine.seal_friction),
+    ),
+    num(
         "machine.load_force",
         plant(Dim::Force, ANY, ""),
         Fill::Value(0.0),

@@ -16,7 +16,8 @@
 //! Keys (defaults in brackets):
 //!
 //! ```toml
-//! [machine]     # mass, dry_friction, viscous_friction, load_force [0], coordinate_offset [0]
+//! [machine]     # mass, dry_friction, viscous_friction, seal_friction [0], load_force [0],
+//!               # coordinate_offset [0]
 //! [cylinder]    # bore, rod, stroke, dead_volume_work, dead_volume_exhaust,
 //!               # initial_pressure_exhaust [ambient], rated_pressure ["10 barg"]
 //! [supply]      # pressure, temperature [ambient temperature]

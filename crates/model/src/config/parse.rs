@@ -598,6 +598,7 @@ fn blank_params() -> Params {
             mass_kg: nan,
             dry_friction_n: nan,
             viscous_friction_n_s_m: nan,
+            seal_friction: nan,
             load_force_n: nan,
             coordinate_offset_m: nan,
         },

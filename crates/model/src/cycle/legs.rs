@@ -285,14 +285,15 @@ impl<'a, const N: usize> Legs<'a, N> {
         let (pl, z) = (self.run.plant, self.z());
         let (ve, va) = (pl.vol_e(z[X]), pl.volume_a_m3);
         let p_eq = (z[PE] * ve + z[PA] * va) / (ve + va);
-        -pl.net_force(pl.ambient_pressure_pa, p_eq) > pl.dry_friction_n + pl.force_eps()
+        -pl.net_force(pl.ambient_pressure_pa, p_eq)
+            > pl.dry_friction(pl.ambient_pressure_pa, p_eq) + pl.force_eps()
     }
 
     /// Whether the full supply in E (W at p_B) can move the table back.
     fn supply_can_return(&self) -> bool {
         let pl = self.run.plant;
         -pl.net_force(pl.ambient_pressure_pa, pl.supply_pressure_pa)
-            > pl.dry_friction_n + pl.force_eps()
+            > pl.dry_friction(pl.ambient_pressure_pa, pl.supply_pressure_pa) + pl.force_eps()
     }
 
     /// Under eq 8 the brake has no E and A states of its own: R1 starts from the closed form's
