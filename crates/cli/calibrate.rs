@@ -283,6 +283,7 @@ fn matches_params(text: &str, p: &Params) -> bool {
         })
         && p.recovery.connection == q.recovery.connection
         && p.recovery.precharge_source == q.recovery.precharge_source
+        && p.cylinder.initial_state == q.cylinder.initial_state
         && p.heat.is_some() == q.heat.is_some()
         && p.design.is_some() == q.design.is_some()
         && p.calibration == q.calibration

@@ -33,4 +33,10 @@ pub enum ModelError {
          state by {residual:.3e} (relative; 1e-8 needed); check cycle.dwell_home and the friction"
     )]
     NoSteadyState { cycles: usize, residual: f64 },
+    #[error(
+        "cylinder.initial_state = \"steady-cycle\": the machine's cycle ends `{outcome}` (it does \
+         not get home), so there is no steady state for the stroke to start from; use \
+         initial_state = \"configured\" or check the friction and the return"
+    )]
+    NoSteadyStart { outcome: String },
 }

@@ -59,6 +59,21 @@ pub struct Cylinder {
     pub initial_pressure_exhaust_pa: f64,
     /// Highest pressure the cylinder is rated for, Pa absolute (default 10 barg).
     pub rated_pressure_pa: f64,
+    /// What a single stroke starts from (default: the configured state).
+    pub initial_state: InitialState,
+}
+
+/// The gas state a single stroke starts from (docs/model.md "The stroke, as events", Start).
+/// A cycle carries its own state from cycle to cycle and does not read this.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialState {
+    /// W at p_B, E at p_E0, A at p_PB, all at T_B (default).
+    Configured,
+    /// W and E as the machine's periodic steady cycle leaves them at the start of its forward
+    /// stroke, with A set to (p_PB, T_B) before every stroke, as a test bench sets the
+    /// precharge between the runs of a running machine.
+    SteadyCycle,
 }
 
 impl Cylinder {

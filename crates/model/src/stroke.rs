@@ -4,11 +4,11 @@
 
 use serde::Serialize;
 
-use crate::cycle::Leg;
+use crate::cycle::{Carried, Leg};
 use crate::error::ModelError;
 use crate::ode::{Method, OdeError, Problem, Segment, Settings, Solver, Stats, MAX_EVENTS};
 use crate::orifice::anr_density;
-use crate::params::{Connection, Params, PrechargeSource};
+use crate::params::{Connection, InitialState, Params, PrechargeSource};
 use crate::plant::*;
 
 /// How a stroke ended.
@@ -185,20 +185,34 @@ impl Peaks {
     }
 }
 
-/// Simulate one stroke of `params`.
+/// Simulate one stroke of `params`, from the configured state or (`cylinder.initial_state =
+/// "steady-cycle"`) from what the machine's steady cycle leaves in W and E.
 pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+    let start = match params.cylinder.initial_state {
+        InitialState::Configured => None,
+        InitialState::SteadyCycle => Some(crate::cycle::steady_cycle_start(params, opts)?),
+    };
     if opts.balances {
-        stroke::<FULL>(params, opts)
+        stroke::<FULL>(params, opts, start.as_ref())
     } else {
-        stroke::<CORE>(params, opts)
+        stroke::<CORE>(params, opts, start.as_ref())
     }
 }
 
-/// `simulate` with the plant of `N` states: mode after mode until an outcome.
-fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+/// `simulate` with the plant of `N` states, from `start` (None: the configured state): mode
+/// after mode until an outcome.
+fn stroke<const N: usize>(
+    params: &Params,
+    opts: &SimOptions,
+    start: Option<&Carried>,
+) -> Result<Stroke, ModelError> {
     screen(params)?;
     let plant = Plant::<N>::new(params);
-    let mut run = Run::start(params, opts, &plant, plant.initial_state(params))?;
+    let z0 = match start {
+        Some(c) => c.state::<N>(),
+        None => plant.initial_state(params),
+    };
+    let mut run = Run::start(params, opts, &plant, z0)?;
     run.forward()?;
     Ok(run.finish())
 }

@@ -28,6 +28,7 @@ pub fn reference_params() -> Params {
             dead_volume_exhaust_m3: 7.56e-5,
             initial_pressure_exhaust_pa: 101_325.0,
             rated_pressure_pa: 1_101_325.0,
+            initial_state: InitialState::Configured,
         },
         supply: Reservoir {
             pressure_pa: 630_000.0,

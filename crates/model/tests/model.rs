@@ -7,3 +7,4 @@ mod mutants;
 mod physics;
 mod properties;
 mod seal;
+mod steady_start;

@@ -2,7 +2,7 @@
 //! `Params` field it reaches. Parsing, validation, `get_si`/`set_si` and writing all read it.
 
 use crate::orifice::Orifice;
-use crate::params::{Bounds, Connection, Params, PrechargeSource};
+use crate::params::{Bounds, Connection, InitialState, Params, PrechargeSource};
 use crate::units::{self, Dim};
 
 use super::ConfigError;
@@ -447,6 +447,20 @@ static KEYS: &[Key] = &[
         Fill::AboveAmbient(10e5),
         at!(p => p.cylinder.rated_pressure_pa),
     ),
+    Key {
+        name: "cylinder.initial_state",
+        kind: Kind::Choice(Choice {
+            options: &["configured", "steady-cycle"],
+            default: 0,
+            get: |p| match p.cylinder.initial_state {
+                InitialState::Configured => 0,
+                InitialState::SteadyCycle => 1,
+            },
+            set: |p, i| {
+                p.cylinder.initial_state = [InitialState::Configured, InitialState::SteadyCycle][i]
+            },
+        }),
+    },
     num(
         "supply.pressure",
         plant(Dim::Pressure, POS, P_ADV),

@@ -19,7 +19,8 @@
 //! [machine]     # mass, dry_friction, viscous_friction, seal_friction [0], load_force [0],
 //!               # coordinate_offset [0]
 //! [cylinder]    # bore, rod, stroke, dead_volume_work, dead_volume_exhaust,
-//!               # initial_pressure_exhaust [ambient], rated_pressure ["10 barg"]
+//!               # initial_pressure_exhaust [ambient], rated_pressure ["10 barg"],
+//!               # initial_state ["configured" | "steady-cycle"]
 //! [supply]      # pressure, temperature [ambient temperature]
 //! [ambient]     # pressure [101325 Pa], temperature [293.15 K]       (optional; absolute only)
 //! [lines.supply], [lines.exhaust], [lines.recovery] [= lines.exhaust]

@@ -610,6 +610,7 @@ fn blank_params() -> Params {
             dead_volume_exhaust_m3: nan,
             initial_pressure_exhaust_pa: nan,
             rated_pressure_pa: nan,
+            initial_state: crate::params::InitialState::Configured,
         },
         supply: reservoir,
         ambient: reservoir,

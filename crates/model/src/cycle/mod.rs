@@ -14,8 +14,11 @@ use crate::params::Params;
 use crate::plant::{Plant, State, CORE, FULL, MA, ME, MW, PA, PE, PW};
 use crate::stroke::{Balances, Sample, SimOptions, SimResult};
 
+mod bench;
 mod legs;
 mod steady;
+
+pub(crate) use bench::steady_cycle_start;
 
 pub use steady::{steady_state, Steady, SteadyOptions};
 
@@ -42,6 +45,16 @@ impl CycleOutcome {
     /// stroke that hit the stroke end still returns).
     pub fn hands_on(self) -> bool {
         matches!(self, CycleOutcome::Stopped | CycleOutcome::EndOfStroke)
+    }
+
+    /// The outcome as the JSON writes it (`no_return`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CycleOutcome::Stopped => "stopped",
+            CycleOutcome::EndOfStroke => "end_of_stroke",
+            CycleOutcome::NoMotion => "no_motion",
+            CycleOutcome::NoReturn => "no_return",
+        }
     }
 }
 
