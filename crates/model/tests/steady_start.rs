@@ -111,3 +111,37 @@ fn outcome_names_are_the_json_names() {
         assert_eq!(serde_json::to_value(o).unwrap(), o.as_str());
     }
 }
+
+/// Near a stop that only just holds (dry friction 105 N, no viscous friction) the reference
+/// machine's bench cycle settles only to the integration's scatter: the iteration to 1e-8 ends
+/// without a steady state (residual ~1e-7), and the start is then taken to 1e-6. Its stop agrees
+/// within 1e-7 m (a tenth of the stroke's own accuracy, docs/model.md "Numerics") with a deeper
+/// Anderson iteration (depth 5) that does reach 1e-8. Catches a stroke that fails there, or a
+/// fallback that stops far from the fixed point.
+#[test]
+fn a_cycle_settling_only_to_the_integrators_scatter_still_starts() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
+    let mut p = recovol_model::config::load(&path, &[]).expect("reference config loads");
+    p.machine.dry_friction_n = 104.96198263646805;
+    p.machine.viscous_friction_n_s_m = 0.0;
+    p.recovery.switch_at_m = 0.038737569953503824;
+    p.cylinder.stroke_m = 1.1722894673590099;
+    p.recovery.precharge_pa = 400e3;
+    let mut bench = p.clone();
+    bench.recovery.precharge_source = PrechargeSource::Supply;
+    let o = SimOptions::default();
+    let strict = steady_state(&bench, &o, &SteadyOptions::default(), None).unwrap_err();
+    assert!(
+        matches!(strict, ModelError::NoSteadyState { residual, .. } if residual < 1e-6),
+        "{strict:?}"
+    );
+    let deep = SteadyOptions {
+        depth: 5,
+        ..SteadyOptions::default()
+    };
+    let reference = steady_state(&bench, &o, &deep, None).expect("depth 5 converges");
+    let x_ref = reference.steady.result.forward.x_stop_m.unwrap();
+    let x = run(&steady_start(p)).result.x_stop_m.unwrap();
+    assert!((x - x_ref).abs() < 1e-7, "{x} m against {x_ref} m");
+}

@@ -8,6 +8,12 @@
 //! "supply"`'s regulator does (here without its bound p_PB <= p_M: a bench may precharge above
 //! the supply by other means). The iteration starts from W at p_B and E at p_M, both at T_B,
 //! the state a long dwell at home approaches, so it converges in a few cycles.
+//!
+//! Near a stop that only just holds, the integration's own scatter (rtol 1e-6) keeps the cycle
+//! map from settling to the steady state's 1e-8: W's mass, vented through line 1's linear
+//! band at home, wanders by some 1e-7 from cycle to cycle while the stop moves by 1e-10 m. When
+//! the iteration ends there ([`ModelError::NoSteadyState`] with a residual below
+//! [`FALLBACK_TOLERANCE`]), it is run again to that tolerance.
 
 use crate::error::ModelError;
 use crate::params::{InitialState, Params, PrechargeSource};
@@ -15,6 +21,9 @@ use crate::plant::{Plant, CORE, ME, PE};
 use crate::stroke::SimOptions;
 
 use super::{steady_state, Carried, SteadyOptions};
+
+/// The tolerance of the second attempt (module doc).
+pub(crate) const FALLBACK_TOLERANCE: f64 = 1e-6;
 
 /// The carried state (W, E, A at home, at rest) a `"steady-cycle"` stroke of `params` starts
 /// from. A bench cycle that does not get home has no steady state: an error naming its outcome.
@@ -31,7 +40,16 @@ pub(crate) fn steady_cycle_start(
         ..*opts
     };
     let first = long_dwell_state(&bench);
-    let s = steady_state(&bench, &quiet, &SteadyOptions::default(), Some(&first))?;
+    let s = match steady_state(&bench, &quiet, &SteadyOptions::default(), Some(&first)) {
+        Err(ModelError::NoSteadyState { residual, .. }) if residual < FALLBACK_TOLERANCE => {
+            let loose = SteadyOptions {
+                tolerance: FALLBACK_TOLERANCE,
+                ..SteadyOptions::default()
+            };
+            steady_state(&bench, &quiet, &loose, Some(&first))?
+        }
+        other => other?,
+    };
     let outcome = s.steady.result.outcome;
     if outcome.hands_on() || outcome == super::CycleOutcome::NoMotion {
         // A table that never breaks away has no cycle: its stroke starts where it stands.
