@@ -480,6 +480,16 @@ pub fn apply_fitted(base: &Params, fitted: &KeyMap<f64>) -> Result<Params, Confi
     apply(base, &fitted.0)
 }
 
+/// `base` as calibration sees it: the plant and its `[calibration]` bounds, without the
+/// `[design]` and `[economics]` tables (a fitted origin or stroke may move the plant away from
+/// a design box that only `optimize` reads).
+pub fn plant_of(base: &Params) -> Params {
+    let mut p = base.clone();
+    p.design = None;
+    p.economics = None;
+    p
+}
+
 /// Set the fitted values (machine coordinates) on a clone of `base`.
 fn apply(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError> {
     let mut p = base.clone();
@@ -576,53 +586,8 @@ impl Problem<'_> {
     }
 
     fn evaluate_row(&self, fitted: &Params, row: &Row) -> Result<RowEval, InverseError> {
-        let p = with_row_settings(fitted, row)?;
         self.simulations.fetch_add(1, Ordering::Relaxed);
-        let mean = row.mean_m();
-        let end = p.machine.coordinate_offset_m + p.cylinder.stroke_m;
-        Ok(match simulate(&p, &self.sim) {
-            Ok(stroke) => {
-                let r = stroke.result;
-                match (r.outcome, r.x_stop_m) {
-                    (Outcome::Stopped, Some(x)) => RowEval::Stopped {
-                        x_m: x,
-                        holds: r.holds,
-                    },
-                    (Outcome::EndOfStroke, _) => {
-                        let v = r.impact_velocity_m_s.unwrap_or(0.0).abs();
-                        RowEval::NotStopped {
-                            residual_m: end + 0.1 * v - mean + PENALTY_M,
-                            what: format!(
-                                "the piston reaches the end of the stroke ({}) at {v:.3} m/s",
-                                readable(end, Dim::Length)
-                            ),
-                            advice: "brake harder or earlier: widen the bounds of the friction \
-                                     or the switching point, or check the stroke and the \
-                                     row's settings"
-                                .to_string(),
-                        }
-                    }
-                    _ => {
-                        let excess =
-                            p.machine.dry_friction_n - max_drive_force(&p) + p.machine.load_force_n;
-                        RowEval::NotStopped {
-                            residual_m: p.machine.coordinate_offset_m
-                                - 1e-3 * excess.max(0.0)
-                                - mean
-                                - PENALTY_M,
-                            what: "the table never breaks away (no motion)".to_string(),
-                            advice: "lower the upper bound of the dry friction".to_string(),
-                        }
-                    }
-                }
-            }
-            Err(ModelError::Config(e)) => return Err(e.into()),
-            Err(e) => RowEval::NotStopped {
-                residual_m: end - mean + 2.0 * PENALTY_M,
-                what: format!("the simulation fails ({e})"),
-                advice: "check the config's solver settings".to_string(),
-            },
-        })
+        evaluate_row(fitted, row, &self.sim)
     }
 
     /// The residuals at an internal point. A point whose fitted values the config refuses
@@ -644,6 +609,57 @@ impl Problem<'_> {
     }
 }
 
+/// What the model gives for one row of `fitted` (the row's settings set, one stroke): its
+/// stop, or a large finite residual for a row that does not stop (module doc).
+fn evaluate_row(fitted: &Params, row: &Row, sim: &SimOptions) -> Result<RowEval, InverseError> {
+    let p = with_row_settings(fitted, row)?;
+    let mean = row.mean_m();
+    let end = p.machine.coordinate_offset_m + p.cylinder.stroke_m;
+    Ok(match simulate(&p, sim) {
+        Ok(stroke) => {
+            let r = stroke.result;
+            match (r.outcome, r.x_stop_m) {
+                (Outcome::Stopped, Some(x)) => RowEval::Stopped {
+                    x_m: x,
+                    holds: r.holds,
+                },
+                (Outcome::EndOfStroke, _) => {
+                    let v = r.impact_velocity_m_s.unwrap_or(0.0).abs();
+                    RowEval::NotStopped {
+                        residual_m: end + 0.1 * v - mean + PENALTY_M,
+                        what: format!(
+                            "the piston reaches the end of the stroke ({}) at {v:.3} m/s",
+                            readable(end, Dim::Length)
+                        ),
+                        advice: "brake harder or earlier: widen the bounds of the friction \
+                                 or the switching point, or check the stroke and the \
+                                 row's settings"
+                            .to_string(),
+                    }
+                }
+                _ => {
+                    let excess =
+                        p.machine.dry_friction_n - max_drive_force(&p) + p.machine.load_force_n;
+                    RowEval::NotStopped {
+                        residual_m: p.machine.coordinate_offset_m
+                            - 1e-3 * excess.max(0.0)
+                            - mean
+                            - PENALTY_M,
+                        what: "the table never breaks away (no motion)".to_string(),
+                        advice: "lower the upper bound of the dry friction".to_string(),
+                    }
+                }
+            }
+        }
+        Err(ModelError::Config(e)) => return Err(e.into()),
+        Err(e) => RowEval::NotStopped {
+            residual_m: end - mean + 2.0 * PENALTY_M,
+            what: format!("the simulation fails ({e})"),
+            advice: "check the config's solver settings".to_string(),
+        },
+    })
+}
+
 /// The `i`-th point (from 1) of the Halton sequence in base `b`, in (0, 1).
 fn halton(mut i: usize, b: usize) -> f64 {
     let mut f = 1.0;
@@ -658,8 +674,14 @@ fn halton(mut i: usize, b: usize) -> f64 {
 
 const PRIMES: [usize; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
 
-/// Check the keys against the data and the config: known, not duplicated, not set by the data.
-fn check_keys(base: &Params, data: &Measurements, keys: &[String]) -> Result<(), InverseError> {
+/// Check the keys against the data and the config: known, not duplicated, not set by the data,
+/// at most `max_keys` of them.
+fn check_keys(
+    base: &Params,
+    data: &Measurements,
+    keys: &[String],
+    max_keys: usize,
+) -> Result<(), InverseError> {
     if keys.is_empty() {
         return Err(CalibrationError::NoKeys.into());
     }
@@ -683,7 +705,7 @@ fn check_keys(base: &Params, data: &Measurements, keys: &[String]) -> Result<(),
             return Err(CalibrationError::KeyInData { key: k.clone() }.into());
         }
     }
-    if keys.len() >= data.rows.len() {
+    if keys.len() > max_keys {
         return Err(CalibrationError::TooManyKeys {
             keys: keys.len(),
             rows: data.rows.len(),
@@ -691,6 +713,108 @@ fn check_keys(base: &Params, data: &Measurements, keys: &[String]) -> Result<(),
         .into());
     }
     Ok(())
+}
+
+/// Everything [`calibrate`] checks before it simulates: the keys (known, not duplicated, not
+/// set by the data, fewer than the rows), their box, and every row's settings. The errors are
+/// the user's (exit 2); `recovol calibrate --compare` runs this on every candidate first.
+pub fn check_request(
+    base: &Params,
+    data: &Measurements,
+    keys: &[String],
+) -> Result<(), InverseError> {
+    check_keys(base, data, keys, data.rows.len().saturating_sub(1))?;
+    let bounds = bounds_of(base, keys, data)?;
+    Problem::new(base, data, keys, &bounds, SimOptions::default())?.check_row_settings()
+}
+
+/// The solver run from every start, before any statistics: what [`calibrate`] and
+/// [`fit_point`] share.
+struct Solved<'a> {
+    problem: Problem<'a>,
+    bounds: Vec<Bounds>,
+    starts: Vec<Vec<f64>>,
+    solutions: Vec<Result<lsq::Solution, LsqError>>,
+    best_index: usize,
+    /// The lowest-cost solution (ties to the lower start index).
+    best: lsq::Solution,
+}
+
+/// Solve the least-squares problem of `keys` on `data` from every start (module doc, "Solver").
+fn solve<'a>(
+    base: &Params,
+    data: &'a Measurements,
+    keys: &[String],
+    opts: &CalibrationOptions,
+) -> Result<Solved<'a>, InverseError> {
+    if opts.starts == 0 {
+        return Err(CalibrationError::BadOption("at least one starting point".into()).into());
+    }
+    let bounds = bounds_of(base, keys, data)?;
+    let problem = Problem::new(base, data, keys, &bounds, opts.sim)?;
+    let starts = problem.starting_points(opts)?;
+    problem.check_row_settings()?;
+    let solutions = problem.solve(&starts, opts)?;
+    let (best_index, best) = best_solution(&solutions)?;
+    let best = best.clone();
+    Ok(Solved {
+        problem,
+        bounds,
+        starts,
+        solutions,
+        best_index,
+        best,
+    })
+}
+
+/// A fit without its statistics (a cross-validation fold, a profile point): the best point
+/// the starts reach, its RMS and what it cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitPoint {
+    /// Fitted key -> value (machine coordinates), in `keys` order.
+    pub fitted: KeyMap<f64>,
+    /// RMS of the residuals of the rows fitted, m.
+    pub rms_m: f64,
+    /// Stroke simulations run.
+    pub simulations: usize,
+    /// Whether the best start converged (not stopped by the iteration limit).
+    pub converged: bool,
+}
+
+/// [`calibrate`]'s fit without the statistics, so that it also takes as many keys as rows (an
+/// exact fit: no degrees of freedom are left for the adequacy test or the standard errors,
+/// which is why [`calibrate`] refuses it). The same starts, solver and final check, so for
+/// fewer keys than rows its values are [`calibrate`]'s, bit for bit.
+pub fn fit_point(
+    base: &Params,
+    data: &Measurements,
+    keys: &[String],
+    opts: &CalibrationOptions,
+) -> Result<FitPoint, InverseError> {
+    check_keys(base, data, keys, data.rows.len())?;
+    let s = solve(base, data, keys, opts)?;
+    let best = &s.best;
+    let rows = s.problem.final_rows(&best.x)?;
+    let ss: f64 = rows.iter().map(|r| r.residual_m * r.residual_m).sum();
+    Ok(FitPoint {
+        fitted: KeyMap(s.problem.values(&best.x)),
+        rms_m: (ss / rows.len() as f64).sqrt(),
+        simulations: s.problem.simulations.load(Ordering::Relaxed),
+        converged: best.termination.converged(),
+    })
+}
+
+/// The stop coordinate of `row` predicted by `fitted` (the row's settings set, one stroke):
+/// Ok(x) when it stops, Err(what happens instead) when it does not.
+pub fn predict_row(
+    fitted: &Params,
+    row: &Row,
+    sim: &SimOptions,
+) -> Result<Result<f64, String>, InverseError> {
+    Ok(match evaluate_row(fitted, row, sim)? {
+        RowEval::Stopped { x_m, .. } => Ok(x_m),
+        RowEval::NotStopped { what, .. } => Err(what),
+    })
 }
 
 /// Calibrate the `keys` of `base` on `data`.
@@ -703,19 +827,23 @@ pub fn calibrate(
     if opts.starts == 0 {
         return Err(CalibrationError::BadOption("at least one starting point".into()).into());
     }
-    check_keys(base, data, keys)?;
-    let bounds = bounds_of(base, keys, data)?;
-    let problem = Problem::new(base, data, keys, &bounds, opts.sim)?;
-    let starts = problem.starting_points(opts)?;
-    problem.check_row_settings()?;
-    let solutions = problem.solve(&starts, opts)?;
-    let start_results = problem.start_results(&starts, &solutions);
-    let (best_index, best) = best_solution(&solutions)?;
+    check_keys(base, data, keys, data.rows.len().saturating_sub(1))?;
+    let solved = solve(base, data, keys, opts)?;
+    let Solved {
+        problem,
+        bounds,
+        starts,
+        solutions,
+        best_index,
+        best,
+    } = &solved;
+    let (bounds, best_index) = (bounds.as_slice(), *best_index);
+    let start_results = problem.start_results(starts, solutions);
     let rows = problem.final_rows(&best.x)?;
     let m = rows.len();
     let residuals_m: Vec<f64> = rows.iter().map(|r| r.residual_m).collect();
     let rms_m = (residuals_m.iter().map(|r| r * r).sum::<f64>() / m as f64).sqrt();
-    let stats = problem.statistics(best, &bounds)?;
+    let stats = problem.statistics(best, bounds)?;
     let replicates: Vec<&[f64]> = data
         .rows
         .iter()
@@ -729,7 +857,7 @@ pub fn calibrate(
         .filter(|(_, b)| **b)
         .map(|(k, _)| k.clone())
         .collect();
-    let levels = problem.levels(&solutions, best, &bounds);
+    let levels = problem.levels(solutions, best, bounds);
     let warnings = Warnings {
         keys,
         stats: &stats,
@@ -751,7 +879,7 @@ pub fn calibrate(
         rows,
         bounds: KeyMap(
             keys.iter()
-                .zip(&bounds)
+                .zip(bounds)
                 .map(|(k, b)| (k.clone(), [b.lo, b.hi]))
                 .collect(),
         ),
