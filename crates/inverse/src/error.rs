@@ -32,6 +32,8 @@ pub enum InverseError {
     Measurement(#[from] crate::measurements::MeasurementError),
     #[error(transparent)]
     Calibration(#[from] crate::calibrate::CalibrationError),
+    #[error(transparent)]
+    Candidates(#[from] crate::compare::CandidateError),
 }
 
 impl InverseError {
@@ -45,6 +47,10 @@ impl InverseError {
             }
             InverseError::Adequacy(_) | InverseError::Measurement(_) => true,
             InverseError::Calibration(e) => e.is_input_error(),
+            InverseError::Candidates(crate::compare::CandidateError::Rejected {
+                error, ..
+            }) => error.is_input_error(),
+            InverseError::Candidates(_) => true,
             // A residual function's error is the calibration's own (boxed InverseError).
             InverseError::Lsq(crate::lsq::LsqError::Residual { source, .. }) => source
                 .downcast_ref::<InverseError>()

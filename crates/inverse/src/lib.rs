@@ -3,11 +3,14 @@
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 pub mod adequacy;
 pub mod calibrate;
+pub mod compare;
 pub mod design;
 pub mod error;
 pub mod judge;
 pub mod lsq;
 pub mod measurements;
+pub mod profile;
+pub mod selection;
 pub mod studies;
 
 pub use error::InverseError;

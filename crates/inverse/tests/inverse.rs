@@ -3,3 +3,4 @@
 mod design;
 mod numerical_faults;
 mod parser_fuzz;
+mod selection;
