@@ -3,6 +3,7 @@
 
 mod bad_inputs;
 mod calibrate;
+mod compare;
 mod cycle;
 mod golden;
 mod interrupt;

@@ -1,6 +1,7 @@
 //! `recovol calibrate`: fit config keys to measured stop coordinates; print the values, their
 //! errors and correlations, the residuals and the adequacy test; optionally write the
-//! calibrated config.
+//! calibrated config. `--cross-validate` adds the leave-one-out cross-validation and the
+//! information criteria (`recovol_inverse::selection`); `--compare` is `compare.rs`.
 //!
 //! `--write-config` edits the original config text in place of re-serialising it: only the
 //! values of the fitted (and `--set`) keys change, each in the unit the config wrote it in,
@@ -14,7 +15,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::calibrate::{apply_fitted, calibrate, Calibration, CalibrationOptions};
+use recovol_inverse::calibrate::{
+    apply_fitted, calibrate, Calibration, CalibrationOptions, KeyMap,
+};
+use recovol_inverse::selection::{assess, Assessment};
 use recovol_model::config::{self, key_dim, CalibrationNote, Edit, NewValue};
 use recovol_model::units::{self, readable, Dim};
 use recovol_model::Params;
@@ -23,43 +27,76 @@ use crate::flags::{load_data, pairs, CalibrateArgs};
 use crate::output::{to_json, write_atomic};
 
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
+    if let Some(candidates) = &args.compare {
+        return crate::compare::run(args, candidates);
+    }
     let overrides = pairs(&args.set);
     let params = config::load(&args.config, &overrides)?;
     let data = load_data(&args.data, params.ambient.pressure_pa)?;
     let keys: Vec<String> = args.fit.iter().map(|k| k.trim().to_string()).collect();
-    let opts = CalibrationOptions {
-        starts: args.starts,
-        alpha: args.alpha,
-        ..Default::default()
-    };
-    let cal = calibrate(&params, &data, &keys, &opts).with_context(|| {
+    let opts = options(args);
+    let context = || {
         format!(
             "calibrating {} on {}",
             args.config.display(),
             args.data.display()
         )
-    })?;
+    };
+    let (cal, assessment) = if args.cross_validate {
+        let a = assess(&params, &data, &keys, &opts).with_context(context)?;
+        (a.calibration.clone(), Some(a))
+    } else {
+        (
+            calibrate(&params, &data, &keys, &opts).with_context(context)?,
+            None,
+        )
+    };
     if let Some(out) = &args.write_config {
         write_config(args, &overrides, &params, &cal, out)?;
     }
     if args.json {
-        print!("{}", to_json(&cal)?);
+        match &assessment {
+            Some(a) => print!("{}", to_json(a)?),
+            None => print!("{}", to_json(&cal)?),
+        }
         // The human report lists the warnings; with --json they go to stderr.
         for w in &cal.warnings {
             tracing::warn!("{w}");
         }
     } else {
         print!("{}", report(&cal, args));
+        if let Some(a) = &assessment {
+            print!("{}", cross_validation_report(a));
+        }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The calibration options of the flags.
+pub fn options(args: &CalibrateArgs) -> CalibrationOptions {
+    CalibrationOptions {
+        starts: args.starts,
+        alpha: args.alpha,
+        ..Default::default()
+    }
 }
 
 fn dim_of(key: &str) -> Dim {
     key_dim(key).unwrap_or(Dim::Dimensionless)
 }
 
+/// A row's settings for a person: `recovery.volume = 42.00 cm3, ...`.
+pub fn settings_text(settings: &KeyMap<f64>) -> String {
+    settings
+        .0
+        .iter()
+        .map(|(k, v)| format!("{} = {}", k, readable(*v, dim_of(k))))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// `x` (SI) of `key` for a person: `digits` significant digits in a readable unit.
-fn with_unit(x: f64, key: &str, digits: i32) -> String {
+pub fn with_unit(x: f64, key: &str, digits: i32) -> String {
     units::readable_as(x, x, dim_of(key), digits.max(1) as usize)
 }
 
@@ -142,18 +179,7 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
             out.push('\n');
         }
     }
-    let settings: Vec<String> = c
-        .rows
-        .iter()
-        .map(|r| {
-            r.settings
-                .0
-                .iter()
-                .map(|(k, v)| format!("{} = {}", k, readable(*v, dim_of(k))))
-                .collect::<Vec<_>>()
-                .join(", ")
-        })
-        .collect();
+    let settings: Vec<String> = c.rows.iter().map(|r| settings_text(&r.settings)).collect();
     let sw = settings.iter().map(String::len).max().unwrap_or(8).max(8) + 2;
     out.push_str(&format!(
         "\n{:>5}  {:<sw$}{:>10}{:>10}{:>12}\n",
@@ -190,6 +216,56 @@ fn report(c: &Calibration, args: &CalibrateArgs) -> String {
             out.push_str(&format!("warning: {w}\n"));
         }
     }
+    out
+}
+
+/// The leave-one-out folds and the information criteria (`--cross-validate`).
+fn cross_validation_report(a: &Assessment) -> String {
+    let (cv, info) = (&a.cross_validation, &a.information);
+    let rows = cv.rows.len();
+    let mut out = format!(
+        "\nleave-one-out: each row predicted by the fit to the other {} rows\n",
+        rows.saturating_sub(1)
+    );
+    let settings: Vec<String> = cv.rows.iter().map(|f| settings_text(&f.settings)).collect();
+    let sw = settings.iter().map(String::len).max().unwrap_or(8).max(8) + 2;
+    out.push_str(&format!(
+        "{:>5}  {:<sw$}{:>10}{:>13}{:>12}{:>10}\n",
+        "line", "settings", "x_mean", "x_predicted", "error", "fit RMS"
+    ));
+    for (f, s) in cv.rows.iter().zip(&settings) {
+        let opt = |x: Option<f64>, text: fn(f64) -> String| x.map_or("-".to_string(), text);
+        out.push_str(&format!(
+            "{:>5}  {s:<sw$}{:>10}{:>13}{:>12}{:>10}\n",
+            f.line,
+            readable(f.x_mean_m, Dim::Length),
+            opt(f.x_predicted_m, |x| readable(x, Dim::Length)),
+            opt(f.error_m, mm),
+            opt(f.fit_rms_m, |x| format!("{:.3} mm", x * 1e3)),
+        ));
+        if let Some(why) = &f.failure {
+            out.push_str(&format!("       line {}: {why}\n", f.line));
+        }
+    }
+    match cv.rms_m {
+        Some(r) => out.push_str(&format!(
+            "\nleave-one-out RMS {:.3} mm (in sample {:.3} mm)\n",
+            r * 1e3,
+            a.calibration.rms_m * 1e3
+        )),
+        None => out.push_str("\nleave-one-out RMS undefined: a fold gives no prediction\n"),
+    }
+    out.push_str(&format!(
+        "\ninformation criteria on the replicates' likelihood (Gaussian, s_y^2 = {:.4e} m2 pooled \
+         and known; N n = {} replicates, D = {}):\n  -2 ln L {:.3}   AIC {:.3}   AICc {}   BIC {:.3}\n",
+        info.s2_reproducibility,
+        info.observations,
+        info.parameters,
+        info.minus_two_log_likelihood,
+        info.aic,
+        info.aicc.map_or("-".to_string(), |x| format!("{x:.3}")),
+        info.bic
+    ));
     out
 }
 

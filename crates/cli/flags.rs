@@ -240,9 +240,24 @@ pub struct CalibrateArgs {
         long,
         value_name = "KEY[,KEY...]",
         value_delimiter = ',',
-        required = true
+        required_unless_present = "compare",
+        conflicts_with = "compare"
     )]
     pub fit: Vec<String>,
+    /// Also cross-validate the fit: leave each row out, fit the others, predict it (in
+    /// parallel); print the leave-one-out RMS and each row's error beside the in-sample RMS,
+    /// AICc and BIC on the replicates' likelihood.
+    #[arg(long)]
+    pub cross_validate: bool,
+    /// Compare the candidate models of a TOML file (each a name, `set` overrides and `fit`
+    /// keys; data/README.md describes it): one table sorted by leave-one-out RMS, with AICc,
+    /// BIC, Cochran and Fisher with D = the keys fitted, and the identifiability of each.
+    #[arg(
+        long,
+        value_name = "CANDIDATES.toml",
+        conflicts_with_all = ["cross_validate", "write_config"]
+    )]
+    pub compare: Option<PathBuf>,
     /// Write the config with the fitted values (atomically); the original text is edited so
     /// its comments survive.
     #[arg(long, value_name = "OUT.toml")]

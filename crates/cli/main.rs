@@ -5,6 +5,7 @@
 
 mod adequacy;
 mod calibrate;
+mod compare;
 mod cycle;
 mod flags;
 mod map;

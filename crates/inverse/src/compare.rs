@@ -33,7 +33,7 @@
 //! adequate (Fisher) at α with D = its fitted keys. The chosen candidate is the first in that
 //! order that passes: the lowest leave-one-out RMS among the adequate ones. Identifiability is
 //! the largest |correlation| between two fitted keys and an interval for each poorly determined
-//! key (standard error above half its value, or none): the profile likelihood's, or the
+//! key (standard error above half its value, or none, or every key when JᵀJ is near-singular): the profile likelihood's, or the
 //! linearised one where the candidate asks for it or the profile fails (flagged).
 //!
 //! Candidates are assessed one after another, each with every core (its starts, rows, folds
@@ -348,10 +348,11 @@ fn evaluate(
     Ok(out)
 }
 
-/// Whether a fitted value is poorly determined: no standard error, or one above half its value
-/// (the calibration's own warning).
-fn poorly_determined(value: f64, se: Option<f64>) -> bool {
-    se.is_none_or(|s| s > 0.5 * value.abs())
+/// Whether a fitted value is poorly determined: no standard error, one above half its value
+/// (the calibration's own warning), or a near-singular JᵀJ, whose standard errors leave out
+/// the directions the data do not determine.
+fn poorly_determined(value: f64, se: Option<f64>, near_singular: bool) -> bool {
+    near_singular || se.is_none_or(|s| s > 0.5 * value.abs())
 }
 
 /// The intervals of the poorly determined keys, in fit order.
@@ -372,7 +373,13 @@ fn intervals(
         .fitted
         .0
         .iter()
-        .filter(|(k, v)| poorly_determined(*v, cal.std_error.get(k).copied().flatten()))
+        .filter(|(k, v)| {
+            poorly_determined(
+                *v,
+                cal.std_error.get(k).copied().flatten(),
+                cal.near_singular,
+            )
+        })
         .map(|(k, _)| k)
         .collect();
     // The keys' profiles in parallel, collected in fit order.
@@ -381,7 +388,12 @@ fn intervals(
             IntervalMethod::Profile => profile.interval(k),
             IntervalMethod::Linearised => profile.linearised(
                 k,
-                Some("the candidate asks for linearised intervals".to_string()),
+                Some(match cal.near_singular {
+                    true => "asked for; JᵀJ near-singular: it leaves out what the data do not \
+                             determine"
+                        .to_string(),
+                    false => "asked for".to_string(),
+                }),
             ),
         })
         .collect()
