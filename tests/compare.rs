@@ -139,10 +139,11 @@ fn folds_are_calibrations_of_the_reduced_files() {
     assert!(text.contains("AICc"), "{text}");
 }
 
-/// Three candidates whose verdicts are known: the rod side at the supply pressure, started at
-/// its best fit (RMS 1.44 mm, F = 1.20 < 3.89: passes), the reference reading (F = 5.44:
-/// fails), and dry friction alone with the plant issue's estimates for the rest (D = 1,
-/// fails). The JSON is sorted by leave-one-out RMS with the
+/// Three candidates whose verdicts are known, each started where its verdict is (so the test
+/// does not depend on the reference config's calibration): the rod side at the supply
+/// pressure from its best fit (RMS 1.44 mm, F = 1.20 < 3.89: passes), the rod side vented from
+/// its best fit (RMS 3.07 mm, F = 5.44: fails), and dry friction alone with the plant issue's
+/// estimates for the rest (D = 1, fails). The JSON is sorted by leave-one-out RMS with the
 /// ranks in order, each `passes` is Cochran and Fisher with D = its keys, exactly one candidate
 /// is chosen and it is the first that passes; the human table lists them in the same order
 /// with the chosen one starred.
@@ -153,6 +154,8 @@ fn compare_sorts_and_flags() {
         dir.path(),
         "candidates.toml",
         r#"
+set = ["cylinder.initial_pressure_exhaust=101.325kPa"]
+
 [[candidate]]
 name = "dry-only"
 set = ["machine.viscous_friction=40 N s/m", "recovery.switch_at=35mm", "cylinder.stroke=500mm"]
@@ -160,6 +163,8 @@ fit = ["machine.dry_friction"]
 
 [[candidate]]
 name = "ambient"
+set = ["machine.dry_friction=134.5N", "machine.viscous_friction=210.2 N s/m",
+       "recovery.switch_at=185.5mm", "cylinder.stroke=655.8mm"]
 fit = ["machine.dry_friction", "machine.viscous_friction", "recovery.switch_at", "cylinder.stroke"]
 intervals = "linearised"
 
@@ -215,6 +220,7 @@ intervals = "linearised"
     assert_eq!(by("supply")["passes"], true);
     assert_eq!(by("ambient")["passes"], false);
     assert!((f(by("supply"), "rms_m") - 1.443e-3).abs() < 1e-6);
+    assert!((f(by("ambient"), "rms_m") - 3.073e-3).abs() < 1e-6);
     let first_passing = c.iter().position(|r| r["passes"] == true).unwrap();
     assert_eq!(j["chosen"], c[first_passing]["name"]);
     assert_eq!(j["chosen"], "supply");

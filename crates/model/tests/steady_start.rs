@@ -128,6 +128,8 @@ fn a_cycle_settling_only_to_the_integrators_scatter_still_starts() {
     p.recovery.switch_at_m = 0.038737569953503824;
     p.cylinder.stroke_m = 1.1722894673590099;
     p.recovery.precharge_pa = 400e3;
+    // The configured first state with the rod side vented, where the iteration stalls.
+    p.cylinder.initial_pressure_exhaust_pa = p.ambient.pressure_pa;
     let mut bench = p.clone();
     bench.recovery.precharge_source = PrechargeSource::Supply;
     let o = SimOptions::default();
