@@ -342,9 +342,9 @@ fn bad_data_exit_2_naming_the_row_and_column() {
 /// figure: the fitted values, the RMS, Cochran's and Fisher's tests, what the starts reach, and
 /// the written config.
 ///
-/// The fitted values are asserted to the spread of the starts that converged (the solver stops
-/// on a relative cost reduction, and in this flat valley that leaves the parameters spread by
-/// 0.04 N, 0.05 N s/m, 0.05 mm and 0.07 mm between starts): 0.1 of each unit.
+/// The fitted values are asserted to the spread of the starts that reach the best level (the
+/// solver stops on a relative cost reduction, and in this flat valley that leaves the parameters
+/// spread by 0.02 N, 0.02 N s/m, 0.0004 mm and 0.05 mm between them): 0.1 of each unit.
 #[test]
 fn reference_calibration_on_table2() {
     let dir = tempfile::tempdir().unwrap();
@@ -374,58 +374,63 @@ fn reference_calibration_on_table2() {
         (theory_rms - 3.78e-3).abs() < 5e-6,
         "theory RMS {theory_rms}"
     );
-    // README: RMS 3.07 mm (3.073 mm printed).
-    assert!((rms - 3.073e-3).abs() < 5e-7, "RMS {rms}");
+    // README: RMS 1.44 mm (1.443 mm printed).
+    assert!((rms - 1.443e-3).abs() < 5e-7, "RMS {rms}");
     let fitted = &j["fitted"];
     for (key, readme, tol) in [
-        ("machine.dry_friction", 134.5, 0.1),
-        ("machine.viscous_friction", 210.2, 0.1),
-        ("recovery.switch_at", 0.1855, 1e-4),
-        ("cylinder.stroke", 0.6558, 1e-4),
+        ("machine.dry_friction", 34.23, 0.1),
+        ("machine.viscous_friction", 55.09, 0.1),
+        ("recovery.switch_at", 0.03999, 1e-4),
+        ("cylinder.stroke", 1.0689, 1e-4),
     ] {
         let v = f(fitted, key);
         assert!((v - readme).abs() <= tol, "{key} = {v}, README {readme}");
     }
     assert_eq!(fitted.as_object().unwrap().len(), 4);
-    // README's residuals: +2.1, +0.1, +3.6, +0.9, -6.2, -0.6 mm.
+    // README's residuals: +1.7, -0.9, -0.7, +0.6, -2.3, +1.6 mm.
     let residuals: Vec<f64> = j["residuals_m"]
         .as_array()
         .unwrap()
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect();
-    for (r, readme) in residuals.iter().zip([2.1, 0.1, 3.6, 0.9, -6.2, -0.6]) {
+    for (r, readme) in residuals
+        .iter()
+        .zip([1.70, -0.94, -0.71, 0.62, -2.28, 1.62])
+    {
         assert!((r * 1e3 - readme).abs() <= 0.05, "{residuals:?}");
     }
     assert_eq!(residuals.len(), 6);
-    // Cochran's G = 0.478 <= 0.616: homogeneous; Fisher's F = 5.44 > F_crit(2, 12) = 3.89,
-    // p = 0.02: not adequate.
+    // Cochran's G = 0.478 <= 0.616: homogeneous; Fisher's F = 1.20 <= F_crit(2, 12) = 3.89,
+    // p = 0.33: adequate.
     let a = &j["adequacy"];
     close(f(a, "cochran_g"), 0.478, 1e-3);
     close(f(a, "cochran_g_crit"), 0.616, 1e-3);
     assert_eq!(a["homogeneous"], true);
-    close(f(a, "fisher_f"), 5.44, 1e-3);
+    close(f(a, "fisher_f"), 1.20, 1e-3);
     close(f(a, "fisher_f_crit"), 3.89, 2e-3);
-    assert!((f(a, "p_value") - 0.02).abs() < 0.005, "{a}");
-    assert_eq!(a["adequate"], false);
+    assert!((f(a, "p_value") - 0.335).abs() < 0.005, "{a}");
+    assert_eq!(a["adequate"], true);
     assert_eq!(a["df_adequacy"], 2);
     assert_eq!(a["df_reproducibility"], 12);
     // README: "about 1 s" for 3180 simulations; the count depends on the starts.
     let sims = j["simulations"].as_u64().unwrap();
     assert!((2000..5000).contains(&sims), "{sims} simulations");
 
-    // The starts: every one that converged reached the same minimum (RMS to 1e-9 m, values
-    // to the tolerances above); one of the four runs out of iterations in the valley (RMS
-    // 4.02 mm), which is no minimum: the calibration reports one, and warns of that start.
+    // The starts: all four converge; two reach the best minimum (RMS to 1e-9 m, values to the
+    // tolerances above), the other two distinct local minima of the valley, at 2.153 mm (no
+    // dry friction) and 3.069 mm (the vented reading's old point, 135 N and 0.655 m), which
+    // the calibration counts and warns of.
     let starts = j["starts"].as_array().unwrap();
     assert_eq!(starts.len(), 4);
-    let converged: Vec<&Value> = starts
+    let converged = |s: &&Value| s["termination"] == "relative cost reduction below tolerance";
+    assert!(starts.iter().all(|s| converged(&s)), "{starts:?}");
+    let best: Vec<&Value> = starts
         .iter()
-        .filter(|s| s["termination"] == "relative cost reduction below tolerance")
+        .filter(|s| (f(s, "rms_m") - rms).abs() < 1e-9)
         .collect();
-    assert!(converged.len() >= 3, "{starts:?}");
-    for s in &converged {
-        assert!((f(s, "rms_m") - rms).abs() < 1e-9, "{s}");
+    assert_eq!(best.len(), 2, "{starts:?}");
+    for s in &best {
         for (key, tol) in [
             ("machine.dry_friction", 0.1),
             ("machine.viscous_friction", 0.1),
@@ -436,31 +441,31 @@ fn reference_calibration_on_table2() {
             assert!((a - b).abs() <= tol, "{key}: start ends at {a}, fit {b}");
         }
     }
-    let unconverged = starts.len() - converged.len();
-    assert_eq!(j["local_minima"], 1, "{}", j["warnings"]);
+    let mut others: Vec<f64> = starts
+        .iter()
+        .map(|s| f(s, "rms_m"))
+        .filter(|r| (r - rms).abs() >= 1e-9)
+        .collect();
+    others.sort_by(f64::total_cmp);
+    assert!((others[0] - 2.153e-3).abs() < 5e-7 && (others[1] - 3.069e-3).abs() < 5e-7);
+    assert_eq!(j["local_minima"], 3, "{}", j["warnings"]);
     let warned = j["warnings"].as_array().unwrap().iter().any(|w| {
-        w.as_str()
-            .unwrap()
-            .starts_with(&format!("{unconverged} of 4 starts stopped"))
+        w.as_str().unwrap().starts_with(
+            "the starts reached 3 distinct local minima (RMS 1.443 mm, 2.153 mm, 3.069 mm)",
+        )
     });
-    assert_eq!(warned, unconverged > 0, "{}", j["warnings"]);
-    for s in starts.iter().filter(|s| (f(s, "rms_m") - rms).abs() > 1e-9) {
-        assert_eq!(
-            s["termination"], "iteration limit reached before convergence",
-            "a converged start at another minimum: {s}"
-        );
-    }
+    assert!(warned, "{}", j["warnings"]);
     let keys: Vec<&str> = REFERENCE_FIT.split(',').collect();
     for k in &keys {
         assert!(f(&j["std_error"], k) > 0.0);
         close(f(&j["correlation"][k], k), 1.0, 1e-12);
     }
-    // The linearised dry/viscous correlation the README quotes: -0.97.
+    // The linearised dry/viscous correlation the README quotes: -0.998.
     let c = f(
         &j["correlation"]["machine.dry_friction"],
         "machine.viscous_friction",
     );
-    assert!((c + 0.97).abs() < 0.01, "correlation {c}");
+    assert!((c + 0.998).abs() < 0.001, "correlation {c}");
 
     // The written config keeps the reference's comments and gives the calibrated stops.
     let written = std::fs::read_to_string(&out_cfg).unwrap();

@@ -373,7 +373,7 @@ fn stroke_only_points_are_the_strokes_simulate_gives() {
             assert!(row[col(c)].is_empty(), "{c} under --stroke-only: {row:?}");
         }
         let sw: f64 = row[col("switch_at_m")].parse().unwrap();
-        assert!((sw - 0.1855).abs() < 1e-12, "{sw}");
+        assert!((sw - 0.03998634).abs() < 1e-12, "{sw}");
     }
     assert!(rows.iter().any(|r| r[col("outcome")] == "stopped"));
     for k in [0, 5, 11] {
@@ -560,7 +560,7 @@ fn the_summary_says_where_the_switch_is_and_what_judged_the_map() {
         .stdout(predicate::str::contains(
             "judged by: the periodic steady cycle",
         ))
-        .stdout(predicate::str::contains("recovery.switch_at = 0.1855 m"))
+        .stdout(predicate::str::contains("recovery.switch_at = 0.0400 m"))
         .stdout(predicate::str::contains("outcomes:"))
         .stdout(predicate::str::contains(
             "steady precharge (completed cycles)",
@@ -733,17 +733,17 @@ fn a_recovered_precharge_axis_under_the_cycle_exits_2_saying_why() {
 /// (its limits included; a return that never gets home is not feasible) and by the stroke.
 #[test]
 fn points_are_feasible_only_when_they_stop_return_and_meet_every_limit() {
-    // The config's limits (cycle_time among them) with a stroke time of 0.74 s: at this switch
-    // the stroke takes 0.733-0.745 s over the volumes, so some points are feasible and some
+    // The config's limits (cycle_time among them) with a stroke time of 0.66 s: at this switch
+    // the stroke takes 0.629-0.695 s over the volumes, so some points are feasible and some
     // stop but break the limit.
-    let set = ("recovery.switch_at", "150mm");
-    let time = ("design.limits.stroke_time", "0.74s");
+    let set = ("recovery.switch_at", "40mm");
+    let time = ("design.limits.stroke_time", "0.66s");
     let v = map_json(&[
         REFERENCE,
         "--set",
-        "recovery.switch_at=150mm",
+        "recovery.switch_at=40mm",
         "--set",
-        "design.limits.stroke_time=0.74s",
+        "design.limits.stroke_time=0.66s",
         "--precharge",
         "400kPa",
         "--volume",
@@ -765,16 +765,20 @@ fn points_are_feasible_only_when_they_stop_return_and_meet_every_limit() {
         .map(|c| c["limit"].as_str().unwrap())
         .collect();
     assert!(names.contains(&"cycle_time"), "{names:?}");
-    // By the stroke: the stroke's limits only.
+    // By the stroke: the stroke's limits only (a stroke time of 0.61 s: these strokes take
+    // 0.57-0.65 s).
     let v = map_json(&[
         REFERENCE,
         "--stroke-only",
+        "--set",
+        "design.limits.stroke_time=0.61s",
         "--precharge",
         "101.325kPa..700kPa:4",
         "--volume",
         "20cm3..100cm3:3",
     ]);
-    let (_, stopped_but_infeasible) = check_feasibility(&v, &limits(REFERENCE, &[]));
+    let stroke_time = ("design.limits.stroke_time", "0.61s");
+    let (_, stopped_but_infeasible) = check_feasibility(&v, &limits(REFERENCE, &[stroke_time]));
     assert!(
         stopped_but_infeasible > 0,
         "the grid has a stop that breaks a limit"

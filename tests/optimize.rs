@@ -131,7 +131,7 @@ fn the_stroke_only_answer_stops_at_the_target() {
 #[test]
 fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
     recovol()
-        .args(["optimize", REFERENCE, "--target-x", "0.7 m"])
+        .args(["optimize", REFERENCE, "--target-x", "1.2 m"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("cannot be reached"))
@@ -141,9 +141,9 @@ fn a_target_beyond_the_stroke_is_an_error_with_the_reachable_range() {
 
 #[test]
 fn a_payload_range_holds_at_both_ends_and_the_middle() {
-    // The calibrated table spreads x_stop by +/- 3.8 mm over 32-36 kg at best: a 5 mm funnel.
+    // The calibrated table spreads x_stop by +/- 9.6 mm over 32-36 kg at best: a 12 mm funnel.
     let (v, _) = optimize(
-        &["--payload", "32kg..36kg", "--set", "design.tolerance=5mm"],
+        &["--payload", "32kg..36kg", "--set", "design.tolerance=12mm"],
         None,
     );
     assert_eq!(v["within_tolerance"], true);

@@ -766,15 +766,15 @@ fn the_report_has_every_section() {
         assert!(status.starts_with("Calibrated:"), "{status}");
         // The data the config names ships in the repository (data/table2-calibration.csv)
         // and is found from its root: the verdict of the paper's test is on the page. With
-        // D = 4 fitted keys on N = 6 rows: Fisher F = 5.44 > F_crit(2, 12) = 3.89, not adequate.
+        // D = 4 fitted keys on N = 6 rows: Fisher F = 1.20 <= F_crit(2, 12) = 3.89, adequate.
         assert_eq!(cal["data_path"], "data/table2-calibration.csv");
         let a = &cal["adequacy"];
         assert_eq!(a["df_adequacy"], 2);
         assert_eq!(a["df_reproducibility"], 12);
-        assert!((number(&a["fisher_f"]) - 5.443).abs() < 1e-3, "{a}");
+        assert!((number(&a["fisher_f"]) - 1.200).abs() < 1e-3, "{a}");
         assert!((number(&a["fisher_f_crit"]) - 3.885).abs() < 1e-3, "{a}");
-        assert_eq!(a["adequate"], Value::Bool(false));
-        assert_eq!(text("#adequacy"), "not adequate");
+        assert_eq!(a["adequate"], Value::Bool(true));
+        assert_eq!(text("#adequacy"), "adequate");
     } else {
         assert!(status.starts_with("Uncalibrated:"), "{status}");
     }

@@ -158,7 +158,7 @@ fn bad_settings_exit_2_naming_the_key() {
             "lines.supply.flow_coefficient=1.2",
             "lines.supply.flow_coefficient",
         ),
-        ("recovery.switch_at=0.9 m", "recovery.switch_at"),
+        ("recovery.switch_at=1.2 m", "recovery.switch_at"),
         ("recovery.volume=42 kg", "recovery.volume"),
         ("machine.colour=3", "machine.colour"),
         ("supply.pressure=", "supply.pressure"),

@@ -56,9 +56,9 @@ fn assert_short_numbers(text: &str, max: usize) {
 #[test]
 fn simulate_prints_readable_units_and_short_numbers() {
     let (out, _) = ok(&["simulate", REFERENCE]);
-    assert!(out.contains("stop coordinate           426.3 mm"), "{out}");
-    assert!(out.contains("peak pressure, exhaust    321.2 kPa"), "{out}");
-    assert!(out.contains("supply air                1.860 g"), "{out}");
+    assert!(out.contains("stop coordinate           425.3 mm"), "{out}");
+    assert!(out.contains("peak pressure, exhaust    630.0 kPa"), "{out}");
+    assert!(out.contains("supply air                1.001 g"), "{out}");
     // Step and evaluation counts are whole numbers of any length; nothing else is long.
     let numbers: String = out.lines().filter(|l| !l.starts_with("steps")).collect();
     assert_short_numbers(&numbers, 4);
@@ -114,12 +114,12 @@ fn optimize_prints_the_design_in_readable_units() {
     ]);
     for want in [
         "design for x_stop = 400.00 mm (tolerance +-2.000 mm), payload 34.00 kg, judged by its steady cycle",
-        "precharge (steady) 212.7 kPa at 224.8 K",
+        "precharge (steady) 208.1 kPa at 244.3 K",
         "of 1101 kPa",
-        "air per cycle: forward 1.645 g + return 2.962 g + top-up 0 g = 4.607 g",
-        "conventional cycle 7.138 g; savings 35.5 %",
+        "air per cycle: forward 0.9124 g + return 2.917 g + top-up 0 g = 3.830 g",
+        "conventional cycle 8.932 g; savings 57.1 %",
         "stroke only (the paper's view of this design)",
-        "bound volume.lo = 10.00 cm3",
+        "bound volume.hi = 400.0 cm3",
         "per cycle",
     ] {
         assert!(out.contains(want), "`{want}` not in:\n{out}");
@@ -150,14 +150,14 @@ fn a_payload_range_names_its_binding_limits_and_spread_once() {
         out.contains("limit peak_deceleration = 4.903 m/s2"),
         "{out}"
     );
-    assert!(out.contains("bound precharge.hi = 700.0 kPa"), "{out}");
+    assert!(out.contains("bound volume.hi = 400.0 cm3"), "{out}");
     assert!(out.contains("narrows the spread by"), "{out}");
     let spread = out
         .lines()
         .find(|l| l.trim_start().starts_with("x_stop 3"))
         .unwrap_or_else(|| panic!("no spread line in:\n{out}"));
     assert!(
-        spread.contains("over 32.00-36.00 kg: spread 7.672 mm (+-3.836 mm) against +-2.000 mm"),
+        spread.contains("over 32.00-36.00 kg: spread 13.46 mm (+-6.729 mm) against +-2.000 mm"),
         "{spread}"
     );
     // The JSON says it with numbers; the warning goes to stderr, once and plain.
@@ -203,11 +203,12 @@ fn a_bare_target_beyond_the_stroke_suggests_millimetres() {
         &["optimize", REFERENCE, "--target-x", "400"],
         &["--target-x", "cannot be reached", "did you mean 400 mm?"],
     );
-    assert!(err.contains("655.8 mm"), "the stroke end, readable: {err}");
-    // With a unit, or a number that is plainly metres, there is nothing to suggest.
+    assert!(err.contains("1.069 m"), "the stroke end, readable: {err}");
+    // With a unit, or a number beyond the stroke read either way (2000 m, or 2 m as mm),
+    // there is nothing to suggest.
     let err = bad(&["optimize", REFERENCE, "--target-x", "400 m"], &[]);
     assert!(!err.contains("did you mean"), "{err}");
-    let err = bad(&["optimize", REFERENCE, "--target-x", "0.7"], &[]);
+    let err = bad(&["optimize", REFERENCE, "--target-x", "2000"], &[]);
     assert!(!err.contains("did you mean"), "{err}");
 }
 

@@ -137,11 +137,12 @@ fn stroke_answer_resimulates_within_tolerance_and_limits() {
     assert_eq!(r, best.simulate, "the reported simulation is the answer's");
 }
 
-/// A binding limit is named: on the calibrated reference, judged by one stroke, the stroke time
-/// shapes the answer.
+/// A binding limit is named: on the calibrated reference with a 0.62 s turn, judged by one
+/// stroke, the stroke time shapes the answer (the least air without it takes 0.646 s).
 #[test]
 fn the_stroke_time_binds_and_is_reported() {
-    let p = reference();
+    let mut p = reference();
+    p.design.as_mut().unwrap().limits.stroke_time_s = Some(0.62);
     let problem = DesignProblem::new(p, Payload::Single(34.0))
         .unwrap()
         .with_judge(Judge::Stroke);
@@ -187,13 +188,14 @@ fn under_the_cycle_the_precharge_never_binds() {
 }
 
 /// With `[design] return_switch_at` bounds the optimiser chooses x_R too. On a table whose
-/// recovered air can move it back (60 N of dry friction) but only slowly, x_R at home makes the
-/// cycle too long (3.4 s against the 2.4 s limit: no design exists); with x_R free the return
-/// switch comes early enough, fires there by position, and the cycle time binds.
+/// recovered air can move it back (80 N of dry friction, the calibrated 34 N plus 46) but only
+/// slowly, x_R at home makes the cycle too long (no design within the 2.4 s limit); with x_R
+/// free the return switch comes early enough (about 200 mm), fires there by position, and the
+/// cycle time binds.
 #[test]
 fn the_return_switch_is_chosen_when_bounded() {
     let mut p = reference();
-    p.machine.dry_friction_n = 60.0;
+    p.machine.dry_friction_n = 80.0;
     let at_home = DesignProblem::new(p.clone(), Payload::Single(34.0)).unwrap();
     let e = Optimizer::default().optimize(&at_home).unwrap_err();
     assert!(e.to_string().contains("cycle_time"), "{e}");
@@ -230,7 +232,13 @@ fn a_supply_precharge_stays_a_variable_under_the_cycle() {
     let problem = DesignProblem::new(p, Payload::Single(34.0)).unwrap();
     let best = Optimizer::default().optimize(&problem).unwrap();
     let s = &best.settings;
-    assert_eq!(s.steady_precharge_pa, Some(s.precharge_pa));
+    // The same to rounding: the iteration carries the state scaled to order one and back.
+    let steady = s.steady_precharge_pa.expect("a steady precharge");
+    assert!(
+        (steady / s.precharge_pa - 1.0).abs() < 1e-14,
+        "{steady} vs {}",
+        s.precharge_pa
+    );
     let a = best.steady.as_ref().unwrap().result.air;
     let parts = a.forward_supply_kg + a.return_supply_kg + a.topup_kg;
     assert!((a.total_kg / parts - 1.0).abs() < 1e-15);

@@ -80,7 +80,9 @@ fn steady_cycle_balances_mass_and_energy() {
 }
 
 /// The fixed point does not depend on where the iteration starts: two first precharges give
-/// the same steady state to 1e-8. Catches a "steady state" that still remembers its first
+/// the same steady state to 1e-7. (The iteration stops when a cycle changes every carried value
+/// by less than 1e-8; A's temperature relaxes slowest, and on the reference, whose return runs
+/// on the recovered air all the way home, that leaves A's mass 2e-8 from the fixed point.) Catches a "steady state" that still remembers its first
 /// state (stopped too early, or a carried value reset each cycle).
 #[test]
 fn steady_state_does_not_depend_on_the_first_precharge() {
@@ -93,7 +95,7 @@ fn steady_state_does_not_depend_on_the_first_precharge() {
         steady(&hi, &SimOptions::default()),
     );
     for (x, y) in a.start.to_array().iter().zip(b.start.to_array()) {
-        assert!(rel(*x, y) < 1e-8, "{x} vs {y}");
+        assert!(rel(*x, y) < 1e-7, "{x} vs {y}");
     }
     assert!(a.first.result.precharge_pa != b.first.result.precharge_pa);
 }
@@ -113,7 +115,7 @@ fn acceleration_keeps_the_fixed_point() {
     let a = steady_state(&p, &o, &plain, None).unwrap();
     let b = steady(&p, &o);
     for (x, y) in a.start.to_array().iter().zip(b.start.to_array()) {
-        assert!(rel(*x, y) < 1e-8, "{x} vs {y}");
+        assert!(rel(*x, y) < 1e-7, "{x} vs {y}");
     }
     assert!(b.cycles * 2 < a.cycles, "{} vs {}", b.cycles, a.cycles);
 }

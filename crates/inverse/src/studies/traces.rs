@@ -390,7 +390,10 @@ mod tests {
         let last = t.design.last().unwrap();
         assert!(first.t_s == 0.0 && first.x_m == t.home_x_m);
         assert!((first.p_a_pa - s.start.p_a_pa).abs() < 1e-4 * s.start.p_a_pa);
-        assert!((last.t_s - s.result.cycle_time_s.unwrap()).abs() < 1e-6);
+        // The plot (rtol 1e-10) and the design run (the config's 1e-6) differ by the design
+        // run's integration error: 3.3e-6 s in the reference's cycle time, whose return on the
+        // recovered air runs slowly home.
+        assert!((last.t_s - s.result.cycle_time_s.unwrap()).abs() < 1e-5);
         assert!((last.x_m - t.home_x_m).abs() < 1e-9);
         assert!((t.x_stop_fine_m.unwrap() - s.result.x_stop_m.unwrap()).abs() < 1e-5);
         assert_eq!(t.legs.len(), 6);

@@ -119,7 +119,8 @@ fn alur_1500_reference_values() {
     assert_eq!(p.machine.mass_kg, 34.0);
     assert!(close(p.cylinder.bore_m, 0.032));
     assert!(close(p.cylinder.rod_m, 0.012));
-    assert!(close(p.cylinder.stroke_m, 0.6558));
+    assert!(close(p.cylinder.stroke_m, 1.06891));
+    assert!(close(p.cylinder.initial_pressure_exhaust_pa, 630_000.0));
     assert!(close(p.cylinder.dead_volume_work_m3, 1.71e-4));
     assert!(close(p.cylinder.dead_volume_exhaust_m3, 7.56e-5));
     assert!(close(p.recovery.volume_m3, 4.2e-5));
