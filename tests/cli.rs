@@ -4,6 +4,7 @@
 mod bad_inputs;
 mod calibrate;
 mod catalogue;
+mod compare;
 mod cycle;
 mod golden;
 mod interrupt;

@@ -214,6 +214,18 @@ fn calibrate_and_adequacy() {
     validate("calibrate", &out);
     check("calibrate.json", &masked_json(&out));
     let out = run(&[
+        "calibrate",
+        REFERENCE,
+        "--data",
+        "data/table2-calibration.csv",
+        "--fit",
+        "machine.dry_friction,machine.viscous_friction",
+        "--cross-validate",
+        "--json",
+    ]);
+    validate("calibrate-cross-validate", &out);
+    check("calibrate-cross-validate.json", &masked_json(&out));
+    let out = run(&[
         "adequacy",
         "--data",
         "data/table2-calibration.csv",

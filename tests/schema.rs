@@ -292,6 +292,7 @@ pub fn kind_of_golden(name: &str) -> &'static str {
         "report.json" => "report",
         n if n.starts_with("map") => "map",
         "calibrate.json" => "calibrate",
+        "calibrate-cross-validate.json" => "calibrate-cross-validate",
         "adequacy.json" => "adequacy",
         "regress.json" => "regress",
         other => panic!("tests/golden/{other}: which document is it?"),

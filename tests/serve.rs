@@ -145,6 +145,12 @@ fn every_command_answers_what_the_cli_prints() {
                    "args": {"fit": ["machine.dry_friction", "machine.viscous_friction"]}}),
             "calibrate.json",
         ),
+        (
+            json!({"command": "calibrate", "config": reference(), "data": table2,
+                   "args": {"fit": ["machine.dry_friction", "machine.viscous_friction"],
+                            "cross_validate": true}}),
+            "calibrate-cross-validate.json",
+        ),
     ];
     let ids: Vec<String> = cases.iter().map(|(b, _)| submit(s.addr, b)).collect();
     for ((_, name), id) in cases.iter().zip(&ids) {

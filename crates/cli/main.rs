@@ -6,6 +6,7 @@
 mod adequacy;
 mod calibrate;
 mod catalogue;
+mod compare;
 mod cycle;
 mod flags;
 mod map;

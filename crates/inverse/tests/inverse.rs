@@ -4,3 +4,4 @@ mod catalogue;
 mod design;
 mod numerical_faults;
 mod parser_fuzz;
+mod selection;

@@ -5,11 +5,11 @@
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use crate::cycle::Leg;
+use crate::cycle::{Carried, Leg};
 use crate::error::ModelError;
 use crate::ode::{Method, OdeError, Problem, Segment, Settings, Solver, Stats, MAX_EVENTS};
 use crate::orifice::anr_density;
-use crate::params::{Connection, Params, PrechargeSource};
+use crate::params::{Connection, InitialState, Params, PrechargeSource};
 use crate::plant::*;
 
 /// How a stroke ended.
@@ -186,20 +186,34 @@ impl Peaks {
     }
 }
 
-/// Simulate one stroke of `params`.
+/// Simulate one stroke of `params`, from the configured state or (`cylinder.initial_state =
+/// "steady-cycle"`) from what the machine's steady cycle leaves in W and E.
 pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+    let start = match params.cylinder.initial_state {
+        InitialState::Configured => None,
+        InitialState::SteadyCycle => Some(crate::cycle::steady_cycle_start(params, opts)?),
+    };
     if opts.balances {
-        stroke::<FULL>(params, opts)
+        stroke::<FULL>(params, opts, start.as_ref())
     } else {
-        stroke::<CORE>(params, opts)
+        stroke::<CORE>(params, opts, start.as_ref())
     }
 }
 
-/// `simulate` with the plant of `N` states: mode after mode until an outcome.
-fn stroke<const N: usize>(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
+/// `simulate` with the plant of `N` states, from `start` (None: the configured state): mode
+/// after mode until an outcome.
+fn stroke<const N: usize>(
+    params: &Params,
+    opts: &SimOptions,
+    start: Option<&Carried>,
+) -> Result<Stroke, ModelError> {
     screen(params)?;
     let plant = Plant::<N>::new(params);
-    let mut run = Run::start(params, opts, &plant, plant.initial_state(params))?;
+    let z0 = match start {
+        Some(c) => c.state::<N>(),
+        None => plant.initial_state(params),
+    };
+    let mut run = Run::start(params, opts, &plant, z0)?;
     run.forward()?;
     Ok(run.finish())
 }
@@ -314,7 +328,9 @@ impl<'a, const N: usize> Run<'a, N> {
         let max_force = (plant.supply_pressure_pa - plant.ambient_pressure_pa)
             * plant.piston_area_m2
             - plant.load_force_n;
-        let stuck = motion == Motion::Stick && max_force <= plant.dry_friction_n;
+        // W at p_M, E vented to p_B: the largest force, and the friction it then meets.
+        let friction = plant.dry_friction(plant.supply_pressure_pa, plant.ambient_pressure_pa);
+        let stuck = motion == Motion::Stick && max_force <= friction;
         let keep = opts.trajectory;
         let (peaks, samples) = (Peaks::default(), Vec::new());
         let supply = SupplyBasis::Work {
@@ -627,7 +643,8 @@ impl<'a, const N: usize> Run<'a, N> {
             self.log.record(&final_mode, t, &y);
         }
         let stopped = outcome == Outcome::Stopped;
-        let holds = stopped.then(|| d.net_pressure_force_n.abs() <= plant.dry_friction_n);
+        let holds =
+            stopped.then(|| d.net_pressure_force_n.abs() <= plant.dry_friction(d.p_w_pa, d.p_e_pa));
         let supply_air_kg = z[MW] - self.z0[MW];
         let precharge_air_kg = precharge_air(self.params, plant);
         let drawn = supply_air_kg + precharge_air_kg;
@@ -764,13 +781,14 @@ fn sizes_are_sane(p: &Params) -> bool {
         && c.rod_m < c.bore_m
         && p.machine.dry_friction_n >= 0.0
         && p.machine.viscous_friction_n_s_m >= 0.0
+        && p.machine.seal_friction >= 0.0
 }
 
 /// The friction mode of a table at rest under pressures `p_w`, `p_e`.
 /// At the start (x <= 0) the cylinder's end cap holds the piston against a backward force.
 pub(crate) fn rest_motion<const N: usize>(plant: &Plant<N>, p_w: f64, p_e: f64, x: f64) -> Motion {
     let f = plant.net_force(p_w, p_e);
-    let hold = plant.dry_friction_n + plant.force_eps();
+    let hold = plant.dry_friction(p_w, p_e) + plant.force_eps();
     if f > hold {
         Motion::Forward
     } else if f < -hold && x > 0.0 {

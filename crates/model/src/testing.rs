@@ -16,6 +16,7 @@ pub fn reference_params() -> Params {
             mass_kg: 34.0,
             dry_friction_n: 60.0,
             viscous_friction_n_s_m: 40.0,
+            seal_friction: 0.0,
             load_force_n: 0.0,
             coordinate_offset_m: 0.0,
         },
@@ -27,6 +28,7 @@ pub fn reference_params() -> Params {
             dead_volume_exhaust_m3: 7.56e-5,
             initial_pressure_exhaust_pa: 101_325.0,
             rated_pressure_pa: 1_101_325.0,
+            initial_state: InitialState::Configured,
         },
         supply: Reservoir {
             pressure_pa: 630_000.0,

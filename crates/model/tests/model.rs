@@ -6,3 +6,5 @@ mod independent;
 mod mutants;
 mod physics;
 mod properties;
+mod seal;
+mod steady_start;

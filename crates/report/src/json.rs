@@ -10,7 +10,9 @@
 
 use recovol_inverse::adequacy::AdequacyReport;
 use recovol_inverse::calibrate::Calibration;
+use recovol_inverse::compare::Comparison;
 use recovol_inverse::design::DesignResult;
+use recovol_inverse::selection::Assessment;
 use recovol_inverse::studies::map::DesignMap;
 use recovol_inverse::studies::regress::{Baseline, Run};
 use recovol_model::cycle::{Carried, CycleResult, Steady};
@@ -53,6 +55,8 @@ documents! {
     "report", "recovol report --json FILE" => ReportJson<'_>;
     "map", "recovol map --json" => DesignMap;
     "calibrate", "recovol calibrate --json" => Calibration;
+    "calibrate-cross-validate", "recovol calibrate --cross-validate --json" => Assessment;
+    "calibrate-compare", "recovol calibrate --compare FILE --json" => Comparison;
     "adequacy", "recovol adequacy --json" => AdequacyReport;
     "regress", "recovol regress --json, --out FILE and regress merge --out FILE (a shard's output has `shard`)" => Run;
     "regress-baseline", "recovol regress --baseline FILE (written by --update)" => Baseline;

@@ -69,6 +69,8 @@ pub enum Command {
         fit: Vec<String>,
         starts: usize,
         alpha: f64,
+        /// `cross_validate`: the calibration with its information criteria and leave-one-out.
+        cross_validate: bool,
         data: Measurements,
     },
 }
@@ -223,6 +225,7 @@ impl JobRequest {
         }
         let starts = args.parsed("starts", parse_at_least_one)?.unwrap_or(4);
         let alpha = args.parsed("alpha", parse_alpha)?.unwrap_or(0.05);
+        let cross_validate = args.flag("cross_validate")?;
         let text = self.data.as_deref().ok_or_else(|| {
             ApiError::invalid("data", "", "calibrate needs the measurements; allowed: the CSV text, as `recovol calibrate --data` reads it")
         })?;
@@ -232,6 +235,7 @@ impl JobRequest {
             fit,
             starts,
             alpha,
+            cross_validate,
             data,
         })
     }

@@ -3,6 +3,7 @@
 //! inputs, its trajectory the CLI's `--trajectory` CSV and its report the CLI's HTML.
 
 use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
+use recovol_inverse::selection::assess;
 use recovol_inverse::design::DesignProblem;
 use recovol_inverse::studies::map::MapStudy;
 use recovol_model::cycle::{steady_state, SteadyOptions};
@@ -88,6 +89,7 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             fit,
             starts,
             alpha,
+            cross_validate,
             data,
         } => {
             let opts = CalibrationOptions {
@@ -95,9 +97,15 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
                 alpha: *alpha,
                 ..Default::default()
             };
-            let cal = calibrate(params, data, fit, &opts).map_err(|e| text(&e))?;
+            let result = if *cross_validate {
+                let a = assess(params, data, fit, &opts).map_err(|e| text(&e))?;
+                to_json(&a)
+            } else {
+                let cal = calibrate(params, data, fit, &opts).map_err(|e| text(&e))?;
+                to_json(&cal)
+            };
             Ok(Outputs {
-                result: to_json(&cal).map_err(|e| text(&e))?,
+                result: result.map_err(|e| text(&e))?,
                 ..Default::default()
             })
         }

@@ -2,7 +2,7 @@
 //! `Params` field it reaches. Parsing, validation, `get_si`/`set_si` and writing all read it.
 
 use crate::orifice::Orifice;
-use crate::params::{Bounds, Connection, Params, PrechargeSource};
+use crate::params::{Bounds, Connection, InitialState, Params, PrechargeSource};
 use crate::units::{self, Dim};
 
 use super::ConfigError;
@@ -372,6 +372,16 @@ static KEYS: &[Key] = &[
         at!(p => p.machine.viscous_friction_n_s_m),
     ),
     num(
+        "machine.seal_friction",
+        plant(
+            Dim::Dimensionless,
+            range(0.0, false, 0.5, false),
+            "the seal friction k_s is the fraction of the pressure force across the piston, k_s |p_W - p_E| F_p, that the seals add to the dry friction: 0 for none (the default), at most 0.5",
+        ),
+        Fill::Value(0.0),
+        at!(p => p.machine.seal_friction),
+    ),
+    num(
         "machine.load_force",
         plant(Dim::Force, ANY, ""),
         Fill::Value(0.0),
@@ -437,6 +447,20 @@ static KEYS: &[Key] = &[
         Fill::AboveAmbient(10e5),
         at!(p => p.cylinder.rated_pressure_pa),
     ),
+    Key {
+        name: "cylinder.initial_state",
+        kind: Kind::Choice(Choice {
+            options: &["configured", "steady-cycle"],
+            default: 0,
+            get: |p| match p.cylinder.initial_state {
+                InitialState::Configured => 0,
+                InitialState::SteadyCycle => 1,
+            },
+            set: |p, i| {
+                p.cylinder.initial_state = [InitialState::Configured, InitialState::SteadyCycle][i]
+            },
+        }),
+    },
     num(
         "supply.pressure",
         plant(Dim::Pressure, POS, P_ADV),
