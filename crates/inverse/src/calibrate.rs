@@ -1581,6 +1581,7 @@ mod tests {
                 "machine.dry_friction".to_string(),
                 Bounds { lo: 0.0, hi: 1.0 },
             )],
+            fit: None,
         });
         let k = keys(&["machine.dry_friction"]);
         let e = calibrate(&base, &data, &k, &one_start()).unwrap_err();

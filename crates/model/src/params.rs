@@ -238,11 +238,41 @@ pub struct Economics {
     pub hours_per_year: f64,
 }
 
-/// `[calibration]`: bounds for `recovol calibrate`, keyed by config key path.
+/// `[calibration]`: bounds for `recovol calibrate`, keyed by config key path, and the fit that
+/// calibrated the config.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Calibration {
     /// (key path, bounds in SI) in the order the config lists them.
     pub bounds: Vec<(String, Bounds)>,
+    /// `[calibration.fit]`: what `recovol calibrate --write-config` recorded (None for a config
+    /// that was not calibrated that way).
+    pub fit: Option<Fit>,
+}
+
+/// `[calibration.fit]`: a least-squares fit of config keys to measured stops, recorded with the
+/// config so that x_stop's interval needs nothing but the config: the keys, their values, the
+/// linearised covariance s² (JᵀJ)⁺ of the values and its degrees of freedom, and the data.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Fit {
+    /// The data file, as given to `--data`.
+    pub data: String,
+    /// SHA-256 of the data file's bytes, 64 lowercase hex digits.
+    pub data_sha256: String,
+    /// The fitted parameter keys, in `--fit` order.
+    pub keys: Vec<String>,
+    /// The fitted values, SI, one per key.
+    pub values: Vec<f64>,
+    /// The covariance of the values, SI: entry (i, j) in the unit of key i times that of key j.
+    pub covariance: Vec<Vec<f64>>,
+    /// Residual degrees of freedom of the fit, N - D (rows minus keys): s² has them.
+    pub dof: usize,
+}
+
+impl Fit {
+    /// The standard error of key `i`: the square root of its variance.
+    pub fn std_error(&self, i: usize) -> f64 {
+        self.covariance[i][i].max(0.0).sqrt()
+    }
 }
 
 /// Everything a stroke simulation (and the inverse problems on it) needs.

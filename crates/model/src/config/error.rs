@@ -57,6 +57,14 @@ pub enum ConfigError {
     NotApplicable { key: String, reason: String },
     #[error("cannot edit `{key}` in the config text: {reason}")]
     Edit { key: String, reason: String },
+    /// A `[calibration.fit]` that does not hold together (sizes, keys, a covariance that is not
+    /// symmetric positive semi-definite).
+    #[error("`{key}`{location}: {advice}")]
+    Fit {
+        key: String,
+        location: String,
+        advice: String,
+    },
 }
 
 impl ConfigError {
@@ -72,7 +80,8 @@ impl ConfigError {
             | ConfigError::Bound { key, .. }
             | ConfigError::UnknownParam { key, .. }
             | ConfigError::NotApplicable { key, .. }
-            | ConfigError::Edit { key, .. } => Some(key),
+            | ConfigError::Edit { key, .. }
+            | ConfigError::Fit { key, .. } => Some(key),
             ConfigError::OutOfRange(o) => Some(&o.key),
         }
     }

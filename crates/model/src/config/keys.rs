@@ -150,6 +150,26 @@ pub(crate) enum Kind {
         default: &'static str,
         at: Access<String>,
     },
+    /// A string that must be given (`calibration.fit.data`, `calibration.fit.data_sha256`).
+    Name {
+        at: Access<String>,
+    },
+    /// A list of parameter keys that must be given (`calibration.fit.keys`).
+    KeyList {
+        at: Access<Vec<String>>,
+    },
+    /// A list of bare SI numbers that must be given (`calibration.fit.values`).
+    Vector {
+        at: Access<Vec<f64>>,
+    },
+    /// An array of rows of bare SI numbers that must be given (`calibration.fit.covariance`).
+    Matrix {
+        at: Access<Vec<Vec<f64>>>,
+    },
+    /// A whole number >= 1 that must be given and is no parameter (`calibration.fit.dof`).
+    Count {
+        at: Access<usize>,
+    },
 }
 
 /// One config key: its full dotted path and what it holds.
@@ -225,6 +245,7 @@ const NO_DESIGN: &str = "the config has no [design] table";
 const NO_LIMIT: &str = "[design.limits] does not set this limit";
 const NO_BOUNDS: &str = "[design] does not bound this key (it is not a design variable)";
 const NO_ECON: &str = "the config has no [economics] table";
+const NO_FIT: &str = "the config has no [calibration.fit] table";
 
 /// Both accessors of a field path: `at!(p => p.machine.mass_kg)`, or of a field of an optional
 /// part: `at!(p.heat, NO_HEAT, h => h.coefficient_w_m2_k)`.
@@ -239,6 +260,22 @@ macro_rules! at {
         Access {
             get: |$p| $p.$part.as_ref().map(|$x| &$path).ok_or($why),
             get_mut: |$p| $p.$part.as_mut().map(|$x| &mut $path).ok_or($why),
+        }
+    };
+}
+
+/// A field of `[calibration.fit]`.
+macro_rules! fit_at {
+    ($field:ident) => {
+        Access {
+            get: |p| {
+                let c = p.calibration.as_ref().and_then(|c| c.fit.as_ref());
+                c.map(|f| &f.$field).ok_or(NO_FIT)
+            },
+            get_mut: |p| {
+                let c = p.calibration.as_mut().and_then(|c| c.fit.as_mut());
+                c.map(|f| &mut f.$field).ok_or(NO_FIT)
+            },
         }
     };
 }
@@ -778,6 +815,36 @@ static KEYS: &[Key] = &[
         Fill::Value(6000.0),
         at!(p.economics, NO_ECON, e => e.hours_per_year),
     ),
+    Key {
+        name: "calibration.fit.data",
+        kind: Kind::Name { at: fit_at!(data) },
+    },
+    Key {
+        name: "calibration.fit.data_sha256",
+        kind: Kind::Name {
+            at: fit_at!(data_sha256),
+        },
+    },
+    Key {
+        name: "calibration.fit.keys",
+        kind: Kind::KeyList { at: fit_at!(keys) },
+    },
+    Key {
+        name: "calibration.fit.values",
+        kind: Kind::Vector {
+            at: fit_at!(values),
+        },
+    },
+    Key {
+        name: "calibration.fit.dof",
+        kind: Kind::Count { at: fit_at!(dof) },
+    },
+    Key {
+        name: "calibration.fit.covariance",
+        kind: Kind::Matrix {
+            at: fit_at!(covariance),
+        },
+    },
 ];
 
 const fn econ(dim: Dim, range: Range, advice: &'static str) -> Spec {

@@ -39,6 +39,9 @@
 //! [economics]   # cycles_per_hour, specific_energy (kWh/Nm3), energy_price (per kWh),
 //!               # currency ["EUR"], hours_per_year [6000]            (optional)
 //! [calibration] # "machine.dry_friction" = ["0 N", "400 N"], ...   (optional, order kept)
+//! [calibration.fit] # data, data_sha256, keys, values, dof, covariance: the fit that
+//!               # calibrated the config, as `calibrate --write-config` writes it (optional;
+//!               # all six given together, SI numbers; checked in `fit.rs`)
 //! ```
 //!
 //! Positions (`switch_at`, `cycle.return_switch_at`, `design.target_x`, the switch bounds) are
@@ -48,6 +51,7 @@
 
 mod edit;
 mod error;
+mod fit;
 mod keys;
 mod overrides;
 mod parse;
@@ -67,6 +71,7 @@ pub use edit::{
     edit_values, key_comments, written_unit, CalibrationNote, Comments, Edit, KeyComment, NewValue,
 };
 pub use error::{ConfigError, OutOfRange};
+pub use fit::{edit_fit, fit_table_text};
 pub use keys::{key_dim, param_keys};
 pub use overrides::parse_override;
 pub use write::to_toml_string;

@@ -8,8 +8,8 @@ use toml::{Table, Value};
 
 use crate::orifice::Orifice;
 use crate::params::{
-    Bounds, Calibration, Cylinder, Design, Economics, Gas, Heat, Limits, Lines, Machine, Params,
-    Recovery, Reservoir, Solver,
+    Bounds, Calibration, Cylinder, Design, Economics, Fit, Gas, Heat, Limits, Lines, Machine,
+    Params, Recovery, Reservoir, Solver,
 };
 use crate::units::{self, Dim};
 
@@ -147,6 +147,11 @@ impl<'a> Ctx<'a> {
                     inner,
                 }
             }
+            ConfigError::Fit { key, advice, .. } => ConfigError::Fit {
+                location: self.location(&key),
+                key,
+                advice,
+            },
             e => e,
         }
     }
@@ -392,9 +397,122 @@ impl<'a> Ctx<'a> {
                     let s = self.text(v, k.name)?.unwrap_or_else(|| default.to_string());
                     put(p, at, k.name, s)?;
                 }
+                Kind::Name { at } => {
+                    let s = self.text(v, k.name)?;
+                    put(p, at, k.name, self.given(s, k.name, "a string")?)?;
+                }
+                Kind::KeyList { at } => {
+                    let keys = self.key_list(v, k.name)?;
+                    put(p, at, k.name, self.given(keys, k.name, "a list of keys")?)?;
+                }
+                Kind::Vector { at } => {
+                    let x = self.vector(v, k.name)?;
+                    put(p, at, k.name, self.given(x, k.name, "a list of numbers")?)?;
+                }
+                Kind::Matrix { at } => {
+                    let rows = self.matrix(v, k.name)?;
+                    put(p, at, k.name, self.given(rows, k.name, "an array of rows")?)?;
+                }
+                Kind::Count { at } => {
+                    let n = self.count(v, k.name)?;
+                    put(p, at, k.name, self.given(n, k.name, "a whole number >= 1")?)?;
+                }
             }
         }
         Ok(())
+    }
+
+    /// A required `[calibration.fit]` value: missing is an error that says what writes it.
+    fn given<T>(&self, v: Option<T>, key: &str, what: &str) -> Result<T, ConfigError> {
+        v.ok_or_else(|| ConfigError::MissingKey {
+            key: key.to_string(),
+            advice: format!(
+                "[calibration.fit] needs {what} here; `recovol calibrate --write-config` writes \
+                 the whole table (data, data_sha256, keys, values, dof, covariance)"
+            ),
+        })
+    }
+
+    /// The error for a `[calibration.fit]` value of the wrong form.
+    fn bad_form(&self, key: &str, v: &Value, advice: &str) -> ConfigError {
+        ConfigError::Invalid {
+            key: key.to_string(),
+            written: Some(v.to_string()),
+            location: self.location(key),
+            advice: advice.to_string(),
+        }
+    }
+
+    /// An array of strings.
+    fn key_list(&self, v: V, key: &str) -> Result<Option<Vec<String>>, ConfigError> {
+        let Some(v) = v else { return Ok(None) };
+        let advice = "write the fitted keys as an array of strings, e.g. \
+                      [\"machine.dry_friction\", \"recovery.switch_at\"]";
+        let arr = v.as_array().ok_or_else(|| self.bad_form(key, v, advice))?;
+        arr.iter()
+            .map(|w| {
+                w.as_str()
+                    .map(str::to_string)
+                    .ok_or_else(|| self.bad_form(key, v, advice))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
+    /// One bare finite number (a TOML float or integer), SI.
+    fn bare(&self, key: &str, whole: &Value, w: &Value, advice: &str) -> Result<f64, ConfigError> {
+        let x = match w {
+            Value::Float(x) => *x,
+            Value::Integer(i) => *i as f64,
+            _ => return Err(self.bad_form(key, whole, advice)),
+        };
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.bad_form(key, whole, advice))
+        }
+    }
+
+    /// An array of bare finite numbers.
+    fn vector(&self, v: V, key: &str) -> Result<Option<Vec<f64>>, ConfigError> {
+        let Some(v) = v else { return Ok(None) };
+        let advice = "write the fitted values as an array of finite bare numbers in SI units \
+                      (no unit strings), one per key";
+        let arr = v.as_array().ok_or_else(|| self.bad_form(key, v, advice))?;
+        arr.iter()
+            .map(|w| self.bare(key, v, w, advice))
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
+    /// An array of rows, each an array of bare finite numbers.
+    fn matrix(&self, v: V, key: &str) -> Result<Option<Vec<Vec<f64>>>, ConfigError> {
+        let Some(v) = v else { return Ok(None) };
+        let advice = "write the covariance as an array of rows, each an array of finite bare \
+                      numbers in SI units (the units of two keys multiplied, so no unit strings)";
+        let rows = v.as_array().ok_or_else(|| self.bad_form(key, v, advice))?;
+        rows.iter()
+            .map(|row| {
+                let row = row
+                    .as_array()
+                    .ok_or_else(|| self.bad_form(key, v, advice))?;
+                row.iter().map(|w| self.bare(key, v, w, advice)).collect()
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
+    /// A whole number >= 1 (a TOML integer).
+    fn count(&self, v: V, key: &str) -> Result<Option<usize>, ConfigError> {
+        let Some(v) = v else { return Ok(None) };
+        match v {
+            Value::Integer(n) if *n >= 1 => Ok(Some(*n as usize)),
+            _ => Err(self.bad_form(
+                key,
+                v,
+                "the residual degrees of freedom are a whole number >= 1 (rows minus fitted keys)",
+            )),
+        }
     }
 
     /// One line: its table checked, its flow law chosen by the keys given, then its values.
@@ -477,10 +595,11 @@ impl<'a> Ctx<'a> {
         self.fill(p, "design.limits", limits)
     }
 
-    /// `[calibration]`: parameter keys (quoted or dotted) mapped to `[lo, hi]`, in order.
-    fn calibration(&self) -> Result<Option<Calibration>, ConfigError> {
+    /// `[calibration]`: parameter keys (quoted or dotted) mapped to `[lo, hi]`, in order, and
+    /// the `[calibration.fit]` table (`fit` is no parameter key, so the name is free).
+    fn calibration(&self, p: &mut Params) -> Result<(), ConfigError> {
         let t = match self.tree.get("calibration") {
-            None => return Ok(None),
+            None => return Ok(()),
             Some(Value::Table(t)) => t,
             Some(other) => {
                 return Err(ConfigError::Invalid {
@@ -492,7 +611,12 @@ impl<'a> Ctx<'a> {
             }
         };
         let mut flat = Vec::new();
-        flatten(t, "", &mut flat);
+        let bounds_only: Table = t
+            .iter()
+            .filter(|(k, _)| k.as_str() != "fit")
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        flatten(&bounds_only, "", &mut flat);
         let mut bounds = Vec::new();
         for (key, v) in flat {
             let path = format!("calibration.{}", quote_segment(&key));
@@ -512,7 +636,14 @@ impl<'a> Ctx<'a> {
                 .expect("a value was given");
             bounds.push((key, b));
         }
-        Ok(Some(Calibration { bounds }))
+        p.calibration = Some(Calibration { bounds, fit: None });
+        if let Some(f) = self.section(t.get("fit"), "calibration.fit")? {
+            if let Some(c) = p.calibration.as_mut() {
+                c.fit = Some(Fit::default());
+            }
+            self.fill(p, "calibration.fit", Some(f))?;
+        }
+        Ok(())
     }
 
     /// The whole config, section by section in the key table's order (ambient first).
@@ -530,7 +661,7 @@ impl<'a> Ctx<'a> {
                     }
                 }
                 "design" => self.design(&mut p)?,
-                "calibration" => p.calibration = self.calibration()?,
+                "calibration" => self.calibration(&mut p)?,
                 name => {
                     let t = match s.needs {
                         Some(needs) => Some(self.required_table(name, needs)?),

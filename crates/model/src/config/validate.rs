@@ -230,7 +230,9 @@ impl Params {
     /// supply when filled from the supply; design target within the stroke, the return switch
     /// and its design bounds not beyond the target, design bounds ordered and physically
     /// possible for the plant; calibration keys known, bounds ordered and within each key's
-    /// own range (not checked against the other keys, which the calibration itself moves).
+    /// own range (not checked against the other keys, which the calibration itself moves); a
+    /// `[calibration.fit]` whose keys apply, sizes match and covariance is symmetric positive
+    /// semi-definite.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_plant()?;
         self.check_part(Part::Design)?;
@@ -314,7 +316,8 @@ impl Params {
         ))
     }
 
-    /// Calibration keys known and given once, bounds ordered and within each key's range.
+    /// Calibration keys known and given once, bounds ordered and within each key's range; a
+    /// recorded fit whole (`fit.rs`).
     fn validate_calibration(&self) -> Result<(), ConfigError> {
         let Some(cal) = &self.calibration else {
             return Ok(());
@@ -349,7 +352,10 @@ impl Params {
                 })?;
             }
         }
-        Ok(())
+        match &cal.fit {
+            Some(fit) => super::fit::check(self, fit),
+            None => Ok(()),
+        }
     }
 }
 

@@ -20,8 +20,19 @@ fn value_of(p: &Params, kind: &Kind) -> Option<Value> {
         }
         Kind::Choice(c) => Value::String(c.options[(c.get)(p)].to_string()),
         Kind::Flag { at, .. } => Value::Boolean(*(at.get)(p).ok()?),
-        Kind::Text { at, .. } => Value::String((at.get)(p).ok()?.clone()),
+        Kind::Text { at, .. } | Kind::Name { at } => Value::String((at.get)(p).ok()?.clone()),
+        Kind::KeyList { at } => {
+            let keys = (at.get)(p).ok()?;
+            Value::Array(keys.iter().cloned().map(Value::String).collect())
+        }
+        Kind::Vector { at } => floats((at.get)(p).ok()?),
+        Kind::Matrix { at } => Value::Array((at.get)(p).ok()?.iter().map(|r| floats(r)).collect()),
+        Kind::Count { at } => Value::Integer(*(at.get)(p).ok()? as i64),
     })
+}
+
+fn floats(x: &[f64]) -> Value {
+    Value::Array(x.iter().map(|v| Value::Float(*v)).collect())
 }
 
 /// Insert `value` at the dotted `path`, creating the tables on the way.
@@ -56,7 +67,11 @@ pub fn to_toml_string(p: &Params) -> String {
     }
     root.retain(|_, v| v.as_table().is_none_or(|t| !t.is_empty()));
     if let Some(cal) = &p.calibration {
-        let mut ct = Table::new();
+        // The fit's keys went in above, as `calibration.fit.*`; the bounds join them.
+        let mut ct = match root.remove("calibration") {
+            Some(Value::Table(t)) => t,
+            _ => Table::new(),
+        };
         for (k, b) in &cal.bounds {
             ct.insert(
                 k.clone(),
