@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
 use serde_json::Value;
+use sha2::Digest;
 
 const REFERENCE: &str = "configs/alur-1500.toml";
 const TABLE2: &str = "data/table2-calibration.csv";
@@ -46,6 +47,13 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
+}
+
+/// The `[calibration.fit]` a config records.
+fn recorded_fit(config: &Path) -> recovol_model::params::Fit {
+    let p = recovol_model::config::load(config, &[]).unwrap();
+    let cal = p.calibration.expect("a [calibration] table");
+    cal.fit.expect("a [calibration.fit] table")
 }
 
 /// Table 2's rows as (replicates, theory), read from the file with a plain split.
@@ -477,6 +485,45 @@ fn reference_calibration_on_table2() {
     ]);
     let x_model = f(&j["rows"][0], "x_model_m");
     close(f(&row1, "x_stop_m"), x_model, 1e-5);
+    // And records the fit as [calibration.fit]: the keys, values, covariance, dof and data.
+    let fit = recorded_fit(&out_cfg);
+    assert_eq!(fit.keys, keys);
+    assert_eq!((fit.dof, fit.data.as_str()), (2, TABLE2));
+    let sha = sha2::Sha256::digest(std::fs::read(TABLE2).unwrap());
+    let hex: String = sha.iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(fit.data_sha256, hex);
+    for (a, ka) in keys.iter().enumerate() {
+        assert_eq!(fit.values[a], f(fitted, ka));
+        close(fit.std_error(a), f(&j["std_error"], ka), 1e-12);
+        for (b, kb) in keys.iter().enumerate() {
+            assert_eq!(
+                fit.covariance[a][b],
+                f(&j["covariance"][ka], kb),
+                "{ka}, {kb}"
+            );
+        }
+    }
+    // The reference config carries this run's record: the same keys, dof and data, values
+    // and covariance to 1e-9 (the README quotes the values to 4 digits, as the config
+    // writes them).
+    let committed = recorded_fit(Path::new(REFERENCE));
+    assert_eq!(
+        (
+            &committed.keys,
+            committed.dof,
+            &committed.data,
+            &committed.data_sha256
+        ),
+        (&fit.keys, fit.dof, &fit.data, &fit.data_sha256)
+    );
+    for a in 0..keys.len() {
+        close(committed.values[a], fit.values[a], 1e-9);
+        for b in 0..keys.len() {
+            let scale = (fit.covariance[a][a] * fit.covariance[b][b]).sqrt();
+            let d = (committed.covariance[a][b] - fit.covariance[a][b]).abs();
+            assert!(d <= 1e-9 * scale, "covariance ({a}, {b}) moved by {d}");
+        }
+    }
     // Nothing but the written file in the directory (the write was atomic).
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(names.len(), 1);

@@ -8,7 +8,10 @@
 //! comments (the provenance of every other value) survive. The edited text is parsed again and
 //! checked against the calibrated parameters; if the editor (`config::edit_values`, on
 //! `toml_edit`: dotted keys and inline tables too) cannot place a value, the config is written
-//! by `config::to_toml_string` instead, with a warning that the comments were lost.
+//! by `config::to_toml_string` instead, with a warning that the comments were lost. The fit
+//! itself is written as the `[calibration.fit]` table (`config::edit_fit`): the keys, values,
+//! covariance and degrees of freedom, and the data file with its SHA-256, which is all that
+//! `simulate`, `cycle` and `optimize` need for x_stop's interval.
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -16,8 +19,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 use recovol_inverse::calibrate::{apply_fitted, calibrate, Calibration, CalibrationOptions};
 use recovol_model::config::{self, key_dim, CalibrationNote, Edit, NewValue};
+use recovol_model::params::Fit;
 use recovol_model::units::{self, readable, Dim};
 use recovol_model::Params;
+use recovol_report::signoff::sha256_hex;
 
 use crate::flags::{load_data, pairs, CalibrateArgs};
 use crate::output::{to_json, write_atomic};
@@ -202,9 +207,10 @@ fn write_config(
     cal: &Calibration,
     out: &Path,
 ) -> anyhow::Result<()> {
-    let expected = apply_fitted(params, &cal.fitted).context("applying the fitted values")?;
+    let mut expected = apply_fitted(params, &cal.fitted).context("applying the fitted values")?;
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("cannot read {}", args.config.display()))?;
+    let fit = fit_record(args, cal)?;
     let fit_list = args.fit.join(",");
     let mut edits: Vec<Edit> = Vec::new();
     for (k, v) in overrides {
@@ -245,7 +251,17 @@ fn write_config(
             note: note.render(&se),
         });
     }
+    if let Some(f) = &fit {
+        expected
+            .calibration
+            .get_or_insert_with(Default::default)
+            .fit = Some(f.clone());
+    }
     let edited = config::edit_values(&text, &edits, params.ambient.pressure_pa)
+        .and_then(|t| match &fit {
+            Some(f) => config::edit_fit(&t, f),
+            None => Ok(t),
+        })
         .ok()
         .filter(|t| matches_params(t, &expected));
     let bytes = match edited {
@@ -266,6 +282,21 @@ fn write_config(
         }
     };
     write_atomic(out, bytes.as_bytes())
+}
+
+/// The `[calibration.fit]` record of this run: the data file as given and the SHA-256 of its
+/// bytes. None (with a warning) when the fit has no covariance (as many keys as rows).
+fn fit_record(args: &CalibrateArgs, cal: &Calibration) -> anyhow::Result<Option<Fit>> {
+    let bytes = std::fs::read(&args.data)
+        .with_context(|| format!("cannot read {}", args.data.display()))?;
+    let fit = cal.fit_record(&args.data.display().to_string(), &sha256_hex(&bytes));
+    if fit.is_none() {
+        tracing::warn!(
+            "the fit has no covariance (no residual degrees of freedom): [calibration.fit] is \
+             not written, so the config gives x_stop no interval"
+        );
+    }
+    Ok(fit)
 }
 
 /// Whether `text` parses to the same numeric values (to 1e-6 relative) and modes as `p`.

@@ -54,7 +54,7 @@ use serde::ser::{SerializeMap, Serializer};
 use serde::Serialize;
 
 use recovol_model::config::{key_dim, ConfigError};
-use recovol_model::params::{Bounds, Params};
+use recovol_model::params::{Bounds, Fit, Params};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{simulate, ModelError, Outcome, SimOptions};
 
@@ -228,6 +228,11 @@ pub struct Calibration {
     pub std_error: KeyMap<Option<f64>>,
     /// Fitted key -> fitted key -> correlation coefficient.
     pub correlation: KeyMap<KeyMap<f64>>,
+    /// Fitted key -> fitted key -> linearised covariance s² (JᵀJ)⁺, SI (null when N <= D):
+    /// what `--write-config` records in `[calibration.fit]`.
+    pub covariance: Option<KeyMap<KeyMap<f64>>>,
+    /// Residual degrees of freedom of the fit, N - D (rows minus fitted keys).
+    pub dof: usize,
     /// `x_model - x_mean` per row, in file order, m.
     pub residuals_m: Vec<f64>,
     /// sqrt(mean of the squared residuals), m.
@@ -258,6 +263,28 @@ pub struct Calibration {
     pub local_minima: usize,
     /// Non-identifiability, strong correlations, values on a bound, failed starts.
     pub warnings: Vec<String>,
+}
+
+impl Calibration {
+    /// The record `recovol calibrate --write-config` stores as `[calibration.fit]`, so that
+    /// x_stop's interval needs nothing but the config: the keys, values, covariance (SI) and
+    /// degrees of freedom of this fit and the data it was made on. None when there is no
+    /// covariance (N <= D).
+    pub fn fit_record(&self, data: &str, data_sha256: &str) -> Option<Fit> {
+        let cov = self.covariance.as_ref()?;
+        Some(Fit {
+            data: data.to_string(),
+            data_sha256: data_sha256.to_string(),
+            keys: self.fitted.0.iter().map(|(k, _)| k.clone()).collect(),
+            values: self.fitted.0.iter().map(|(_, v)| *v).collect(),
+            covariance: cov
+                .0
+                .iter()
+                .map(|(_, row)| row.0.iter().map(|(_, c)| *c).collect())
+                .collect(),
+            dof: self.dof,
+        })
+    }
 }
 
 /// How one fitted key maps onto the solver's parameter vector.
@@ -474,11 +501,12 @@ fn bounds_of(
 
 /// `base` with the calibrated values set (validated), e.g. to write a calibrated config.
 pub fn apply_fitted(base: &Params, fitted: &KeyMap<f64>) -> Result<Params, ConfigError> {
-    apply(base, &fitted.0)
+    apply_values(base, &fitted.0)
 }
 
-/// Set the fitted values (machine coordinates) on a clone of `base`.
-fn apply(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError> {
+/// `base` with `values` of parameter keys set (machine coordinates; the coordinate keys
+/// together, then the others, each validated): fitted values, or a draw of them.
+pub fn apply_values(base: &Params, values: &[(String, f64)]) -> Result<Params, ConfigError> {
     let mut p = base.clone();
     // The coordinate keys are checked against each other: write them together, validate once.
     // A return switch at home (its default) stays at home when the offset moves, as under
@@ -564,7 +592,7 @@ impl Problem<'_> {
 
     /// Simulate every row at an internal point (rows in parallel, results in row order).
     fn evaluate(&self, u: &[f64]) -> Result<Vec<RowEval>, InverseError> {
-        let fitted = apply(&self.base, &self.values(u))?;
+        let fitted = apply_values(&self.base, &self.values(u))?;
         self.data
             .rows
             .par_iter()
@@ -626,7 +654,7 @@ impl Problem<'_> {
     /// (possible only with `[calibration]` bounds that let the coordinate keys cross) gets a
     /// flat penalty: the solver rejects steps there.
     fn residuals(&self, u: &[f64]) -> Result<Vec<f64>, InverseError> {
-        if apply(&self.base, &self.values(u)).is_err() {
+        if apply_values(&self.base, &self.values(u)).is_err() {
             return Ok(self.means.iter().map(|_| 3.0 * PENALTY_M).collect());
         }
         Ok(self
@@ -741,6 +769,8 @@ pub fn calibrate(
         fitted: KeyMap(stats.values.clone()),
         std_error: stats.std_error,
         correlation: stats.correlation,
+        covariance: stats.covariance,
+        dof: stats.cov.dof,
         residuals_m,
         rms_m,
         adequacy,
@@ -915,6 +945,8 @@ struct Statistics {
     cov: lsq::Covariance,
     std_error: KeyMap<Option<f64>>,
     correlation: KeyMap<KeyMap<f64>>,
+    /// The covariance in key coordinates, SI (None when N <= D).
+    covariance: Option<KeyMap<KeyMap<f64>>>,
 }
 
 /// The RMS levels the starts reached.
@@ -1181,11 +1213,32 @@ impl<'a> Problem<'a> {
                 })
                 .collect(),
         );
+        // Unscaled to key units: C_ab = C'_ab s_a s_b.
+        let covariance = cov.covariance.as_ref().map(|c| {
+            KeyMap(
+                keys.iter()
+                    .enumerate()
+                    .map(|(a, ka)| {
+                        let row = keys
+                            .iter()
+                            .enumerate()
+                            .map(|(b, kb)| {
+                                // The upper triangle mirrored: exactly symmetric.
+                                let (i, j) = (a.min(b), a.max(b));
+                                ((*kb).clone(), c[i][j] * (scale[i] * scale[j]))
+                            })
+                            .collect();
+                        ((*ka).clone(), KeyMap(row))
+                    })
+                    .collect(),
+            )
+        });
         Ok(Statistics {
             values,
             cov,
             std_error,
             correlation,
+            covariance,
         })
     }
 
@@ -1538,6 +1591,36 @@ mod tests {
                 "noisier data must widen the errors: {errors:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_covariance_is_recorded_for_the_config() {
+        let t = truth();
+        let offsets: Vec<f64> = noise(6, 11).iter().map(|e| 1e-3 * e).collect();
+        let data = synthetic(&t, &offsets);
+        let k = keys(&["machine.dry_friction", "recovery.switch_at"]);
+        let c = calibrate(&base(), &data, &k, &one_start()).unwrap();
+        let fit = c.fit_record("synthetic.csv", &"0".repeat(64)).unwrap();
+        println!("{fit:?}");
+        assert_eq!((fit.keys.clone(), fit.dof), (k.clone(), 4));
+        for (i, key) in k.iter().enumerate() {
+            let se = c.std_error.get(key).unwrap().unwrap();
+            assert!((fit.std_error(i) - se).abs() <= 1e-12 * se, "{key}");
+            assert_eq!(fit.values[i], *c.fitted.get(key).unwrap());
+        }
+        assert_eq!(fit.covariance[0][1], fit.covariance[1][0]);
+        let r = c.correlation.get(&k[0]).unwrap().get(&k[1]).unwrap();
+        let r_fit = fit.covariance[0][1] / (fit.std_error(0) * fit.std_error(1));
+        assert!((r - r_fit).abs() < 1e-12, "{r} vs {r_fit}");
+        // The config takes it: the record passes the config's own checks.
+        let mut p = apply_fitted(&base(), &c.fitted).unwrap();
+        p.calibration = Some(CalibrationBounds {
+            bounds: vec![],
+            fit: Some(fit.clone()),
+        });
+        let text = recovol_model::config::to_toml_string(&p);
+        let back = recovol_model::config::parse_str(&text, &[]).unwrap();
+        assert_eq!(back.calibration.unwrap().fit, Some(fit));
     }
 
     #[test]
