@@ -5,6 +5,7 @@ pub mod adequacy;
 pub mod calibrate;
 pub mod design;
 pub mod error;
+pub mod interval;
 pub mod judge;
 pub mod lsq;
 pub mod measurements;

@@ -1,5 +1,6 @@
 //! The inverse layer on the plant: design, numerical faults and the parsers under fuzzing.
 
+mod coverage;
 mod design;
 mod numerical_faults;
 mod parser_fuzz;

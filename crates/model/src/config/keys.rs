@@ -925,6 +925,13 @@ pub fn key_dim(key: &str) -> Option<Dim> {
     spec_of(key).map(|s| s.dim)
 }
 
+/// Whether `value` lies in the numeric parameter key's own allowed range (not checked against
+/// the other keys: [`Params::validate`] does that): a cheap first test of a candidate value.
+/// False for a key that is no numeric parameter.
+pub fn in_own_range(key: &str, value: f64) -> bool {
+    spec_of(key).is_some_and(|s| s.range.contains(value))
+}
+
 /// Every numeric parameter key that [`Params::get_si`] / [`Params::set_si`] know.
 pub fn param_keys() -> Vec<&'static str> {
     keys()

@@ -72,7 +72,7 @@ pub use edit::{
 };
 pub use error::{ConfigError, OutOfRange};
 pub use fit::{edit_fit, fit_table_text};
-pub use keys::{key_dim, param_keys};
+pub use keys::{in_own_range, key_dim, param_keys};
 pub use overrides::parse_override;
 pub use write::to_toml_string;
 

@@ -1,0 +1,1036 @@
+//! How sure a prediction is: x_stop's 95 % interval from the config's calibration
+//! (`[calibration.fit]`), for `simulate`, `cycle` and `optimize`.
+//!
+//! # What is uncertain
+//!
+//! A calibrated config records the fitted keys θ̂, their linearised covariance C = s² (JᵀJ)⁺ and
+//! the degrees of freedom ν = N - D of s² ([`Fit`]). A run evaluates x_stop at the config's
+//! values. A fitted key whose value in the run is its calibrated one (within a thousandth of
+//! its standard error: the config writes values to 7 digits) is uncertain. A fitted key the run
+//! sets otherwise (`--set`, or a design variable of `optimize` such as `recovery.switch_at`,
+//! which the Table 2 fit calibrated as the rig's switching point) is a setting of the run, not
+//! the calibrated unknown: it is *held*, and the uncertain keys keep their marginal covariance
+//! (C's rows and columns of those keys). That is what a design far from the calibration's
+//! settings inherits: the keys the data only fixed in combination with the held one.
+//!
+//! # The linearised interval
+//!
+//! `g_i = ∂x_stop/∂θ_i` by central differences, the step `1e-5 max(|θ_i|, SE_i)` (one-sided
+//! where the config refuses a step or the table does not stop there), the 2 D evaluations in
+//! parallel. The step is the calibration's own (its Jacobian's relative step): where the fit
+//! leaves a valley (keys correlated near ±1), `gᵀ C g` is a difference of large terms, and
+//! only a derivative taken as the covariance's was keeps their cancellation (a secant over a
+//! fraction of a standard error does not). `σ = sqrt(gᵀ C g)` and the interval `x̂ ± t σ` with
+//! `t` Student's
+//! quantile at `(1 + level) / 2` for ν degrees of freedom: C carries the estimated s², so with
+//! few residual degrees of freedom the interval is wider than the normal one (ν = 2, as on the
+//! reference machine: t = 4.30, not 1.96). This is the interval `x_stop_interval_m` reports.
+//!
+//! # The Monte Carlo check
+//!
+//! Draws `θ = θ̂ + L z / sqrt(w)` with `z ~ N(0, I)`, `w ~ χ²_ν / ν` and `L Lᵀ = C` (from C's
+//! eigen-decomposition, so a singular C is fine): the multivariate t distribution the linear
+//! interval assumes, so for an x_stop linear in θ both intervals are the same and any
+//! difference is the model's nonlinearity over the spread of the keys. A draw the config
+//! refuses (a negative friction, a switch beyond the stroke) or outside the config's
+//! `[calibration]` bounds is redrawn: the distribution is truncated to what is physically
+//! possible. Each draw is judged as the run is (a stroke, or a steady cycle warm-started from
+//! the run's), in parallel; a draw that reaches the end of the stroke counts as stopping at its
+//! end, one that never moves as stopping at the start. The Monte Carlo interval is the
+//! `(1 - level) / 2` and `(1 + level) / 2` quantiles of the draws.
+//!
+//! Deterministic: draw i comes from its own stream (SplitMix64 seeded with the seed and i;
+//! Box-Muller normals), and results are kept in draw order, so a seed gives the same interval,
+//! byte for byte, whatever the thread count.
+//!
+//! # When the linearisation is poor
+//!
+//! The two agree when each Monte Carlo end lies within [`AGREEMENT`] (10 %) of the linear
+//! half-width plus two Monte Carlo standard errors of that quantile (from the order
+//! statistics: `(Q(p + δ) - Q(p - δ)) / 2`, `δ = sqrt(p (1 - p) / n)`) of the linear end, and
+//! at least [`MIN_ACCEPTED`] (90 %) of the draws were physically possible. Otherwise the
+//! result says the linearisation is poor (`linearisation_poor`, with the reasons): the linear
+//! interval then misstates the spread, the Monte Carlo one propagates the same distribution of
+//! the keys through the model without linearising it, and neither is a profile-likelihood
+//! interval (which would need the data, re-fitted at each x_stop; the config does not carry the
+//! data). A 95 % region of the keys that reaches far beyond the physical box means the fit
+//! does not determine them (a valley of the least squares), and the interval of a prediction
+//! then rests on the linearisation of that valley.
+//!
+//! # What it is not
+//!
+//! It is the uncertainty of the stop the calibrated model predicts (a confidence interval of
+//! the model's x_stop), not of one stroke of the machine: the stroke-to-stroke scatter of the
+//! replicates comes on top of it.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use rayon::prelude::*;
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use recovol_model::config;
+use recovol_model::cycle::{steady_state, Carried, Steady, SteadyOptions};
+use recovol_model::params::{Fit, Params};
+use recovol_model::units::{readable, Dim};
+use recovol_model::{simulate, Outcome, SimOptions, SimResult};
+
+use crate::calibrate::{apply_values, KeyMap};
+use crate::error::InverseError;
+
+/// The confidence level of the intervals.
+pub const LEVEL: f64 = 0.95;
+/// A fitted key whose value in the run is within this many of its standard errors of the
+/// calibrated value is uncertain; farther, it is a setting of the run and held.
+pub const HOLD_TOLERANCE: f64 = 1e-3;
+/// The Monte Carlo and linear ends agree within this fraction of the linear half-width (plus
+/// two Monte Carlo standard errors of the quantile).
+pub const AGREEMENT: f64 = 0.10;
+/// The least fraction of draws the config must accept for the two to agree.
+pub const MIN_ACCEPTED: f64 = 0.9;
+/// Draws usable below which the Monte Carlo interval is not given.
+const MIN_SAMPLES: usize = 20;
+
+fn bad(msg: String) -> InverseError {
+    InverseError::BadInput(msg)
+}
+
+/// How the interval is computed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntervalOptions {
+    level: f64,
+    samples: usize,
+    seed: u64,
+    tries: usize,
+    step: f64,
+}
+
+impl Default for IntervalOptions {
+    fn default() -> Self {
+        IntervalOptions {
+            level: LEVEL,
+            samples: 1000,
+            seed: 0x2545_F491_4F6C_DD1D,
+            tries: 1000,
+            step: 1e-5,
+        }
+    }
+}
+
+impl IntervalOptions {
+    /// The confidence level, in (0, 1) (default 0.95).
+    pub fn with_level(mut self, level: f64) -> Result<Self, InverseError> {
+        if !(level > 0.0 && level < 1.0) {
+            return Err(bad(format!(
+                "the confidence level must lie strictly between 0 and 1, not {level}"
+            )));
+        }
+        self.level = level;
+        Ok(self)
+    }
+
+    /// Monte Carlo draws (default 1000; 0: the linearised interval only, unchecked).
+    pub fn with_samples(mut self, n: usize) -> Result<Self, InverseError> {
+        if n != 0 && !(MIN_SAMPLES..=1_000_000).contains(&n) {
+            return Err(bad(format!(
+                "the Monte Carlo check needs {MIN_SAMPLES} to 1000000 draws (or 0 for none), \
+                 not {n}"
+            )));
+        }
+        self.samples = n;
+        Ok(self)
+    }
+
+    /// The seed of the draws.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    pub fn level(&self) -> f64 {
+        self.level
+    }
+
+    /// The finite-difference step, relative to max(|value|, standard error) of each key.
+    pub fn step(&self) -> f64 {
+        self.step
+    }
+}
+
+/// Where one evaluation left the table, machine coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stop {
+    Stopped(f64),
+    /// It reached the end of the stroke: the end's coordinate.
+    EndOfStroke(f64),
+    /// It never moved: the start's coordinate.
+    NoMotion(f64),
+}
+
+impl Stop {
+    /// A stroke's stop (the end or the start when it did not stop).
+    pub fn of(params: &Params, r: &SimResult) -> Stop {
+        let x0 = params.machine.coordinate_offset_m;
+        match (r.outcome, r.x_stop_m) {
+            (Outcome::Stopped, Some(x)) => Stop::Stopped(x),
+            (Outcome::NoMotion, _) => Stop::NoMotion(x0),
+            _ => Stop::EndOfStroke(x0 + params.cylinder.stroke_m),
+        }
+    }
+
+    /// The coordinate the Monte Carlo quantiles count.
+    pub fn x(self) -> f64 {
+        match self {
+            Stop::Stopped(x) | Stop::EndOfStroke(x) | Stop::NoMotion(x) => x,
+        }
+    }
+
+    fn stopped(self) -> Option<f64> {
+        match self {
+            Stop::Stopped(x) => Some(x),
+            _ => None,
+        }
+    }
+}
+
+/// The uncertain part of a calibrated run: the fitted keys not held, at their values, with
+/// their marginal covariance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Uncertain {
+    pub keys: Vec<String>,
+    /// The run's (= the calibrated) values, SI.
+    pub values: Vec<f64>,
+    /// The marginal covariance of `keys`, SI.
+    pub covariance: Vec<Vec<f64>>,
+    /// Fitted keys held at the run's own setting.
+    pub held: Vec<String>,
+    /// The fit's residual degrees of freedom.
+    pub dof: usize,
+}
+
+impl Uncertain {
+    /// The uncertain keys of `params` (None for a config without `[calibration.fit]`).
+    /// `settings` are keys the run sets whatever their value (a design's variables).
+    pub fn of(params: &Params, settings: &[&str]) -> Option<Uncertain> {
+        let fit = params.calibration.as_ref()?.fit.as_ref()?;
+        let mut index = Vec::new();
+        let mut held = Vec::new();
+        for (i, key) in fit.keys.iter().enumerate() {
+            let value = params.get_si(key).ok()?;
+            let off = (value - fit.values[i]).abs() > HOLD_TOLERANCE * fit.std_error(i);
+            if off || settings.contains(&key.as_str()) {
+                held.push(key.clone());
+            } else {
+                index.push(i);
+            }
+        }
+        Some(Uncertain {
+            keys: index.iter().map(|&i| fit.keys[i].clone()).collect(),
+            values: index
+                .iter()
+                .map(|&i| params.get_si(&fit.keys[i]))
+                .collect::<Result<_, _>>()
+                .ok()?,
+            covariance: index
+                .iter()
+                .map(|&i| index.iter().map(|&j| fit.covariance[i][j]).collect())
+                .collect(),
+            held,
+            dof: fit.dof,
+        })
+    }
+
+    fn std_error(&self, i: usize) -> f64 {
+        self.covariance[i][i].max(0.0).sqrt()
+    }
+
+    /// `sqrt(gᵀ C g)` for sensitivities `g`.
+    fn sigma(&self, g: &[f64]) -> f64 {
+        let mut v = 0.0;
+        for (a, ga) in g.iter().enumerate() {
+            for (b, gb) in g.iter().enumerate() {
+                v += ga * self.covariance[a][b] * gb;
+            }
+        }
+        v.max(0.0).sqrt()
+    }
+
+    /// Student's t quantile at `(1 + level) / 2` for the fit's degrees of freedom.
+    pub fn quantile(&self, level: f64) -> Result<f64, InverseError> {
+        Ok(student(self.dof)?.inverse_cdf(0.5 * (1.0 + level)))
+    }
+}
+
+/// Student's t distribution with `dof` degrees of freedom.
+fn student(dof: usize) -> Result<StudentsT, InverseError> {
+    StudentsT::new(0.0, 1.0, dof as f64)
+        .map_err(|e| bad(format!("Student's t with {dof} degrees of freedom: {e}")))
+}
+
+/// The linearised part: x_stop's sensitivities and standard deviation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Linear {
+    /// ∂x_stop/∂key, m per SI unit of the key, in the order of the uncertain keys.
+    pub sensitivities: Vec<f64>,
+    pub sigma_m: f64,
+    /// Evaluations spent.
+    pub evaluations: usize,
+}
+
+/// x_stop's sensitivities to the uncertain keys at `base` (central differences, one-sided
+/// where a step is refused or does not stop; 2 D evaluations in parallel) and its σ.
+pub fn linearise<F>(
+    base: &Params,
+    x0: f64,
+    unc: &Uncertain,
+    step: f64,
+    eval: &F,
+) -> Result<Linear, InverseError>
+where
+    F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
+{
+    let steps: Vec<(usize, f64)> = (0..unc.keys.len())
+        .flat_map(|i| {
+            let h = step * unc.values[i].abs().max(unc.std_error(i));
+            [(i, h), (i, -h)]
+        })
+        .filter(|(_, h)| *h != 0.0)
+        .collect();
+    let evaluations = AtomicUsize::new(0);
+    let x: Vec<Option<f64>> = steps
+        .par_iter()
+        .map(|&(i, h)| {
+            let values = [(unc.keys[i].clone(), unc.values[i] + h)];
+            let Ok(p) = apply_values(base, &values) else {
+                return Ok(None);
+            };
+            evaluations.fetch_add(1, Ordering::Relaxed);
+            Ok(eval(&p)?.stopped())
+        })
+        .collect::<Result<_, InverseError>>()?;
+    let mut g = vec![0.0; unc.keys.len()];
+    for (k, pair) in steps.chunks(2).zip(x.chunks(2)) {
+        let (i, h) = k[0];
+        g[i] = match pair {
+            [Some(up), Some(down)] => (up - down) / (2.0 * h),
+            [Some(up), None] => (up - x0) / h,
+            [None, Some(down)] => (x0 - down) / h,
+            _ => {
+                return Err(bad(format!(
+                    "x_stop cannot be differentiated with respect to {} at {}: the config \
+                     refuses, or the table does not stop at, both {} and {}",
+                    unc.keys[i],
+                    short(unc.values[i], &unc.keys[i]),
+                    short(unc.values[i] + h, &unc.keys[i]),
+                    short(unc.values[i] - h, &unc.keys[i]),
+                )))
+            }
+        };
+    }
+    Ok(Linear {
+        sigma_m: unc.sigma(&g),
+        sensitivities: g,
+        evaluations: evaluations.into_inner(),
+    })
+}
+
+fn short(v: f64, key: &str) -> String {
+    readable(v, config::key_dim(key).unwrap_or(Dim::Dimensionless))
+}
+
+// ------------------------------------------------------------------------------------------
+// Random numbers
+// ------------------------------------------------------------------------------------------
+
+/// SplitMix64 (Steele, Lea, Flood 2014): a 64-bit state, each output a bijective mix of it.
+#[derive(Clone, Debug)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// The stream of draw `index` of `seed`: its state is the mix of both, so streams of
+    /// neighbouring indices are unrelated.
+    pub fn stream(seed: u64, index: u64) -> Self {
+        let mut s = SplitMix64(seed ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        s.next_u64();
+        s
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in (0, 1]: 53 random bits, never 0 (Box-Muller takes its logarithm).
+    pub fn uniform(&mut self) -> f64 {
+        ((self.next_u64() >> 11) + 1) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Two independent standard normals (Box-Muller).
+    pub fn normal_pair(&mut self) -> (f64, f64) {
+        let r = (-2.0 * self.uniform().ln()).sqrt();
+        let a = std::f64::consts::TAU * self.uniform();
+        (r * a.cos(), r * a.sin())
+    }
+
+    /// `n` standard normals.
+    pub fn normals(&mut self, n: usize) -> Vec<f64> {
+        let mut out = Vec::with_capacity(n + 1);
+        while out.len() < n {
+            let (a, b) = self.normal_pair();
+            out.push(a);
+            out.push(b);
+        }
+        out.truncate(n);
+        out
+    }
+}
+
+/// A factor L with L Lᵀ = C (C's eigen-decomposition, negative rounding clipped to 0).
+fn factor(c: &[Vec<f64>]) -> DMatrix<f64> {
+    let n = c.len();
+    let m = DMatrix::from_fn(n, n, |i, j| 0.5 * (c[i][j] + c[j][i]));
+    let e = SymmetricEigen::new(m);
+    let mut l = e.eigenvectors;
+    for (k, lambda) in e.eigenvalues.iter().enumerate() {
+        let s = lambda.max(0.0).sqrt();
+        l.column_mut(k).scale_mut(s);
+    }
+    l
+}
+
+// ------------------------------------------------------------------------------------------
+// Monte Carlo
+// ------------------------------------------------------------------------------------------
+
+/// The Monte Carlo check's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MonteCarlo {
+    /// Draws asked for (each redrawn until the config accepts it).
+    pub samples: usize,
+    pub seed: u64,
+    /// Draws made, refused ones included.
+    pub draws: usize,
+    /// Draws the config refused or that lay outside its `[calibration]` bounds.
+    pub refused: usize,
+    /// Samples judged whose table reached the stroke's end or never moved (counted at the end
+    /// or the start).
+    pub not_stopped: usize,
+    /// Samples whose simulation failed (not counted).
+    pub failed: usize,
+    /// The quantiles at `(1 - level) / 2` and `(1 + level) / 2`, m (null with fewer than 20
+    /// samples counted).
+    pub interval_m: Option<[f64; 2]>,
+    pub median_m: Option<f64>,
+    /// The Monte Carlo standard error of each end, m.
+    pub interval_se_m: Option<[f64; 2]>,
+    /// The counted x_stop of every sample, sorted (for probabilities).
+    #[serde(skip)]
+    pub sorted_m: Vec<f64>,
+}
+
+impl MonteCarlo {
+    /// The fraction of draws the config accepted.
+    pub fn accepted(&self) -> f64 {
+        if self.draws == 0 {
+            return 1.0;
+        }
+        (self.draws - self.refused) as f64 / self.draws as f64
+    }
+
+    /// The fraction of the samples counted within [lo, hi].
+    pub fn fraction_within(&self, lo: f64, hi: f64) -> Option<f64> {
+        if self.sorted_m.is_empty() {
+            return None;
+        }
+        let n = self
+            .sorted_m
+            .iter()
+            .filter(|x| (lo..=hi).contains(*x))
+            .count();
+        Some(n as f64 / self.sorted_m.len() as f64)
+    }
+}
+
+/// The `p` quantile of sorted values (linear interpolation between order statistics).
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * p.clamp(0.0, 1.0);
+    let (i, f) = (h.floor() as usize, h - h.floor());
+    match sorted.get(i + 1) {
+        Some(next) => sorted[i] + f * (next - sorted[i]),
+        None => sorted[i],
+    }
+}
+
+/// One draw: the keys' values, or None when every try was refused; and the tries made.
+fn draw(
+    unc: &Uncertain,
+    l: &DMatrix<f64>,
+    bounds: &[(f64, f64)],
+    base: &Params,
+    rng: &mut SplitMix64,
+    tries: usize,
+) -> (Option<Params>, usize) {
+    let n = unc.keys.len();
+    for t in 1..=tries {
+        let z = rng.normals(n);
+        let w = rng.normals(unc.dof).iter().map(|v| v * v).sum::<f64>() / unc.dof as f64;
+        let scale = 1.0 / w.sqrt();
+        let theta: Vec<f64> = (0..n)
+            .map(|i| unc.values[i] + scale * (0..n).map(|k| l[(i, k)] * z[k]).sum::<f64>())
+            .collect();
+        // The keys' own ranges first (a negative friction): cheaper than validating a config.
+        let outside = theta
+            .iter()
+            .zip(bounds)
+            .zip(&unc.keys)
+            .any(|((v, (lo, hi)), k)| !(lo..=hi).contains(&v) || !config::in_own_range(k, *v));
+        if outside {
+            continue;
+        }
+        let values: Vec<(String, f64)> = unc.keys.iter().cloned().zip(theta).collect();
+        if let Ok(p) = apply_values(base, &values) {
+            return (Some(p), t);
+        }
+    }
+    (None, tries)
+}
+
+/// The Monte Carlo check: `opts.samples` draws of the keys, each judged by `eval`.
+pub fn monte_carlo<F>(
+    base: &Params,
+    unc: &Uncertain,
+    opts: &IntervalOptions,
+    eval: &F,
+) -> MonteCarlo
+where
+    F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
+{
+    let l = factor(&unc.covariance);
+    let bounds: Vec<(f64, f64)> = unc
+        .keys
+        .iter()
+        .map(|k| {
+            let b = base.calibration.as_ref().and_then(|c| {
+                c.bounds
+                    .iter()
+                    .find(|(x, _)| x == k)
+                    .map(|(_, b)| (b.lo, b.hi))
+            });
+            b.unwrap_or((f64::NEG_INFINITY, f64::INFINITY))
+        })
+        .collect();
+    let mut plant = base.clone();
+    plant.calibration = None;
+    let slots: Vec<(Option<Result<Stop, InverseError>>, usize)> = (0..opts.samples)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = SplitMix64::stream(opts.seed, i as u64);
+            let (p, tries) = draw(unc, &l, &bounds, &plant, &mut rng, opts.tries);
+            (p.map(|p| eval(&p)), tries)
+        })
+        .collect();
+    summarise(opts, slots)
+}
+
+/// Counts, quantiles and their standard errors of the judged draws.
+fn summarise(
+    opts: &IntervalOptions,
+    slots: Vec<(Option<Result<Stop, InverseError>>, usize)>,
+) -> MonteCarlo {
+    let draws: usize = slots.iter().map(|(_, t)| t).sum();
+    let judged = slots.iter().filter(|(r, _)| r.is_some()).count();
+    let mut xs = Vec::with_capacity(judged);
+    let (mut not_stopped, mut failed) = (0, 0);
+    for (r, _) in slots {
+        match r {
+            Some(Ok(s)) => {
+                if s.stopped().is_none() {
+                    not_stopped += 1;
+                }
+                xs.push(s.x());
+            }
+            Some(Err(_)) => failed += 1,
+            None => {}
+        }
+    }
+    xs.sort_by(f64::total_cmp);
+    let p = 0.5 * (1.0 - opts.level);
+    let enough = xs.len() >= MIN_SAMPLES;
+    let se = |q: f64| {
+        let d = (q * (1.0 - q) / xs.len() as f64).sqrt();
+        0.5 * (quantile(&xs, q + d) - quantile(&xs, q - d))
+    };
+    MonteCarlo {
+        samples: opts.samples,
+        seed: opts.seed,
+        draws,
+        refused: draws - judged,
+        not_stopped,
+        failed,
+        interval_m: enough.then(|| [quantile(&xs, p), quantile(&xs, 1.0 - p)]),
+        median_m: enough.then(|| quantile(&xs, 0.5)),
+        interval_se_m: enough.then(|| [se(p), se(1.0 - p)]),
+        sorted_m: xs,
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// The interval
+// ------------------------------------------------------------------------------------------
+
+/// How the Monte Carlo check compares with the linearised interval.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Agreement {
+    /// Monte Carlo end minus linear end, low and high, m.
+    pub end_difference_m: [f64; 2],
+    /// What each may differ by: [`AGREEMENT`] of the linear half-width plus two Monte Carlo
+    /// standard errors of the end, m.
+    pub tolerance_m: [f64; 2],
+    /// The fraction of draws the config accepted.
+    pub accepted: f64,
+    pub agrees: bool,
+}
+
+/// x_stop's interval from the calibration (`recovol simulate`, `cycle`, `optimize --json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StopInterval {
+    pub level: f64,
+    /// How `interval_m` was computed: `linearised`.
+    pub method: &'static str,
+    /// x̂ ± t σ, m.
+    pub interval_m: [f64; 2],
+    pub x_stop_m: f64,
+    /// The fitted keys propagated.
+    pub keys: Vec<String>,
+    /// Fitted keys held at the run's own setting (not propagated).
+    pub held: Vec<String>,
+    /// The fit's residual degrees of freedom.
+    pub dof: usize,
+    /// Student's t at (1 + level) / 2 with `dof` degrees of freedom.
+    pub t: f64,
+    /// x_stop's linearised standard deviation, m.
+    pub sigma_m: f64,
+    /// ∂x_stop/∂key, m per SI unit of the key.
+    pub sensitivities: KeyMap<f64>,
+    /// Null when the check was not asked for (0 draws).
+    pub monte_carlo: Option<MonteCarlo>,
+    pub agreement: Option<Agreement>,
+    /// The Monte Carlo check disagrees with the linearised interval (see `notes`).
+    pub linearisation_poor: bool,
+    /// What a reader needs to know about this interval.
+    pub notes: Vec<String>,
+    /// Evaluations spent (sensitivities and draws).
+    pub evaluations: usize,
+}
+
+impl StopInterval {
+    /// The probability that x_stop lies in [lo, hi] by the linearised distribution
+    /// (x̂ + σ T, T Student's t with `dof` degrees of freedom).
+    pub fn probability_within(&self, lo: f64, hi: f64) -> f64 {
+        probability_within(self.x_stop_m, self.sigma_m, self.dof, lo, hi)
+    }
+}
+
+/// P(lo <= x̂ + σ T <= hi), T Student's t with `dof` degrees of freedom.
+pub fn probability_within(x: f64, sigma: f64, dof: usize, lo: f64, hi: f64) -> f64 {
+    if sigma <= 0.0 {
+        return if (lo..=hi).contains(&x) { 1.0 } else { 0.0 };
+    }
+    match student(dof) {
+        Ok(t) => (t.cdf((hi - x) / sigma) - t.cdf((lo - x) / sigma)).max(0.0),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// x_stop's interval for a run of `params` that stopped at `x_stop_m`; `eval` judges a
+/// parameter set as the run was judged; `settings` are keys the run sets (held whatever their
+/// value). None when the config has no `[calibration.fit]`.
+pub fn stop_interval<F>(
+    params: &Params,
+    x_stop_m: f64,
+    settings: &[&str],
+    opts: &IntervalOptions,
+    eval: F,
+) -> Result<Option<StopInterval>, InverseError>
+where
+    F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
+{
+    let Some(unc) = Uncertain::of(params, settings) else {
+        return Ok(None);
+    };
+    let mut plant = params.clone();
+    plant.calibration = None;
+    let lin = linearise(&plant, x_stop_m, &unc, opts.step, &eval)?;
+    let t = unc.quantile(opts.level)?;
+    let half = t * lin.sigma_m;
+    let interval = [x_stop_m - half, x_stop_m + half];
+    let mc =
+        (opts.samples > 0 && !unc.keys.is_empty()).then(|| monte_carlo(params, &unc, opts, &eval));
+    let agreement = mc.as_ref().and_then(|m| agreement(m, interval));
+    let linearisation_poor = agreement.as_ref().is_some_and(|a| !a.agrees);
+    let notes = notes(&unc, mc.as_ref(), agreement.as_ref(), interval, opts.level);
+    let evaluations = lin.evaluations + mc.as_ref().map_or(0, |m| m.draws - m.refused);
+    Ok(Some(StopInterval {
+        level: opts.level,
+        method: "linearised",
+        interval_m: interval,
+        x_stop_m,
+        sensitivities: KeyMap(unc.keys.iter().cloned().zip(lin.sensitivities).collect()),
+        keys: unc.keys,
+        held: unc.held,
+        dof: unc.dof,
+        t,
+        sigma_m: lin.sigma_m,
+        monte_carlo: mc,
+        agreement,
+        linearisation_poor,
+        notes,
+        evaluations,
+    }))
+}
+
+/// The Monte Carlo ends against the linear ones (None without a Monte Carlo interval).
+fn agreement(mc: &MonteCarlo, lin: [f64; 2]) -> Option<Agreement> {
+    let (ends, se) = (mc.interval_m?, mc.interval_se_m?);
+    let half = 0.5 * (lin[1] - lin[0]);
+    let diff = [ends[0] - lin[0], ends[1] - lin[1]];
+    let tol = [
+        AGREEMENT * half + 2.0 * se[0],
+        AGREEMENT * half + 2.0 * se[1],
+    ];
+    let accepted = mc.accepted();
+    let agrees = diff[0].abs() <= tol[0] && diff[1].abs() <= tol[1] && accepted >= MIN_ACCEPTED;
+    Some(Agreement {
+        end_difference_m: diff,
+        tolerance_m: tol,
+        accepted,
+        agrees,
+    })
+}
+
+/// `409.8-634.8 mm`.
+fn mm(i: [f64; 2]) -> String {
+    let sep = if i[0] < 0.0 { " to " } else { "-" };
+    format!("{:.1}{sep}{:.1} mm", i[0] * 1e3, i[1] * 1e3)
+}
+
+/// The notes of an interval: held keys, and why the linearisation is poor.
+fn notes(
+    unc: &Uncertain,
+    mc: Option<&MonteCarlo>,
+    a: Option<&Agreement>,
+    lin: [f64; 2],
+    level: f64,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    if !unc.held.is_empty() {
+        out.push(format!(
+            "{} held at this run's setting: the interval propagates the marginal uncertainty \
+             of {}",
+            unc.held.join(", "),
+            if unc.keys.is_empty() {
+                "no key (every fitted key is held)".to_string()
+            } else {
+                unc.keys.join(", ")
+            }
+        ));
+    }
+    let (Some(mc), Some(a)) = (mc, a) else {
+        if let Some(m) = mc.filter(|m| m.interval_m.is_none()) {
+            out.push(format!(
+                "the Monte Carlo check counted only {} of {} draws: no check",
+                m.sorted_m.len(),
+                m.samples
+            ));
+        }
+        return out;
+    };
+    if a.accepted < MIN_ACCEPTED {
+        out.push(format!(
+            "only {:.1} % of the keys' draws are physically possible (the config refuses the \
+             rest): the {:.0} % region of the fitted keys reaches far beyond what they can be, \
+             so the fit does not determine them and the linearisation does not describe their \
+             uncertainty",
+            100.0 * a.accepted,
+            100.0 * level
+        ));
+    }
+    if let Some(ends) = mc.interval_m {
+        let off = (0..2).any(|k| a.end_difference_m[k].abs() > a.tolerance_m[k]);
+        if off {
+            out.push(format!(
+                "the Monte Carlo interval {} differs from the linearised {} by more than {:.0} % \
+                 of its half-width (plus the Monte Carlo error): x_stop is not linear in the keys \
+                 over their spread",
+                mm(ends),
+                mm(lin),
+                100.0 * AGREEMENT
+            ));
+        }
+    }
+    if mc.not_stopped > 0 {
+        out.push(format!(
+            "{} of {} draws do not stop (they reach the end of the stroke or never move)",
+            mc.not_stopped,
+            mc.sorted_m.len()
+        ));
+    }
+    if mc.failed > 0 {
+        out.push(format!("{} draws failed to simulate", mc.failed));
+    }
+    out
+}
+
+// ------------------------------------------------------------------------------------------
+// The runs
+// ------------------------------------------------------------------------------------------
+
+/// A stroke's stop (`recovol simulate`).
+pub fn stroke_stop(p: &Params) -> Result<Stop, InverseError> {
+    let r = simulate(p, &SimOptions::default())?.result;
+    Ok(Stop::of(p, &r))
+}
+
+/// The steady cycle's stop, warm-started from `warm` (`recovol cycle`): the forward stroke of
+/// the steady cycle.
+pub fn cycle_stop(warm: Carried) -> impl Fn(&Params) -> Result<Stop, InverseError> + Sync {
+    move |p: &Params| {
+        let s = steady_state(
+            p,
+            &SimOptions::default(),
+            &SteadyOptions::default(),
+            Some(&warm),
+        )?;
+        Ok(Stop::of(p, &s.steady.result.forward))
+    }
+}
+
+/// `recovol simulate`'s interval of a stroke of `params` (None: uncalibrated, or no stop).
+pub fn of_stroke(
+    params: &Params,
+    r: &SimResult,
+    opts: &IntervalOptions,
+) -> Result<Option<StopInterval>, InverseError> {
+    match (r.outcome, r.x_stop_m) {
+        (Outcome::Stopped, Some(x)) => stroke_interval(params, x, opts),
+        _ => Ok(None),
+    }
+}
+
+/// `recovol cycle`'s interval of the steady cycle of `params` (None: uncalibrated, or a cycle
+/// that did not complete).
+pub fn of_cycle(
+    params: &Params,
+    s: &Steady,
+    opts: &IntervalOptions,
+) -> Result<Option<StopInterval>, InverseError> {
+    match (s.completed(), s.steady.result.x_stop_m) {
+        (true, Some(x)) => cycle_interval(params, x, s.start, opts),
+        _ => Ok(None),
+    }
+}
+
+/// The interval of a stroke of `params`, which stopped at `x_stop_m`.
+pub fn stroke_interval(
+    params: &Params,
+    x_stop_m: f64,
+    opts: &IntervalOptions,
+) -> Result<Option<StopInterval>, InverseError> {
+    stop_interval(params, x_stop_m, &[], opts, stroke_stop)
+}
+
+/// The interval of the steady cycle of `params` (its state `warm`), which stopped at
+/// `x_stop_m`.
+pub fn cycle_interval(
+    params: &Params,
+    x_stop_m: f64,
+    warm: Carried,
+    opts: &IntervalOptions,
+) -> Result<Option<StopInterval>, InverseError> {
+    stop_interval(params, x_stop_m, &[], opts, cycle_stop(warm))
+}
+
+/// A fit's standard errors, for messages: `key +- se`.
+pub fn describe(fit: &Fit) -> String {
+    fit.keys
+        .iter()
+        .enumerate()
+        .map(|(i, k)| format!("{k} +- {}", short(fit.std_error(i), k)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use recovol_model::params::Calibration;
+    use recovol_model::testing::reference_params;
+
+    #[test]
+    fn student_quantiles_are_the_tables() {
+        // t(0.975) for 2, 4 and 30 degrees of freedom; the normal's 1.95996 as the limit.
+        for (dof, t) in [
+            (2, 4.302653),
+            (4, 2.776445),
+            (30, 2.042272),
+            (100000, 1.959988),
+        ] {
+            let q = student(dof).unwrap().inverse_cdf(0.975);
+            assert!((q - t).abs() < 1e-5, "t_{dof} = {q}, tables {t}");
+        }
+        let p = probability_within(0.0, 1.0, 2, -4.302653, 4.302653);
+        assert!((p - 0.95).abs() < 1e-6, "{p}");
+        assert_eq!(probability_within(0.4, 0.0, 2, 0.39, 0.41), 1.0);
+    }
+
+    #[test]
+    fn the_draws_are_reproducible_and_normal() {
+        let a: Vec<f64> = SplitMix64::stream(7, 3).normals(5);
+        assert_eq!(a, SplitMix64::stream(7, 3).normals(5));
+        assert_ne!(a, SplitMix64::stream(7, 4).normals(5));
+        let z = SplitMix64::stream(1, 0).normals(200_000);
+        let n = z.len() as f64;
+        let mean = z.iter().sum::<f64>() / n;
+        let var = z.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+        let within = z.iter().filter(|v| v.abs() <= 1.959964).count() as f64 / n;
+        println!("mean {mean}, variance {var}, within 1.96: {within}");
+        // 5 standard errors of each estimate.
+        assert!(mean.abs() < 5.0 / n.sqrt(), "{mean}");
+        assert!((var - 1.0).abs() < 5.0 * (2.0 / n).sqrt(), "{var}");
+        assert!(
+            (within - 0.95).abs() < 5.0 * (0.95 * 0.05 / n).sqrt(),
+            "{within}"
+        );
+    }
+
+    #[test]
+    fn the_factor_reproduces_a_singular_covariance() {
+        let c = vec![vec![4.0, 2.0], vec![2.0, 1.0]];
+        let l = factor(&c);
+        let back = &l * l.transpose();
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((back[(i, j)] - c[i][j]).abs() < 1e-12, "{back}");
+            }
+        }
+    }
+
+    /// The reference machine with a fit of its dry friction alone (+- 10 N, 3 degrees of
+    /// freedom) and, optionally, of its switching point.
+    fn calibrated(with_switch: bool) -> Params {
+        let mut p = reference_params();
+        let mut fit = Fit {
+            data: "synthetic.csv".into(),
+            data_sha256: "0".repeat(64),
+            keys: vec!["machine.dry_friction".into()],
+            values: vec![p.machine.dry_friction_n],
+            covariance: vec![vec![100.0]],
+            dof: 3,
+        };
+        if with_switch {
+            fit.keys.push("recovery.switch_at".into());
+            fit.values.push(p.recovery.switch_at_m);
+            fit.covariance = vec![vec![100.0, 0.005], vec![0.005, 1e-6]];
+        }
+        p.calibration = Some(Calibration {
+            bounds: vec![],
+            fit: Some(fit),
+        });
+        p.validate().unwrap();
+        p
+    }
+
+    #[test]
+    fn an_uncalibrated_config_has_no_interval() {
+        let p = reference_params();
+        let x = stroke_stop(&p).unwrap().x();
+        assert_eq!(
+            stroke_interval(&p, x, &IntervalOptions::default()).unwrap(),
+            None
+        );
+    }
+
+    /// A well-determined fit: the linear and Monte Carlo intervals agree, the same seed gives
+    /// the same interval on one thread as on three, and the interval is x̂ +- t sigma.
+    #[test]
+    fn a_well_determined_fit_agrees_and_is_deterministic() {
+        let p = calibrated(false);
+        let x = stroke_stop(&p).unwrap().x();
+        let opts = IntervalOptions::default().with_samples(400).unwrap();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| stroke_interval(&p, x, &opts).unwrap().unwrap())
+        };
+        let one = run(1);
+        assert_eq!(one, run(3));
+        println!("{one:#?}");
+        assert!(one.agreement.as_ref().unwrap().agrees, "{:?}", one.notes);
+        assert!(!one.linearisation_poor);
+        let half = one.t * one.sigma_m;
+        assert!((one.interval_m[1] - x - half).abs() < 1e-15);
+        assert!((one.t - 3.182446).abs() < 1e-5, "t_3 = {}", one.t);
+        // sigma = |dx/dF| 10 N.
+        let g = one.sensitivities.get("machine.dry_friction").unwrap();
+        assert!((one.sigma_m - g.abs() * 10.0).abs() < 1e-12);
+        assert!(*g < 0.0, "more friction stops the table sooner: {g}");
+        let mc = one.monte_carlo.as_ref().unwrap();
+        assert_eq!((mc.samples, mc.failed), (400, 0));
+        assert!(mc.accepted() > 0.99, "{}", mc.accepted());
+        assert!((one.probability_within(one.interval_m[0], one.interval_m[1]) - 0.95).abs() < 1e-9);
+    }
+
+    /// A key the run sets away from its calibrated value is held: only the others propagate.
+    #[test]
+    fn a_key_set_elsewhere_is_held() {
+        let mut p = calibrated(true);
+        let both = Uncertain::of(&p, &[]).unwrap();
+        assert_eq!(both.keys.len(), 2);
+        assert!(both.held.is_empty());
+        p.set_si("recovery.switch_at", p.recovery.switch_at_m + 0.01)
+            .unwrap();
+        let one = Uncertain::of(&p, &[]).unwrap();
+        assert_eq!(one.keys, vec!["machine.dry_friction".to_string()]);
+        assert_eq!(one.held, vec!["recovery.switch_at".to_string()]);
+        assert_eq!(one.covariance, vec![vec![100.0]]);
+        let p = calibrated(true);
+        let design = Uncertain::of(&p, &["recovery.switch_at"]).unwrap();
+        assert_eq!(design.held, vec!["recovery.switch_at".to_string()]);
+    }
+
+    /// A fit whose keys reach far beyond what is physical (a dry friction of 134 +- 700 N) is
+    /// said to be poorly linearised.
+    #[test]
+    fn a_fit_beyond_the_physical_box_is_flagged() {
+        let mut p = calibrated(false);
+        if let Some(f) = p.calibration.as_mut().and_then(|c| c.fit.as_mut()) {
+            f.covariance = vec![vec![700.0 * 700.0]];
+        }
+        let x = stroke_stop(&p).unwrap().x();
+        let opts = IntervalOptions::default().with_samples(200).unwrap();
+        let i = stroke_interval(&p, x, &opts).unwrap().unwrap();
+        println!("{:?} {:?}", i.agreement, i.notes);
+        assert!(i.linearisation_poor);
+        let a = i.agreement.unwrap();
+        assert!(a.accepted < MIN_ACCEPTED && !a.agrees);
+        assert!(
+            i.notes.iter().any(|n| n.contains("physically possible")),
+            "{:?}",
+            i.notes
+        );
+    }
+
+    #[test]
+    fn options_are_checked() {
+        assert!(IntervalOptions::default().with_level(1.5).is_err());
+        assert!(IntervalOptions::default().with_level(0.0).is_err());
+        assert!(IntervalOptions::default().with_samples(5).is_err());
+        assert!(IntervalOptions::default().with_samples(0).is_ok());
+    }
+}
