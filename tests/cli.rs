@@ -6,6 +6,7 @@ mod calibrate;
 mod cycle;
 mod golden;
 mod interrupt;
+mod interval;
 mod map;
 mod optimize;
 mod readme;

@@ -205,10 +205,20 @@ fn table_shows_first_beside_steady() {
     assert!(text.contains(" kPa") && text.contains(" K ") && text.contains(" mm"));
     assert!(text.contains(" g ") && text.contains(" NL") && text.contains(" %"));
     let cycles = reference().0["cycles"].as_u64().unwrap();
-    let last = text.lines().last().unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let end = lines
+        .iter()
+        .position(|l| l.starts_with("steady state after "))
+        .unwrap_or_else(|| panic!("no iteration line:\n{text}"));
     assert!(
-        last.starts_with(&format!("steady state after {cycles} cycles (residual ")),
-        "{last}"
+        lines[end].starts_with(&format!("steady state after {cycles} cycles (residual ")),
+        "{}",
+        lines[end]
+    );
+    // Then, for the calibrated reference, how the steady stop's interval was computed.
+    assert!(
+        lines[end + 1].starts_with("95 % interval of the stop from [calibration.fit]: "),
+        "{text}"
     );
 }
 

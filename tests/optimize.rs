@@ -65,8 +65,15 @@ fn cycle_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
 }
 
 /// One stroke of the design through `recovol simulate` (the stroke-only judgement).
+/// `recovol simulate` of the design: the stroke's own fields (without x_stop's interval,
+/// which the command adds beside them; the design result's `simulate` is the stroke alone).
 fn simulate_at(v: &serde_json::Value, mass: &str) -> serde_json::Value {
-    run_json("simulate", &settings_args(v, mass))
+    let mut r = run_json("simulate", &settings_args(v, mass));
+    let fields = r.as_object_mut().unwrap();
+    for k in ["x_stop_interval_m", "x_stop_interval"] {
+        assert!(fields.remove(k).is_some(), "{k} missing");
+    }
+    r
 }
 
 #[test]

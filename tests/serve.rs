@@ -221,6 +221,48 @@ fn optimize_equals_a_live_cli_run_byte_for_byte() {
     );
 }
 
+/// `confidence` is the CLI's `--confidence`: the same parser, the same design.
+#[test]
+fn optimize_with_confidence_equals_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = server(dir.path(), |_| {});
+    let text = crate::interval::friction_fit_text();
+    let cfg = dir.path().join("friction.toml");
+    std::fs::write(&cfg, &text).unwrap();
+    let body = json!({"command": "optimize", "config": text,
+                      "args": {"confidence": 0.95, "set": ["design.tolerance=2.5mm"]}});
+    let id = submit(s.addr, &body);
+    let cli = std::process::Command::cargo_bin("recovol")
+        .unwrap()
+        .args([
+            "optimize",
+            cfg.to_str().unwrap(),
+            "--json",
+            "--confidence",
+            "0.95",
+        ])
+        .args(["--set", "design.tolerance=2.5mm"])
+        .output()
+        .unwrap();
+    assert!(
+        cli.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cli.stderr)
+    );
+    assert_eq!(
+        wait(s.addr, &id, Duration::from_secs(60))["status"],
+        "succeeded"
+    );
+    let served = result_of(s.addr, &id);
+    assert_eq!(
+        masked_json(served.as_bytes()),
+        masked_json(&cli.stdout),
+        "the service's design differs from the CLI's"
+    );
+    let v: Value = serde_json::from_str(&served).unwrap();
+    assert_eq!(v["confidence"], 0.95);
+}
+
 #[test]
 fn a_report_job_serves_the_report_and_reads_no_file_of_the_server() {
     let dir = tempfile::tempdir().unwrap();
@@ -285,6 +327,7 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
         (json!({"command": "optimize", "config": cfg, "args": {"payload": "-34kg"}}).to_string().into_bytes(), 400, "a payload is a positive mass, not -34.00 kg", Some("payload")),
         (json!({"command": "optimize", "config": cfg, "args": {"target_x": "far"}}).to_string().into_bytes(), 400, "a finite length", Some("target_x")),
         (json!({"command": "optimize", "config": cfg, "args": {"grid": "1"}}).to_string().into_bytes(), 400, "grid", Some("grid")),
+        (json!({"command": "optimize", "config": cfg, "args": {"confidence": "1.5"}}).to_string().into_bytes(), 400, "strictly between 0 and 1", Some("confidence")),
         (json!({"command": "optimize", "config": cfg, "args": {"colour": "red"}}).to_string().into_bytes(), 400, "not an argument of optimize", Some("colour")),
         (json!({"command": "simulate", "config": cfg, "args": {"set": ["recovery.volume=-3cm3"]}}).to_string().into_bytes(), 400, "(from args.set)", Some("recovery.volume")),
         (json!({"command": "simulate", "config": "[machine]\nmass = \"34 parsecs\""}).to_string().into_bytes(), 400, "machine.mass", Some("machine.mass")),
@@ -627,7 +670,19 @@ fn the_job_list_pages_and_filters() {
         .unwrap()
         .parse()
         .unwrap();
-    assert_eq!(sims, 3, "one stroke per simulate job");
+    // Each simulate job: its stroke, and the strokes of x_stop's interval (the calibrated
+    // reference: its sensitivities and Monte Carlo draws).
+    let expected: u64 = ids
+        .iter()
+        .map(|id| {
+            let r: Value = serde_json::from_str(&result_of(s.addr, id)).unwrap();
+            1 + r["x_stop_interval"]["evaluations"].as_u64().unwrap()
+        })
+        .sum();
+    assert_eq!(
+        sims, expected,
+        "one stroke per simulate job, and its interval's"
+    );
 }
 
 #[test]

@@ -53,6 +53,8 @@ fn json_has_exactly_the_documented_fields() {
         "savings",
         "steps",
         "rhs_evaluations",
+        "x_stop_interval_m",
+        "x_stop_interval",
     ];
     expect.sort();
     assert_eq!(keys, expect);

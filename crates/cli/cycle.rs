@@ -1,5 +1,6 @@
 //! `recovol cycle`: cycles from the configured state to the periodic steady state; the steady
-//! cycle beside the first, as a two-column table or JSON.
+//! cycle beside the first, as a two-column table or JSON; for a calibrated config with the
+//! steady x_stop's interval (`recovol_inverse::interval`).
 
 use std::process::ExitCode;
 
@@ -11,6 +12,8 @@ use recovol_model::units::{readable, sig, Dim};
 use recovol_model::{config, Params, SimOptions};
 
 use crate::flags::{pairs, CycleArgs};
+use crate::interval::{lines, range};
+use recovol_inverse::interval::{self, IntervalOptions, StopInterval};
 use recovol_report::json::CycleReport;
 
 use crate::output::{to_csv, to_json, write_atomic};
@@ -25,6 +28,8 @@ pub fn run(args: &CycleArgs) -> anyhow::Result<ExitCode> {
     let context = || format!("running the cycles of {}", args.config.display());
     let steady =
         steady_state(&params, &opts, &SteadyOptions::default(), None).with_context(context)?;
+    let interval = interval::of_cycle(&params, &steady, &IntervalOptions::default())
+        .with_context(|| format!("x_stop's interval: {}", context()))?;
     if let Some(path) = &args.trajectory {
         let bytes = to_csv(&steady.steady.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;
@@ -34,9 +39,12 @@ pub fn run(args: &CycleArgs) -> anyhow::Result<ExitCode> {
         if !steady.completed() {
             tracing::warn!("{}", incomplete(&steady, &params));
         }
-        print!("{}", to_json(&CycleReport::new(&steady))?);
+        print!(
+            "{}",
+            to_json(&CycleReport::new(&steady, interval.as_ref()))?
+        );
     } else {
-        print!("{}", table(&steady, &params));
+        print!("{}", table(&steady, &params, interval.as_ref()));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -148,13 +156,19 @@ const ROWS: [&str; 20] = [
 ];
 
 /// The human-readable table: the first and the steady cycle side by side, readable units,
-/// 4 significant digits; then how the iteration ended.
-fn table(s: &Steady, params: &Params) -> String {
+/// 4 significant digits, the steady stop's interval below its stop; then how the iteration
+/// ended and how the interval was computed.
+fn table(s: &Steady, params: &Params, interval: Option<&StopInterval>) -> String {
     let (first, steady) = (column(&s.first.result), column(&s.steady.result));
     let width = first.iter().map(String::len).max().unwrap_or(0).max(5) + 3;
     let mut out = format!("{:<26}{:<width$}{}\n", "", "first", "steady");
     for ((k, a), b) in ROWS.iter().zip(&first).zip(&steady) {
         out.push_str(&format!("{k:<26}{a:<width$}{b}\n"));
+        if let (true, Some(i)) = (*k == "stop coordinate", interval) {
+            let label = format!("  {:.0} % interval", 100.0 * i.level);
+            let r = range(i.interval_m[0], i.interval_m[1], 4);
+            out.push_str(&format!("{label:<26}{:<width$}{r}\n", "-"));
+        }
     }
     if s.completed() {
         out.push_str(&format!(
@@ -164,6 +178,9 @@ fn table(s: &Steady, params: &Params) -> String {
         ));
     } else {
         out.push_str(&format!("{}\n", incomplete(s, params)));
+    }
+    if let Some(i) = interval {
+        out.push_str(&lines(i, 4));
     }
     out
 }

@@ -11,9 +11,9 @@ use clap::{Args, Parser, Subcommand};
 use recovol_inverse::design::{Optimizer, Payload};
 use recovol_inverse::studies::GridAxis;
 pub use recovol_service::values::{
-    pairs, parse_alpha, parse_at_least_one, parse_grid, parse_payload, parse_precharge_axis,
-    parse_starts, parse_volume_axis, Fraction, Length, Override, ToleranceDuration,
-    ToleranceLength,
+    pairs, parse_alpha, parse_at_least_one, parse_confidence, parse_grid, parse_payload,
+    parse_precharge_axis, parse_starts, parse_volume_axis, Fraction, Length, Override,
+    ToleranceDuration, ToleranceLength,
 };
 
 /// Design back-pressure braking with energy recovery for pneumatic actuators.
@@ -188,6 +188,12 @@ pub struct DesignArgs {
     /// is counted per cycle.
     #[arg(long)]
     pub stroke_only: bool,
+    /// Require every design to stop within design.tolerance of the target with at least this
+    /// probability (0 < P < 1, e.g. 0.95), by x_stop's linearised distribution from the
+    /// config's calibration ([calibration.fit]); each candidate's sensitivities are judged,
+    /// which makes the search several times slower. Needs a calibrated config.
+    #[arg(long, value_name = "P", allow_hyphen_values = true, value_parser = parse_confidence)]
+    pub confidence: Option<f64>,
 }
 
 /// `recovol optimize CONFIG`.
@@ -539,13 +545,18 @@ impl DesignArgs {
         problem.millimetre_hint(x.m)
     }
 
-    /// The optimiser with `--grid` and `--starts` (validated by their value parsers).
+    /// The optimiser with `--grid`, `--starts` and `--confidence` (validated by their value
+    /// parsers).
     pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
         let input = |e: recovol_inverse::InverseError| crate::InputError(e.into());
-        Ok(Optimizer::default()
+        let o = Optimizer::default()
             .with_grid(self.grid)
             .map_err(input)?
             .with_starts(self.starts)
-            .map_err(input)?)
+            .map_err(input)?;
+        match self.confidence {
+            Some(p) => Ok(o.with_confidence(p).map_err(input)?),
+            None => Ok(o),
+        }
     }
 }

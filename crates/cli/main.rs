@@ -7,6 +7,7 @@ mod adequacy;
 mod calibrate;
 mod cycle;
 mod flags;
+mod interval;
 mod map;
 mod optimize;
 mod output;

@@ -1,13 +1,15 @@
-//! `recovol optimize`: the design, as a short report or JSON.
+//! `recovol optimize`: the design, as a short report or JSON; for a calibrated config with
+//! x_stop's interval and the probability of stopping within the tolerance.
 
 use std::process::ExitCode;
 
-use recovol_inverse::design::{DesignProblem, DesignResult, StopCoordinates};
+use recovol_inverse::design::{DesignProblem, DesignResult, StopCoordinates, StopIntervals};
 use recovol_inverse::judge::{Judge, SteadyCycle};
 use recovol_model::config;
 use recovol_model::units::{digits_for, readable, readable_as, sig, Dim, ALL_DIMS};
 
 use crate::flags::{pairs, OptimizeArgs};
+use crate::interval::{lines, range};
 use crate::output::to_json;
 use crate::InputError;
 
@@ -101,15 +103,33 @@ fn report(r: &DesignResult) -> String {
         readable(s.volume_m3, Dim::Volume)
     ));
     out.push_str(&format!("  switch at x_SP     {}\n", length(s.switch_at_m)));
+    let digits = x_digits(r.target_x_m);
+    let beside = |k: usize| match &r.x_stop_interval_m {
+        Some(StopIntervals::One(i)) => format!(" (95 %: {})", range(i[0], i[1], digits)),
+        Some(StopIntervals::Each(is)) => is.get(k).map_or(String::new(), |i| {
+            format!(" (95 %: {})", range(i[0], i[1], digits))
+        }),
+        None => String::new(),
+    };
     match &r.x_stop_m {
-        StopCoordinates::One(x) => out.push_str(&format!("  x_stop             {}\n", length(*x))),
+        StopCoordinates::One(x) => out.push_str(&format!(
+            "  x_stop             {}{}\n",
+            length(*x),
+            beside(0)
+        )),
         StopCoordinates::Each(xs) => {
-            for (m, x) in r.payloads_kg.iter().zip(xs) {
-                out.push_str(&format!("  x_stop at {:>9}  {}\n", kg(*m), length(*x)));
+            for (k, (m, x)) in r.payloads_kg.iter().zip(xs).enumerate() {
+                out.push_str(&format!(
+                    "  x_stop at {:>9}  {}{}\n",
+                    kg(*m),
+                    length(*x),
+                    beside(k)
+                ));
             }
             out.push_str(&spread_line(r, xs));
         }
     }
+    out.push_str(&probability_line(r));
     if let Some(c) = &r.steady {
         out.push_str(&cycle_lines(c));
     }
@@ -127,11 +147,38 @@ fn report(r: &DesignResult) -> String {
     ));
     out.push_str(&limits(r));
     out.push_str(&binding(r));
+    if let Some(i) = &r.x_stop_interval {
+        out.push_str(&lines(i, digits));
+    }
     out.push_str(&format!(
         "{} simulations in {:.3} s\n",
         r.simulations, r.wall_time_s
     ));
     out
+}
+
+/// `  within +-2.000 mm  probability 0.062 (Monte Carlo 0.071); --confidence 0.95`: the
+/// probability of stopping within the tolerance (at the worst payload of a range).
+fn probability_line(r: &DesignResult) -> String {
+    let Some(p) = r.p_within_tolerance else {
+        return String::new();
+    };
+    let mc = r
+        .p_within_tolerance_monte_carlo
+        .map_or(String::new(), |m| format!(" (Monte Carlo {m:.3})"));
+    let asked = r.confidence.map_or(String::new(), |c| {
+        format!(
+            "; --confidence {c}{}",
+            if p + 1e-9 < c { ": NOT MET" } else { "" }
+        )
+    });
+    let worst = if r.payloads_kg.len() > 1 {
+        " at the worst payload"
+    } else {
+        ""
+    };
+    let label = format!("within +-{}", readable(r.tolerance_m, Dim::Length));
+    format!("  {label:<19}probability {p:.3}{worst}{mc}{asked}\n")
 }
 
 /// The steady cycle: its air against the conventional cycle, and its return.

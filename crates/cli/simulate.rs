@@ -1,12 +1,16 @@
-//! `recovol simulate`: one stroke, as a short table or JSON.
+//! `recovol simulate`: one stroke, as a short table or JSON; for a calibrated config with
+//! x_stop's interval (`recovol_inverse::interval`).
 
 use std::process::ExitCode;
 
 use anyhow::Context;
+use recovol_inverse::interval::{self, IntervalOptions, StopInterval};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{config, simulate, SimOptions, SimResult};
+use recovol_report::json::SimulateReport;
 
 use crate::flags::{pairs, SimulateArgs};
+use crate::interval::{beside, lines};
 use crate::output::{to_csv, to_json, write_atomic};
 
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
@@ -15,16 +19,19 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         trajectory: args.trajectory.is_some(),
         ..Default::default()
     };
-    let stroke = simulate(&params, &opts)
-        .with_context(|| format!("simulating {}", args.config.display()))?;
+    let context = || format!("simulating {}", args.config.display());
+    let stroke = simulate(&params, &opts).with_context(context)?;
+    let interval = interval::of_stroke(&params, &stroke.result, &IntervalOptions::default())
+        .with_context(|| format!("x_stop's interval: {}", context()))?;
     if let Some(path) = &args.trajectory {
         let bytes = to_csv(&stroke.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;
     }
     if args.json {
-        print!("{}", to_json(&stroke.result)?);
+        let report = SimulateReport::new(&stroke.result, interval.as_ref());
+        print!("{}", to_json(&report)?);
     } else {
-        print!("{}", table(&stroke.result));
+        print!("{}", table(&stroke.result, interval.as_ref()));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -34,8 +41,9 @@ fn opt(v: Option<f64>, dim: Dim) -> String {
     v.map_or_else(|| "-".to_string(), |v| readable(v, dim))
 }
 
-/// The human-readable summary: readable units, 4 significant digits.
-fn table(r: &SimResult) -> String {
+/// The human-readable summary: readable units, 4 significant digits; x_stop's interval beside
+/// it and explained below.
+fn table(r: &SimResult, interval: Option<&StopInterval>) -> String {
     let outcome = match r.outcome {
         recovol_model::Outcome::Stopped => match r.holds {
             Some(true) => "stopped (holds)",
@@ -47,7 +55,13 @@ fn table(r: &SimResult) -> String {
     let speed = |v: f64| format!("{} m/s", recovol_model::units::sig(v, 4));
     let rows = [
         ("outcome", outcome.to_string()),
-        ("stop coordinate", opt(r.x_stop_m, Dim::Length)),
+        (
+            "stop coordinate",
+            match interval {
+                Some(i) => format!("{} {}", opt(r.x_stop_m, Dim::Length), beside(i, 4)),
+                None => opt(r.x_stop_m, Dim::Length),
+            },
+        ),
         ("stop time", opt(r.t_stop_s, Dim::Time)),
         ("switch time", opt(r.t_switch_s, Dim::Time)),
         ("peak velocity", speed(r.v_max_m_s)),
@@ -83,6 +97,9 @@ fn table(r: &SimResult) -> String {
     let mut out = String::new();
     for (k, v) in rows {
         out.push_str(&format!("{k:<26}{v}\n"));
+    }
+    if let Some(i) = interval {
+        out.push_str(&lines(i, 4));
     }
     out
 }

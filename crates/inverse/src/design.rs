@@ -15,6 +15,23 @@
 //!   never the solver's last vertex, so an infeasible design cannot be returned.
 //! * Global: Nelder-Mead is local, so it starts from the best points of a coarse grid over the
 //!   bounds (evaluated in parallel with rayon), several starts in parallel.
+//! * How sure (a config with `[calibration.fit]`): the answer carries x_stop's 95 % interval at
+//!   each payload ([`crate::interval`]: linearised, with its Monte Carlo check at the nominal
+//!   payload) and the probability P that the table stops within target +- tolerance by the
+//!   linearised distribution x̂ + σ T (T Student's t with the fit's ν degrees of freedom; the
+//!   worst payload's). The design's own variables ([`DESIGN_KEYS`]) are held, not propagated:
+//!   a fitted `recovery.switch_at` is the calibration rig's switching point, not the design's,
+//!   so the interval carries the marginal uncertainty of the plant keys.
+//! * `--confidence p` makes P >= p a constraint of every candidate. At a candidate that meets
+//!   every other limit, x_stop's linearised σ at each payload (central differences of the
+//!   judged x_stop over the uncertain keys: 2 D more judgements per payload, warm-started from
+//!   the candidate's steady state) must satisfy |x̂ - target| + t σ <= tolerance, t Student's
+//!   quantile at (1 + p) / 2. For one payload x̂ is the target (the inner root, to 1e-6 m), so
+//!   this is P = 2 F_T(tolerance / σ) - 1 >= p exactly; at a range's ends (x̂ off the target
+//!   by d) it is sufficient, since then P is at least F_T((tolerance - |d|) / σ) -
+//!   F_T(-(tolerance - |d|) / σ), which is at least p. Its excess, need / tolerance - 1, is a
+//!   violation like a limit's (so an over-confident design is penalised in proportion and
+//!   never returned). The reported P is the exact CDF.
 //!
 //! References: J. A. Nelder, R. Mead, "A simplex method for function minimization", Computer
 //! Journal 7 (1965) 308-313; R. P. Brent, "Algorithms for Minimization without Derivatives"
@@ -37,6 +54,9 @@ use recovol_model::units::{readable, readable_as, Dim};
 use recovol_model::{Outcome, SimResult};
 
 use crate::error::InverseError;
+use crate::interval::{
+    linearise, probability_within, stop_interval, IntervalOptions, Stop, StopInterval, Uncertain,
+};
 pub use crate::judge::LimitReport;
 use crate::judge::{judge, limit_values, Judge, Point, SteadyCycle};
 
@@ -88,6 +108,10 @@ pub struct Optimizer {
     payload_points: usize,
     binding_margin: f64,
     max_simulations: usize,
+    /// `--confidence`: the probability of stopping within the tolerance each design must keep.
+    confidence: Option<f64>,
+    /// How the answer's x_stop interval is computed (None: not computed).
+    interval: Option<IntervalOptions>,
 }
 
 impl Default for Optimizer {
@@ -101,6 +125,8 @@ impl Default for Optimizer {
             payload_points: 5,
             binding_margin: 5e-3,
             max_simulations: 200_000,
+            confidence: None,
+            interval: Some(IntervalOptions::default()),
         }
     }
 }
@@ -165,6 +191,30 @@ impl Optimizer {
         }
         self.max_iters = n;
         Ok(self)
+    }
+
+    /// `--confidence`: every design must stop within `design.tolerance` of the target with at
+    /// least this probability, by its linearised x_stop distribution from the config's
+    /// calibration (see the module doc); in (0, 1).
+    pub fn with_confidence(mut self, p: f64) -> Result<Self, InverseError> {
+        if !(p > 0.0 && p < 1.0) {
+            return Err(bad(format!(
+                "--confidence is a probability strictly between 0 and 1, not {p}"
+            )));
+        }
+        self.confidence = Some(p);
+        Ok(self)
+    }
+
+    pub fn confidence(&self) -> Option<f64> {
+        self.confidence
+    }
+
+    /// How the answer's x_stop interval is computed; None: not at all (studies that optimise
+    /// many times for other figures: the trade-off, regress).
+    pub fn with_interval(mut self, opts: Option<IntervalOptions>) -> Self {
+        self.interval = opts;
+        self
     }
 
     /// The optimiser's stated tolerance on the air drawn, relative: no design draws less air
@@ -318,6 +368,14 @@ pub enum StopCoordinates {
     Each(Vec<f64>),
 }
 
+/// x_stop's interval at the nominal payload, or at each payload point of a range, [lo, hi] m.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum StopIntervals {
+    One([f64; 2]),
+    Each(Vec<[f64; 2]>),
+}
+
 /// A limit or bound that shapes the answer, with what relaxing it would save.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Binding {
@@ -353,6 +411,21 @@ pub struct DesignResult {
     /// against +- tolerance_m). Absent for one payload.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub x_stop_spread_m: Option<f64>,
+    /// x_stop's 95 % interval from the config's calibration (`[calibration.fit]`), [lo, hi] m,
+    /// as `x_stop_m` has x_stop (one, or one per payload point): the linearised interval;
+    /// null for an uncalibrated config.
+    pub x_stop_interval_m: Option<StopIntervals>,
+    /// The interval at the nominal payload: how it was computed, the keys held (the design's
+    /// own variables), its Monte Carlo check.
+    pub x_stop_interval: Option<StopInterval>,
+    /// The probability that the table stops within target +- tolerance at the worst payload,
+    /// by the linearised distribution (x̂ + σ T, T Student's t); null for an uncalibrated
+    /// config.
+    pub p_within_tolerance: Option<f64>,
+    /// The same at the nominal payload, the fraction of the Monte Carlo draws.
+    pub p_within_tolerance_monte_carlo: Option<f64>,
+    /// `--confidence`: the probability the design was required to keep (null without).
+    pub confidence: Option<f64>,
     pub supply_air_kg: f64,
     pub precharge_air_kg: f64,
     pub free_air_nl: f64,
@@ -371,6 +444,15 @@ pub struct DesignResult {
     pub judged_by: Judge,
     /// The steady cycle at the nominal payload (null under `--stroke-only`).
     pub steady: Option<SteadyCycle>,
+}
+
+/// The answer's x_stop intervals (see [`Optimizer::optimize`]).
+struct AnswerInterval {
+    intervals: StopIntervals,
+    nominal: StopInterval,
+    /// The worst payload's probability of stopping within the tolerance.
+    p_within: f64,
+    p_within_mc: Option<f64>,
 }
 
 /// How many coordinates the outer search has: p_PB, V_A and the return switch x_R (each fixed
@@ -401,6 +483,18 @@ struct Candidate {
     reach: (f64, f64),
     /// d x_stop / d x_SP near the solution (for warm starts).
     slope: f64,
+    /// With `--confidence`, at the worst payload (None when not evaluated).
+    confidence: Option<Confidence>,
+}
+
+/// The probability constraint at a candidate, at its worst payload.
+#[derive(Clone, Copy, Debug)]
+struct Confidence {
+    /// |x_stop - target| + t σ, m: what the tolerance must cover.
+    need_m: f64,
+    /// P(|x_stop - target| <= tolerance).
+    probability: f64,
+    sigma_m: f64,
 }
 
 /// The simulations at one switching point.
@@ -506,7 +600,17 @@ struct Evaluator<'a> {
     objective: Objective,
     sims: &'a AtomicUsize,
     budget: usize,
+    /// `--confidence`: (the probability, Student's t at (1 + p) / 2 for the fit's dof).
+    confidence: Option<(f64, f64)>,
 }
+
+/// The keys a design sets: held in x_stop's interval whatever their calibrated values.
+pub const DESIGN_KEYS: [&str; 4] = [
+    "recovery.precharge",
+    "recovery.volume",
+    "recovery.switch_at",
+    "cycle.return_switch_at",
+];
 
 impl<'a> Evaluator<'a> {
     fn new(
@@ -546,7 +650,48 @@ impl<'a> Evaluator<'a> {
             objective,
             sims,
             budget: opt.max_simulations,
+            confidence: opt.confidence.and_then(|p| {
+                let unc = Uncertain::of(&problem.base, &DESIGN_KEYS)?;
+                Some((p, unc.quantile(p).ok()?))
+            }),
         }
+    }
+
+    /// The probability constraint at a solved candidate: at each payload x_stop's linearised σ
+    /// (its sensitivities judged as the design is, warm-started from the payload's steady
+    /// state), the worst |x_stop - target| + t σ and probability. None without
+    /// `--confidence`, or (a violation) when a sensitivity cannot be had.
+    fn confidence_at(&self, x: &Coords, x_sp: f64, results: &[Point]) -> Option<Confidence> {
+        let (_, t) = self.confidence?;
+        let d = self.design;
+        let mut worst: Option<Confidence> = None;
+        for (m, r) in self.payloads.iter().zip(results) {
+            let x_stop = r.stroke.x_stop_m?;
+            let p = self.params(x, x_sp, *m);
+            let unc = Uncertain::of(&p, &DESIGN_KEYS)?;
+            let warm = r.warm();
+            let eval = |q: &Params| self.run(q, warm.as_ref()).map(|pt| Stop::of(q, &pt.stroke));
+            let mut plant = p.clone();
+            plant.calibration = None;
+            let lin = linearise(
+                &plant,
+                x_stop,
+                &unc,
+                IntervalOptions::default().step(),
+                &eval,
+            )
+            .ok()?;
+            let (lo, hi) = (d.target_x_m - d.tolerance_m, d.target_x_m + d.tolerance_m);
+            let c = Confidence {
+                need_m: (x_stop - d.target_x_m).abs() + t * lin.sigma_m,
+                probability: probability_within(x_stop, lin.sigma_m, unc.dof, lo, hi),
+                sigma_m: lin.sigma_m,
+            };
+            if worst.is_none_or(|w| c.need_m > w.need_m) {
+                worst = Some(c);
+            }
+        }
+        worst
     }
 
     fn params(&self, x: &Coords, x_sp: f64, mass: f64) -> Params {
@@ -631,6 +776,7 @@ impl<'a> Evaluator<'a> {
                 cost: PENALTY * 2.0,
                 reach: (f64::NAN, f64::NAN),
                 slope: f64::NAN,
+                confidence: None,
             },
         }
     }
@@ -718,13 +864,26 @@ impl<'a> Evaluator<'a> {
             cost: 0.0,
             reach,
             slope,
+            confidence: None,
         };
         cand.air_kg = cand.results[self.nominal_index].air_kg();
         let limits = self.violation(&cand);
         let spread_excess = (cand.spread_m / self.design.tolerance_m - 1.0).max(0.0);
+        // The probability constraint, where everything else holds (its sensitivities cost 2 D
+        // judgements per payload).
+        let mut unsure = 0.0;
+        let constrained = self.confidence.is_some() && self.objective == Objective::Air;
+        if constrained && miss + limits + spread_excess == 0.0 {
+            if let Some(x_sp) = switch {
+                cand.confidence = self.confidence_at(x, x_sp, &cand.results);
+                unsure = cand
+                    .confidence
+                    .map_or(1.0, |c| (c.need_m / self.design.tolerance_m - 1.0).max(0.0));
+            }
+        }
         // Under the spread objective the tolerance is what is minimised, not a constraint.
         cand.violation = match self.objective {
-            Objective::Air => miss + limits + spread_excess,
+            Objective::Air => miss + limits + spread_excess + unsure,
             Objective::Spread => miss + limits,
         };
         cand.cost = match self.objective {
@@ -1154,6 +1313,14 @@ impl Optimizer {
     /// Solve the design problem.
     pub fn optimize(&self, problem: &DesignProblem) -> Result<DesignResult, InverseError> {
         let started = Instant::now();
+        if self.confidence.is_some() && Uncertain::of(&problem.base, &DESIGN_KEYS).is_none() {
+            return Err(bad(
+                "--confidence needs a calibrated config: one with a [calibration.fit] table \
+                 (recovol calibrate --write-config writes it), whose covariance gives x_stop's \
+                 spread"
+                    .into(),
+            ));
+        }
         let sims = AtomicUsize::new(0);
         let design = &problem.design;
         // Search over the ends and the middle of a payload range; verify the answer on a
@@ -1302,6 +1469,8 @@ impl Optimizer {
             )
         };
         let air = nominal.air_kg();
+        let uncertainty =
+            self.answer_interval(problem, &ev_full, &best.coords(), switch_at_m, &results)?;
         let Point {
             stroke: nominal,
             cycle: steady,
@@ -1320,6 +1489,11 @@ impl Optimizer {
             payloads_kg: payloads,
             x_stop_m: x_stop,
             x_stop_spread_m: (results.len() > 1).then_some(check.hi - check.lo),
+            x_stop_interval_m: uncertainty.as_ref().map(|u| u.intervals.clone()),
+            p_within_tolerance: uncertainty.as_ref().map(|u| u.p_within),
+            p_within_tolerance_monte_carlo: uncertainty.as_ref().and_then(|u| u.p_within_mc),
+            x_stop_interval: uncertainty.map(|u| u.nominal),
+            confidence: self.confidence,
             supply_air_kg: nominal.supply_air_kg,
             precharge_air_kg: nominal.precharge_air_kg,
             free_air_nl: nominal.free_air_nl,
@@ -1334,6 +1508,66 @@ impl Optimizer {
             judged_by: problem.judge,
             steady,
         })
+    }
+
+    /// x_stop's interval at each payload of the answer (`results`, at `x` and `x_sp`): the
+    /// linearised one at each, the Monte Carlo check at the nominal payload only (a check of
+    /// the linearisation, which a range's neighbouring payloads share); and the probability of
+    /// stopping within the tolerance. Each judged as the design is, warm-started from its
+    /// payload's steady state. None for an uncalibrated config or without interval options.
+    fn answer_interval(
+        &self,
+        problem: &DesignProblem,
+        ev: &Evaluator,
+        x: &Coords,
+        x_sp: f64,
+        results: &[Point],
+    ) -> Result<Option<AnswerInterval>, InverseError> {
+        let Some(opts) = &self.interval else {
+            return Ok(None);
+        };
+        let d = &problem.design;
+        let (lo, hi) = (d.target_x_m - d.tolerance_m, d.target_x_m + d.tolerance_m);
+        let mut each = Vec::with_capacity(results.len());
+        for (j, (m, r)) in ev.payloads.iter().zip(results).enumerate() {
+            let p = ev.params(x, x_sp, *m);
+            let x_stop = r.stroke.x_stop_m.unwrap_or(f64::NAN);
+            let warm = r.warm();
+            let eval = |q: &Params| {
+                judge(q, problem.judge, warm.as_ref()).map(|pt| Stop::of(q, &pt.stroke))
+            };
+            let o = match j == ev.nominal_index {
+                true => opts.clone(),
+                false => opts.clone().with_samples(0)?,
+            };
+            match stop_interval(&p, x_stop, &DESIGN_KEYS, &o, eval)? {
+                Some(i) => each.push(i),
+                None => return Ok(None),
+            }
+        }
+        let p_within = each
+            .iter()
+            .map(|i| i.probability_within(lo, hi))
+            .fold(1.0, f64::min);
+        let nominal = each.swap_remove(ev.nominal_index);
+        let intervals = match results.len() {
+            1 => StopIntervals::One(nominal.interval_m),
+            _ => {
+                let mut all: Vec<[f64; 2]> = each.iter().map(|i| i.interval_m).collect();
+                all.insert(ev.nominal_index, nominal.interval_m);
+                StopIntervals::Each(all)
+            }
+        };
+        let p_within_mc = nominal
+            .monte_carlo
+            .as_ref()
+            .and_then(|mc| mc.fraction_within(lo, hi));
+        Ok(Some(AnswerInterval {
+            intervals,
+            nominal,
+            p_within,
+            p_within_mc,
+        }))
     }
 
     /// Every point of the coarse grid over the (p_PB, V_A, x_R) box (one point along each
@@ -1612,7 +1846,22 @@ fn unreachable_message(
                         )
                     })
                     .collect();
-                if worst.is_empty() {
+                let unsure = c.confidence.filter(|k| k.need_m > d.tolerance_m);
+                if let (true, Some(k)) = (worst.is_empty(), unsure) {
+                    format!(
+                        "with the uncertainty of the config's calibration the closest design \
+                         (precharge {}, volume {}) stops within +-{} with probability {:.3} \
+                         (x_stop's sigma {}): --confidence needs |x_stop - target| + t sigma = {} \
+                         within the tolerance. Lower --confidence, widen design.tolerance, or \
+                         calibrate on data that determine the fitted keys better",
+                        readable(c.precharge_pa, Dim::Pressure),
+                        readable(c.volume_m3, Dim::Volume),
+                        len(d.tolerance_m),
+                        k.probability,
+                        len(k.sigma_m),
+                        len(k.need_m)
+                    )
+                } else if worst.is_empty() {
                     "the payload range spreads x_stop beyond design.tolerance".to_string()
                 } else {
                     format!(

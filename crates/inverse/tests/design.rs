@@ -7,9 +7,16 @@ use recovol_inverse::judge::Judge;
 use recovol_model::cycle::{steady_state, CycleOutcome, SteadyOptions};
 use recovol_model::{config, simulate, Outcome, Params, SimOptions};
 
+/// The reference machine without its `[calibration.fit]`: these tests check the design, not
+/// x_stop's interval (tests/coverage.rs and the CLI's tests/interval.rs do), so each
+/// optimisation skips the interval's 1000 Monte Carlo steady states.
 fn reference() -> Params {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
-    config::load(&path, &[]).expect("reference config loads")
+    let mut p = config::load(&path, &[]).expect("reference config loads");
+    if let Some(c) = p.calibration.as_mut() {
+        c.fit = None;
+    }
+    p
 }
 
 /// No design on a fine grid around the answer (same target, same limits) draws less air per

@@ -1,9 +1,46 @@
 //! JSON and CSV as every command writes them: one encoder, so the CLI's `--json` and the
 //! service's results are the same bytes for the same inputs.
 
+use recovol_inverse::interval::StopInterval;
 use recovol_model::cycle::{Carried, CycleResult, Steady};
 use recovol_model::units::csv_number;
+use recovol_model::SimResult;
 use serde::Serialize;
+
+/// `recovol simulate --json`: the stroke's result, and beside its x_stop the interval from the
+/// config's calibration.
+#[derive(Debug, Serialize)]
+pub struct SimulateReport<'a> {
+    #[serde(flatten)]
+    pub result: &'a SimResult,
+    /// x_stop's 95 % interval [lo, hi], m: the linearised one (null for an uncalibrated config,
+    /// or a stroke that did not stop).
+    pub x_stop_interval_m: Option<[f64; 2]>,
+    /// How the interval was computed, and its Monte Carlo check.
+    pub x_stop_interval: Option<&'a StopInterval>,
+}
+
+impl<'a> SimulateReport<'a> {
+    pub fn new(result: &'a SimResult, interval: Option<&'a StopInterval>) -> Self {
+        SimulateReport {
+            result,
+            x_stop_interval_m: interval.map(|i| i.interval_m),
+            x_stop_interval: interval,
+        }
+    }
+}
+
+/// One cycle's results, and beside its x_stop the interval from the config's calibration.
+#[derive(Debug, Serialize)]
+pub struct CycleWithInterval<'a> {
+    #[serde(flatten)]
+    pub result: &'a CycleResult,
+    /// x_stop's 95 % interval [lo, hi], m (null for an uncalibrated config, or a cycle that
+    /// did not complete).
+    pub x_stop_interval_m: Option<[f64; 2]>,
+    /// How the interval was computed, and its Monte Carlo check.
+    pub x_stop_interval: Option<&'a StopInterval>,
+}
 
 /// `recovol cycle --json`: SI units, names carry the unit; null where a value does not apply.
 #[derive(Debug, Serialize)]
@@ -19,20 +56,24 @@ pub struct CycleReport<'a> {
     pub steady_state: &'a Carried,
     /// The cycle from the configured state.
     pub first: &'a CycleResult,
-    /// The steady cycle, or the first one that did not complete.
-    pub steady: &'a CycleResult,
+    /// The steady cycle, or the first one that did not complete; with x_stop's interval.
+    pub steady: CycleWithInterval<'a>,
 }
 
 impl<'a> CycleReport<'a> {
-    /// The report of a steady-state search.
-    pub fn new(s: &'a Steady) -> Self {
+    /// The report of a steady-state search and the steady x_stop's interval.
+    pub fn new(s: &'a Steady, interval: Option<&'a StopInterval>) -> Self {
         CycleReport {
             cycles: s.cycles,
             residual: Some(s.residual).filter(|r| r.is_finite()),
             completed: s.completed(),
             steady_state: &s.start,
             first: &s.first.result,
-            steady: &s.steady.result,
+            steady: CycleWithInterval {
+                result: &s.steady.result,
+                x_stop_interval_m: interval.map(|i| i.interval_m),
+                x_stop_interval: interval,
+            },
         }
     }
 }

@@ -18,8 +18,8 @@ use sha2::{Digest, Sha256};
 
 use crate::error::ApiError;
 use crate::values::{
-    pairs, parse_alpha, parse_at_least_one, parse_grid, parse_payload, parse_precharge_axis,
-    parse_starts, parse_volume_axis, Length, Override,
+    pairs, parse_alpha, parse_at_least_one, parse_confidence, parse_grid, parse_payload,
+    parse_precharge_axis, parse_starts, parse_volume_axis, Length, Override,
 };
 
 /// The commands the service runs.
@@ -245,8 +245,12 @@ fn design(args: &mut Args, params: &Params) -> Result<DesignInputs, ApiError> {
         .unwrap_or(Payload::Single(params.machine.mass_kg));
     let grid = args.parsed("grid", parse_grid)?.unwrap_or(6);
     let starts = args.parsed("starts", parse_starts)?.unwrap_or(3);
+    let confidence = args.parsed("confidence", parse_confidence)?;
     let judge = judge(args.flag("stroke_only")?);
-    let optimizer = Optimizer::default().with_grid(grid)?.with_starts(starts)?;
+    let mut optimizer = Optimizer::default().with_grid(grid)?.with_starts(starts)?;
+    if let Some(c) = confidence {
+        optimizer = optimizer.with_confidence(c)?;
+    }
     let problem = DesignProblem::new(params.clone(), payload)?.with_judge(judge);
     if let Some(x) = target_x {
         problem.with_target(x.m).map_err(|e| {

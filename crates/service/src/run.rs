@@ -4,10 +4,11 @@
 
 use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
 use recovol_inverse::design::DesignProblem;
+use recovol_inverse::interval::{self, IntervalOptions};
 use recovol_inverse::studies::map::MapStudy;
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{simulate, SimOptions};
-use recovol_report::json::{to_csv, to_json, CycleReport};
+use recovol_report::json::{to_csv, to_json, CycleReport, SimulateReport};
 use recovol_report::signoff::{self, Header, Inputs, ProvenanceData, ReportOptions};
 
 use crate::request::{Command, DesignInputs, Job};
@@ -35,8 +36,11 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
                 ..Default::default()
             };
             let stroke = simulate(params, &opts).map_err(|e| text(&e))?;
+            let i = interval::of_stroke(params, &stroke.result, &IntervalOptions::default())
+                .map_err(|e| text(&e))?;
+            let report = SimulateReport::new(&stroke.result, i.as_ref());
             Ok(Outputs {
-                result: to_json(&stroke.result).map_err(|e| text(&e))?,
+                result: to_json(&report).map_err(|e| text(&e))?,
                 trajectory_csv: Some(csv_text(&stroke.trajectory)?),
                 report_html: None,
             })
@@ -48,8 +52,10 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             };
             let steady = steady_state(params, &opts, &SteadyOptions::default(), None)
                 .map_err(|e| text(&e))?;
+            let i = interval::of_cycle(params, &steady, &IntervalOptions::default())
+                .map_err(|e| text(&e))?;
             Ok(Outputs {
-                result: to_json(&CycleReport::new(&steady)).map_err(|e| text(&e))?,
+                result: to_json(&CycleReport::new(&steady, i.as_ref())).map_err(|e| text(&e))?,
                 trajectory_csv: Some(csv_text(&steady.steady.trajectory)?),
                 report_html: None,
             })

@@ -194,6 +194,20 @@ pub fn parse_at_least_one(text: &str) -> Result<usize, String> {
     }
 }
 
+/// `--confidence` of `optimize` and `report`: what `Optimizer::with_confidence` accepts, a
+/// probability strictly between 0 and 1.
+pub fn parse_confidence(text: &str) -> Result<f64, String> {
+    let allowed = "allowed: a probability strictly between 0 and 1, e.g. 0.95";
+    let p: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number; {allowed}"))?;
+    Optimizer::default()
+        .with_confidence(p)
+        .map_err(|_| format!("{p} is not a probability strictly between 0 and 1; {allowed}"))?;
+    Ok(p)
+}
+
 /// `--alpha`: strictly between 0 and 1.
 pub fn parse_alpha(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
@@ -296,6 +310,11 @@ mod tests {
             .contains(":N"));
         assert!(parse_volume_axis("10cm3:3").unwrap_err().contains("LO..HI"));
         assert!(parse_alpha("1").is_err() && parse_alpha("0.05").is_ok());
+        assert_eq!(parse_confidence("0.95"), Ok(0.95));
+        for bad in ["1.5", "1", "0", "-0.5", "NaN", "95%"] {
+            let e = parse_confidence(bad).unwrap_err();
+            assert!(e.contains("strictly between 0 and 1"), "{bad}: {e}");
+        }
         assert!(parse_grid("1").is_err() && parse_starts("3").is_ok());
     }
 }

@@ -728,7 +728,9 @@ fn problem_of(c: &ConfigFile) -> Result<DesignProblem, InverseError> {
 
 /// Optimise one problem; a failure is the case's (the config loaded, so the run goes on).
 fn optimise(problem: &DesignProblem) -> Result<CaseResult, String> {
+    // Regress compares the design, not x_stop's interval: not computed.
     let r = Optimizer::default()
+        .with_interval(None)
         .optimize(problem)
         .map_err(|e| format!("optimisation failed: {e}"))?;
     case_of(&r, problem.judge())

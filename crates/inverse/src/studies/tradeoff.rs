@@ -110,7 +110,11 @@ impl<'a> TradeoffStudy<'a> {
         let mut p = self.params.clone();
         p.design = Some(d);
         let problem = DesignProblem::new(p, self.payload)?.with_judge(self.problem.judge());
-        self.optimizer.optimize(&problem)
+        // The sweep's designs need their air, not x_stop's interval (--confidence still binds).
+        self.optimizer
+            .clone()
+            .with_interval(None)
+            .optimize(&problem)
     }
 
     /// Re-optimise under each stroke-time limit of the sweep.
