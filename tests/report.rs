@@ -1170,3 +1170,75 @@ fn robustness_warns_when_a_perturbation_leaves_the_tolerance() {
         beyond
     );
 }
+
+/// For a calibrated config the robustness section gives x_stop's 95 % interval from the
+/// calibration, its Monte Carlo check and the probability of stopping within the tolerance
+/// (each number tagged with the design result's own field), and both plots show it: rows of
+/// the tornado and error bars at the stop of the displacement panel.
+#[test]
+fn the_calibration_interval_is_in_the_robustness_section_and_on_the_plots() {
+    let r = reference();
+    let keys = assert_numbers_match(r);
+    for k in [
+        "/x_stop_interval/interval_m/0",
+        "/x_stop_interval/interval_m/1",
+        "/x_stop_interval/sigma_m",
+        "/p_within_tolerance",
+        "/x_stop_interval/monte_carlo/interval_m/0",
+        "/p_within_tolerance_monte_carlo",
+    ] {
+        assert!(keys.iter().any(|s| s == k), "{k} not tagged in the page");
+    }
+    let doc = Html::parse_document(&r.html);
+    let para: String = doc
+        .select(&sel("section#robustness #robustness-calibration"))
+        .next()
+        .expect("the calibration paragraph")
+        .text()
+        .collect();
+    assert!(
+        para.contains("95 % confidence") && para.contains("Monte Carlo check"),
+        "{para}"
+    );
+    // The reference's four keys on six rows: the check says the linearisation is poor.
+    let poor = r.optimize["x_stop_interval"]["linearisation_poor"]
+        .as_bool()
+        .unwrap();
+    assert_eq!(para.contains("the linearisation is poor"), poor, "{para}");
+    let svgs: Vec<String> = doc
+        .select(&sel("section#robustness svg"))
+        .map(|e| e.html())
+        .collect();
+    assert!(
+        svgs.iter()
+            .any(|s| s.contains("calibration, 95 % (linearised)")
+                && s.contains("calibration, 95 % (Monte Carlo)")),
+        "the tornado lacks the interval rows"
+    );
+    assert!(
+        r.html
+            .contains("95 % interval of x_stop (calibration, linearised)"),
+        "the displacement panel lacks the interval"
+    );
+}
+
+/// An uncalibrated config's report says it has no interval, and plots none.
+#[test]
+fn an_uncalibrated_report_says_it_has_no_interval() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(REFERENCE).unwrap();
+    let at = text.find("# CALIBRATED: the fit that gave").unwrap();
+    let cfg = dir.path().join("plain.toml");
+    std::fs::write(&cfg, &text[..at]).unwrap();
+    let r = make_report(cfg.to_str().unwrap(), &[]);
+    let doc = Html::parse_document(&r.html);
+    let para: String = doc
+        .select(&sel("#robustness-calibration"))
+        .next()
+        .unwrap()
+        .text()
+        .collect();
+    assert!(para.contains("records no calibration"), "{para}");
+    assert!(!r.html.contains("calibration, 95 %"));
+    assert!(r.json["x_stop_interval_m"].is_null());
+}

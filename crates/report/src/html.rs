@@ -1451,6 +1451,7 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     };
     let size = if cycle { (1100, 330) } else { (560, 340) };
     let target_label = format!("target x_stop = {:.3} m", d.target_x_m);
+    let intervals = interval_bands(d, t.t_stop_s);
     let panel = |title: &str, y_desc: &str, curves: &[Curve], hline: Option<(f64, &str)>| {
         plots::trace_panel(&Panel {
             title,
@@ -1459,6 +1460,8 @@ fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
             events: &events,
             bands: &bands,
             hline,
+            // x_stop's intervals on the displacement panel (the one with the target).
+            ybands: if hline.is_some() { &intervals } else { &[] },
             t_max,
             size,
         })
@@ -2003,6 +2006,149 @@ fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     Ok(())
 }
 
+/// x_stop's 95 % intervals at the nominal payload as error bars at the stop of the
+/// displacement panel: the linearised one, and the Monte Carlo check's when the two disagree.
+fn interval_bands(d: &DesignResult, t_stop: Option<f64>) -> Vec<plots::YBand> {
+    let (Some(i), Some(t)) = (&d.x_stop_interval, t_stop) else {
+        return Vec::new();
+    };
+    let pct = 100.0 * i.level;
+    let mut out = vec![plots::YBand {
+        t,
+        lo: i.interval_m[0],
+        hi: i.interval_m[1],
+        label: format!(
+            "{pct:.0} % interval of x_stop (calibration, linearised): {:.3} to {:.3} m",
+            i.interval_m[0], i.interval_m[1]
+        ),
+        color: plots::INTERVAL,
+    }];
+    if let (true, Some(mc)) = (
+        i.linearisation_poor,
+        i.monte_carlo.as_ref().and_then(|m| m.interval_m),
+    ) {
+        out.push(plots::YBand {
+            t,
+            lo: mc[0],
+            hi: mc[1],
+            label: format!(
+                "{pct:.0} %, Monte Carlo (the linearisation is poor): {:.3} to {:.3} m",
+                mc[0], mc[1]
+            ),
+            color: plots::INTERVAL_MC,
+        });
+    }
+    out
+}
+
+/// The tornado's rows for x_stop's intervals about `x0`, mm.
+fn interval_bars(d: &DesignResult, x0: f64) -> Vec<plots::IntervalBar> {
+    let Some(i) = &d.x_stop_interval else {
+        return Vec::new();
+    };
+    let mm = |x: f64| (x - x0) * 1e3;
+    let mut out = vec![plots::IntervalBar {
+        label: format!("calibration, {:.0} % (linearised)", 100.0 * i.level),
+        lo: mm(i.interval_m[0]),
+        hi: mm(i.interval_m[1]),
+        color: plots::INTERVAL,
+    }];
+    if let Some(mc) = i.monte_carlo.as_ref().and_then(|m| m.interval_m) {
+        out.push(plots::IntervalBar {
+            label: format!("calibration, {:.0} % (Monte Carlo)", 100.0 * i.level),
+            lo: mm(mc[0]),
+            hi: mm(mc[1]),
+            color: plots::INTERVAL_MC,
+        });
+    }
+    out
+}
+
+/// What the calibration says of x_stop: the interval, how it was computed and checked, the
+/// probability of stopping within the tolerance.
+fn calibration_paragraph(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let Some(i) = &d.x_stop_interval else {
+        o.push_str(
+            "<p id=\"robustness-calibration\">The config records no calibration \
+             (<code>[calibration.fit]</code>), so x_stop has no interval from one: \
+             <code>recovol calibrate --write-config</code> records it.</p>\n",
+        );
+        return;
+    };
+    let m = |key: &str, v: f64| num(key, v, 1e3, 1);
+    let held = if i.held.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; held at the design's own values: {}",
+            i.held
+                .iter()
+                .map(|k| format!("<code>{}</code>", esc(k)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let _ = write!(
+        o,
+        "<p id=\"robustness-calibration\">From the config's calibration \
+         (<code>[calibration.fit]</code>, {} keys fitted, {} residual degrees of freedom): x_stop \
+         at the nominal payload lies in {} to {} mm with {:.0} % confidence (linearised: \
+         &#963; = {} mm, Student's t = {}; propagated: {}{held}). The probability of stopping \
+         within &#177;{} mm of the target is {}",
+        i.keys.len() + i.held.len(),
+        i.dof,
+        m("/x_stop_interval/interval_m/0", i.interval_m[0]),
+        m("/x_stop_interval/interval_m/1", i.interval_m[1]),
+        100.0 * i.level,
+        num("/x_stop_interval/sigma_m", i.sigma_m, 1e3, 2),
+        num("/x_stop_interval/t", i.t, 1.0, 3),
+        i.keys
+            .iter()
+            .map(|k| format!("<code>{}</code>", esc(k)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        fmt(Some(d.tolerance_m), 1e3, 1),
+        d.p_within_tolerance
+            .map_or("&#8212;".into(), |p| num("/p_within_tolerance", p, 1.0, 3)),
+    );
+    if let Some(c) = d.confidence {
+        let _ = write!(o, " (the design was required to keep {c})");
+    }
+    o.push('.');
+    let mc = i.monte_carlo.as_ref();
+    if let (Some(mc), Some(ends)) = (mc, mc.and_then(|m| m.interval_m)) {
+        let verdict = if i.linearisation_poor {
+            "<b class=\"bad\">the linearisation is poor</b>"
+        } else {
+            "it agrees"
+        };
+        let _ = write!(
+            o,
+            " Monte Carlo check ({} draws of the keys, each judged as the design is): {} to {} mm, \
+             probability {}: {verdict}.",
+            mc.samples,
+            m("/x_stop_interval/monte_carlo/interval_m/0", ends[0]),
+            m("/x_stop_interval/monte_carlo/interval_m/1", ends[1]),
+            d.p_within_tolerance_monte_carlo
+                .map_or("&#8212;".into(), |p| num(
+                    "/p_within_tolerance_monte_carlo",
+                    p,
+                    1.0,
+                    3
+                )),
+        );
+    }
+    o.push_str("</p>\n");
+    if !i.notes.is_empty() {
+        o.push_str("<ul id=\"robustness-calibration-notes\">");
+        for n in &i.notes {
+            let _ = write!(o, "<li>{}</li>", esc(n));
+        }
+        o.push_str("</ul>\n");
+    }
+}
+
 fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
     let r = &s.extras.robustness;
     let x0 = r.x_stop_nominal_m.unwrap_or(f64::NAN);
@@ -2016,14 +2162,16 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
             high: delta(&f.high),
         })
         .collect();
-    let svg = plots::tornado(&bars, r.tolerance_m * 1e3)?;
+    let intervals = interval_bars(&s.design, x0);
+    let svg = plots::tornado(&bars, &intervals, r.tolerance_m * 1e3)?;
     o.push_str("<section id=\"robustness\">\n<h2>6. Robustness</h2>\n");
     let cyc = r.judged_by == Judge::Cycle;
     let _ = writeln!(
         o,
         "<p>x_stop with the chosen settings when the plant differs from the config, one factor at \
          a time (the others at the config's values, payload {} kg), {}. The green band is the \
-         design tolerance (&#177;{} mm).</p>\n<figure class=\"single\">{svg}</figure>",
+         design tolerance (&#177;{} mm); the purple rows, for a calibrated config, are \
+         x_stop's 95 % interval from the calibration.</p>\n<figure class=\"single\">{svg}</figure>",
         fmt(Some(s.extras.traces.mass_kg), 1.0, 2),
         if cyc {
             "each perturbed plant judged as the design is: by its own periodic steady cycle \
@@ -2034,6 +2182,7 @@ fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), ReportError> {
         },
         fmt(Some(r.tolerance_m), 1e3, 1),
     );
+    calibration_paragraph(o, s);
     robustness_warnings(o, s);
     let _ = writeln!(
         o,

@@ -145,9 +145,26 @@ pub struct Panel<'a> {
     pub events: &'a [Event],
     pub bands: &'a [Band],
     pub hline: Option<(f64, &'a str)>,
+    /// x_stop's intervals, drawn as error bars at the stop (clipped to the panel's range,
+    /// which they do not set).
+    pub ybands: &'a [YBand],
     pub t_max: f64,
     pub size: (u32, u32),
 }
+
+/// An interval of a [`Panel`]: an error bar `lo..hi` at time `t` (an arrow head where the
+/// panel clips it), explained by its label in the panel's lower right.
+pub struct YBand {
+    pub t: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub label: String,
+    pub color: RGBColor,
+}
+
+/// The colours of x_stop's intervals: linearised, and the Monte Carlo check.
+pub const INTERVAL: RGBColor = RGBColor(0x8e, 0x44, 0xad);
+pub const INTERVAL_MC: RGBColor = RGBColor(0xd3, 0x5f, 0xb7);
 
 /// Draw a [`Panel`].
 pub fn trace_panel(p: &Panel) -> Result<String, ReportError> {
@@ -223,6 +240,45 @@ pub fn trace_panel(p: &Panel) -> Result<String, ReportError> {
                 ))
                 .map_err(e2s)?;
             }
+        }
+        // x_stop's intervals: error bars side by side at the stop, clipped to the range (a
+        // triangle marks a clipped end), each explained in the lower right.
+        for (k, b) in p.ybands.iter().enumerate() {
+            let t = b.t + (k as f64 - 0.5 * (p.ybands.len() as f64 - 1.0)) * 0.012 * t_max;
+            let (lo, hi) = (b.lo.max(y0), b.hi.min(y1));
+            if lo >= hi {
+                continue;
+            }
+            let style = b.color.stroke_width(4);
+            chart
+                .draw_series(LineSeries::new(vec![(t, lo), (t, hi)], style))
+                .map_err(e2s)?;
+            for (end, clipped, dir) in [(lo, b.lo < y0, 1), (hi, b.hi > y1, -1)] {
+                let (px, py) = chart.backend_coord(&(t, end));
+                if clipped {
+                    let head = vec![(px - 7, py + 10 * dir), (px + 7, py + 10 * dir), (px, py)];
+                    root.draw(&Polygon::new(head, b.color.filled()))
+                        .map_err(e2s)?;
+                } else {
+                    let cap = vec![(px - 7, py), (px + 7, py)];
+                    root.draw(&PathElement::new(cap, b.color.stroke_width(2)))
+                        .map_err(e2s)?;
+                }
+            }
+            let font = (FAMILY, TICK - 1).into_font().color(&b.color).pos(
+                plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Right,
+                    plotters::style::text_anchor::VPos::Bottom,
+                ),
+            );
+            let row = (p.ybands.len() - k) as f64;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    b.label.clone(),
+                    (0.99 * t_max, y0 + (foot + 0.02 + 0.065 * row) * (y1 - y0)),
+                    font,
+                )))
+                .map_err(e2s)?;
         }
         // A reference level (the target): solid black and labelled above the line, unlike
         // the dashed grey plain-cylinder curves.
@@ -906,17 +962,38 @@ pub struct Bar {
     pub high: Option<f64>,
 }
 
-pub fn tornado(bars: &[Bar], tolerance_mm: f64) -> Result<String, ReportError> {
-    let h = 90 + 44 * bars.len() as u32;
+/// A row of the tornado for x_stop's interval from the calibration: `lo..hi` about the
+/// nominal stop, mm.
+pub struct IntervalBar {
+    pub label: String,
+    pub lo: f64,
+    pub hi: f64,
+    pub color: RGBColor,
+}
+
+/// The tornado: the perturbations' bars, then x_stop's intervals (one bar each, clipped to
+/// four times the perturbations' extent with the true ends written at the clipped edge).
+pub fn tornado(
+    bars: &[Bar],
+    intervals: &[IntervalBar],
+    tolerance_mm: f64,
+) -> Result<String, ReportError> {
+    let rows = bars.len() + intervals.len();
+    let h = 90 + 44 * rows as u32;
     svg("the tornado", (760, h), |root| {
-        let m = bars
+        let factors = bars
             .iter()
             .flat_map(|b| [b.low, b.high])
             .flatten()
             .map(f64::abs)
-            .fold(tolerance_mm, f64::max)
+            .fold(tolerance_mm, f64::max);
+        let m = intervals
+            .iter()
+            .flat_map(|i| [i.lo.abs(), i.hi.abs()])
+            .map(|v| v.min(4.0 * factors))
+            .fold(factors, f64::max)
             * 1.15;
-        let n = bars.len();
+        let n = rows;
         let xd = tick_decimals(2.0 * m);
         let xf = move |v: &f64| format!("{v:.xd$}");
         let (top, rest) = root.split_vertically(34);
@@ -1001,6 +1078,25 @@ pub fn tornado(bars: &[Bar], tolerance_mm: f64) -> Result<String, ReportError> {
                 )))
                 .map_err(e2s)?;
         }
+        for (k, i) in intervals.iter().enumerate() {
+            let y = row_y(bars.len() + k);
+            let (lo, hi) = (i.lo.max(-m), i.hi.min(m));
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(lo, y - 0.2), (hi, y + 0.2)],
+                    i.color.mix(0.75).filled(),
+                )))
+                .map_err(e2s)?;
+            if lo > i.lo || hi < i.hi {
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        format!("clipped: {:.1} to {:.1} mm", i.lo, i.hi),
+                        (-0.95 * m, y - 0.24),
+                        (FAMILY, TICK - 2).into_font().color(&i.color),
+                    )))
+                    .map_err(e2s)?;
+            }
+        }
         chart
             .draw_series(std::iter::once(PathElement::new(
                 vec![(0.0, 0.0), (0.0, n as f64)],
@@ -1009,7 +1105,12 @@ pub fn tornado(bars: &[Bar], tolerance_mm: f64) -> Result<String, ReportError> {
             .map_err(e2s)?;
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            // The interval rows are at the foot: the legend goes above them.
+            .position(if intervals.is_empty() {
+                SeriesLabelPosition::LowerRight
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
             .label_font((FAMILY, TICK))
             .background_style(WHITE.mix(0.9))
             .border_style(BLACK.mix(0.4))
@@ -1018,11 +1119,15 @@ pub fn tornado(bars: &[Bar], tolerance_mm: f64) -> Result<String, ReportError> {
         // Names, aligned with the bars' rows.
         let (_, plot_h) = plot.dim_in_pixel();
         let usable = plot_h as f64 - 4.0 - 50.0;
-        for (k, b) in bars.iter().enumerate() {
+        let labels = bars
+            .iter()
+            .map(|b| &b.label)
+            .chain(intervals.iter().map(|i| &i.label));
+        for (k, label) in labels.enumerate() {
             let y = 4.0 + usable * (k as f64 + 0.5) / n as f64;
             names
                 .draw(&Text::new(
-                    b.label.clone(),
+                    label.clone(),
                     (322, y as i32),
                     (FAMILY, TICK).into_font().color(&BLACK).pos(
                         plotters::style::text_anchor::Pos::new(
@@ -1086,6 +1191,7 @@ mod tests {
             }],
             bands: &[],
             hline: None,
+            ybands: &[],
             t_max: 1.0,
             size: (560, 340),
         })
@@ -1111,6 +1217,7 @@ mod tests {
             events: &[],
             bands: &[],
             hline: Some((0.4, "target 0.4 m")),
+            ybands: &[],
             t_max: 1.0,
             size: (560, 340),
         })
@@ -1164,6 +1271,7 @@ mod tests {
             events: &events,
             bands: &bands,
             hline: None,
+            ybands: &[],
             t_max: 1.85,
             size: (560, 340),
         })

@@ -17,7 +17,10 @@
 //!   `design.limits.stroke_time` values between the fastest design seen on the map and the
 //!   design that ignores the stroke time;
 //! * robustness: x_stop over the payload range and under +/-20 % dry (and viscous) friction and
-//!   +/-10 % flow coefficients (under the cycle, each perturbed plant's steady cycle);
+//!   +/-10 % flow coefficients (under the cycle, each perturbed plant's steady cycle); for a
+//!   calibrated config, x_stop's 95 % interval from the calibration (the design result's own,
+//!   `recovol_inverse::interval`), its Monte Carlo check and the probability of stopping within
+//!   the tolerance, as rows of the tornado and bands of the displacement plot;
 //! * air: under the cycle, the air per steady cycle part by part (forward supply, return
 //!   supply, regulator top-up) against the conventional cycle's, and the paper's single-stroke
 //!   view of the same design beside it; `[economics]` prices the air per cycle;
