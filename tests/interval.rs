@@ -259,4 +259,13 @@ fn confidence_needs_a_probability_and_a_calibration() {
         "{err}"
     );
     assert!(err.contains("[calibration.fit]"), "{err}");
+    // The reference's calibration leaves every design's stop open by hundreds of mm: no design
+    // keeps 0.95, and the message says how sure the best one is.
+    let out = run(&["optimize", REFERENCE, "--confidence", "0.95"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no design meets --confidence") && err.contains("probability at most"),
+        "{err}"
+    );
 }

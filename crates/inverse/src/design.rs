@@ -1782,6 +1782,36 @@ fn axes_of(problem: &DesignProblem, d: &Design) -> [Axis; AXES] {
 }
 
 /// Why no design works: the reachable range of x_stop and what bounds it.
+/// With `--confidence`: of the candidates that met every other limit (those whose probability
+/// was evaluated), the one most likely to stop within the tolerance.
+fn most_certain<'c>(
+    grid: &'c [Candidate],
+    closest: Option<&'c Candidate>,
+) -> Option<(&'c Candidate, Confidence)> {
+    grid.iter()
+        .chain(closest)
+        .filter_map(|c| c.confidence.map(|k| (c, k)))
+        .max_by(|a, b| a.1.probability.total_cmp(&b.1.probability))
+}
+
+/// Why `--confidence` finds no design: the best probability any design meeting the limits has.
+fn unsure_message(d: &Design, (c, k): (&Candidate, Confidence)) -> String {
+    let len = |x: f64| readable(x, Dim::Length);
+    format!(
+        "no design meets --confidence: with the uncertainty of the config's calibration the \
+         designs that meet every limit stop within +-{} of the target with probability at most \
+         {:.3} (precharge {}, volume {}: x_stop's sigma {}, so |x_stop - target| + t sigma = {} \
+         against the tolerance). Lower --confidence, widen design.tolerance, or calibrate on \
+         data that determine the fitted keys better",
+        len(d.tolerance_m),
+        k.probability,
+        readable(c.precharge_pa, Dim::Pressure),
+        readable(c.volume_m3, Dim::Volume),
+        len(k.sigma_m),
+        len(k.need_m)
+    )
+}
+
 fn unreachable_message(
     problem: &DesignProblem,
     grid: &[Candidate],
@@ -1829,6 +1859,8 @@ fn unreachable_message(
             len(t),
             len(d.switch_at_m.lo)
         )
+    } else if let Some(sure) = most_certain(grid, closest).filter(|c| c.1.need_m > d.tolerance_m) {
+        unsure_message(d, sure)
     } else {
         let detail = closest
             .map(|c| {
@@ -1846,22 +1878,7 @@ fn unreachable_message(
                         )
                     })
                     .collect();
-                let unsure = c.confidence.filter(|k| k.need_m > d.tolerance_m);
-                if let (true, Some(k)) = (worst.is_empty(), unsure) {
-                    format!(
-                        "with the uncertainty of the config's calibration the closest design \
-                         (precharge {}, volume {}) stops within +-{} with probability {:.3} \
-                         (x_stop's sigma {}): --confidence needs |x_stop - target| + t sigma = {} \
-                         within the tolerance. Lower --confidence, widen design.tolerance, or \
-                         calibrate on data that determine the fitted keys better",
-                        readable(c.precharge_pa, Dim::Pressure),
-                        readable(c.volume_m3, Dim::Volume),
-                        len(d.tolerance_m),
-                        k.probability,
-                        len(k.sigma_m),
-                        len(k.need_m)
-                    )
-                } else if worst.is_empty() {
+                if worst.is_empty() {
                     "the payload range spreads x_stop beyond design.tolerance".to_string()
                 } else {
                     format!(
