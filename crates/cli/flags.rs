@@ -131,7 +131,9 @@ pub struct SimulateArgs {
     /// the config). May be repeated.
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<Override>,
-    /// Print the result as one JSON object (SI units; names carry the unit).
+    /// Print the result as one JSON object (SI units; names carry the unit). For a calibrated
+    /// config ([calibration.fit]) x_stop_interval_m, x_stop's 95 % interval, stands beside
+    /// x_stop_m and x_stop_interval says how it was computed and checked (null otherwise).
     #[arg(long)]
     pub json: bool,
     /// Write the trajectory (t, x, v, a, pressures, temperatures, supply air) as CSV (SI
@@ -150,7 +152,8 @@ pub struct CycleArgs {
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<Override>,
     /// Print the result as one JSON object (SI units; names carry the unit): cycles, residual,
-    /// completed, steady_state (the carried start), first and steady (each cycle's results).
+    /// completed, steady_state (the carried start), first and steady (each cycle's results;
+    /// for a calibrated config the steady one with x_stop_interval_m and x_stop_interval).
     #[arg(long)]
     pub json: bool,
     /// Write the steady cycle's trajectory as CSV: a `phase` column (drive, brake, dwell_stop,
