@@ -240,6 +240,45 @@ fn confidence_changes_the_design_when_it_binds() {
     assert!((mc - p(&sure)).abs() < 0.03, "Monte Carlo {mc}");
 }
 
+/// Over a payload range each payload has its own interval, around its own stop; the
+/// probability is the worst payload's.
+#[test]
+fn a_payload_range_has_an_interval_per_payload() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(&dir, "friction.toml", &friction_fit_text());
+    let v = json(&["optimize", &cfg, "--json", "--payload", "32kg..36kg"]);
+    let xs = v["x_stop_m"].as_array().unwrap();
+    let intervals = v["x_stop_interval_m"].as_array().unwrap();
+    assert_eq!(xs.len(), intervals.len());
+    for (x, i) in xs.iter().zip(intervals) {
+        let (x, lo, hi) = (
+            x.as_f64().unwrap(),
+            i[0].as_f64().unwrap(),
+            i[1].as_f64().unwrap(),
+        );
+        assert!(
+            (0.5 * (lo + hi) - x).abs() < 1e-12,
+            "{x} not the centre of {i}"
+        );
+    }
+    // The detail is the nominal payload's (the middle of the range).
+    let nominal = &v["x_stop_interval"];
+    assert_eq!(nominal["interval_m"], intervals[intervals.len() / 2]);
+    assert!(nominal["monte_carlo"].is_object());
+    let tol = f(&v, "tolerance_m");
+    let target = f(&v, "target_x_m");
+    let worst = xs
+        .iter()
+        .map(|x| (x.as_f64().unwrap() - target).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > tol, "the range's ends lie beyond the tolerance");
+    assert!(
+        f(&v, "p_within_tolerance") < 0.5,
+        "{}",
+        v["p_within_tolerance"]
+    );
+}
+
 #[test]
 fn confidence_needs_a_probability_and_a_calibration() {
     for bad in ["1.5", "0", "1", "-0.2", "high"] {

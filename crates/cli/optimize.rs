@@ -163,20 +163,18 @@ fn probability_line(r: &DesignResult) -> String {
     let Some(p) = r.p_within_tolerance else {
         return String::new();
     };
-    let mc = r
-        .p_within_tolerance_monte_carlo
-        .map_or(String::new(), |m| format!(" (Monte Carlo {m:.3})"));
+    let range = r.payloads_kg.len() > 1;
+    let mc = r.p_within_tolerance_monte_carlo.map_or(String::new(), |m| {
+        let at = if range { " at the nominal payload" } else { "" };
+        format!(" (Monte Carlo{at} {m:.3})")
+    });
     let asked = r.confidence.map_or(String::new(), |c| {
         format!(
             "; --confidence {c}{}",
             if p + 1e-9 < c { ": NOT MET" } else { "" }
         )
     });
-    let worst = if r.payloads_kg.len() > 1 {
-        " at the worst payload"
-    } else {
-        ""
-    };
+    let worst = if range { " at the worst payload" } else { "" };
     let label = format!("within +-{}", readable(r.tolerance_m, Dim::Length));
     format!("  {label:<19}probability {p:.3}{worst}{mc}{asked}\n")
 }

@@ -1549,7 +1549,7 @@ impl Optimizer {
             .iter()
             .map(|i| i.probability_within(lo, hi))
             .fold(1.0, f64::min);
-        let nominal = each.swap_remove(ev.nominal_index);
+        let nominal = each.remove(ev.nominal_index);
         let intervals = match results.len() {
             1 => StopIntervals::One(nominal.interval_m),
             _ => {
