@@ -8,6 +8,7 @@ mod compare;
 mod cycle;
 mod golden;
 mod interrupt;
+mod interval;
 mod map;
 mod nightly;
 mod optimize;

@@ -11,9 +11,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use recovol_inverse::design::{Optimizer, Payload};
 use recovol_inverse::studies::GridAxis;
 pub use recovol_service::values::{
-    pairs, parse_alpha, parse_at_least_one, parse_grid, parse_payload, parse_precharge_axis,
-    parse_starts, parse_volume_axis, Fraction, Length, Override, ToleranceDuration,
-    ToleranceLength,
+    pairs, parse_alpha, parse_at_least_one, parse_confidence, parse_grid, parse_payload,
+    parse_precharge_axis, parse_starts, parse_volume_axis, Fraction, Length, Override,
+    ToleranceDuration, ToleranceLength,
 };
 
 /// `recovol --version`: the version and the git commit the binary was built from (`build.rs`:
@@ -143,7 +143,9 @@ pub struct SimulateArgs {
     /// the config). May be repeated.
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<Override>,
-    /// Print the result as one JSON object (SI units; names carry the unit).
+    /// Print the result as one JSON object (SI units; names carry the unit). For a calibrated
+    /// config ([calibration.fit]) x_stop_interval_m, x_stop's 95 % interval, stands beside
+    /// x_stop_m and x_stop_interval says how it was computed and checked (null otherwise).
     #[arg(long)]
     pub json: bool,
     /// Write the trajectory (t, x, v, a, pressures, temperatures, supply air) as CSV (SI
@@ -162,7 +164,8 @@ pub struct CycleArgs {
     #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub set: Vec<Override>,
     /// Print the result as one JSON object (SI units; names carry the unit): cycles, residual,
-    /// completed, steady_state (the carried start), first and steady (each cycle's results).
+    /// completed, steady_state (the carried start), first and steady (each cycle's results;
+    /// for a calibrated config the steady one with x_stop_interval_m and x_stop_interval).
     #[arg(long)]
     pub json: bool,
     /// Write the steady cycle's trajectory as CSV: a `phase` column (drive, brake, dwell_stop,
@@ -200,6 +203,12 @@ pub struct DesignArgs {
     /// is counted per cycle.
     #[arg(long)]
     pub stroke_only: bool,
+    /// Require every design to stop within design.tolerance of the target with at least this
+    /// probability (0 < P < 1, e.g. 0.95), by x_stop's linearised distribution from the
+    /// config's calibration ([calibration.fit]); each candidate's sensitivities are judged,
+    /// which makes the search several times slower. Needs a calibrated config.
+    #[arg(long, value_name = "P", allow_hyphen_values = true, value_parser = parse_confidence)]
+    pub confidence: Option<f64>,
 }
 
 /// `recovol optimize CONFIG`.
@@ -666,13 +675,18 @@ impl DesignArgs {
         problem.millimetre_hint(x.m)
     }
 
-    /// The optimiser with `--grid` and `--starts` (validated by their value parsers).
+    /// The optimiser with `--grid`, `--starts` and `--confidence` (validated by their value
+    /// parsers).
     pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
         let input = |e: recovol_inverse::InverseError| crate::InputError(e.into());
-        Ok(Optimizer::default()
+        let o = Optimizer::default()
             .with_grid(self.grid)
             .map_err(input)?
             .with_starts(self.starts)
-            .map_err(input)?)
+            .map_err(input)?;
+        match self.confidence {
+            Some(p) => Ok(o.with_confidence(p).map_err(input)?),
+            None => Ok(o),
+        }
     }
 }

@@ -9,6 +9,7 @@ mod catalogue;
 mod compare;
 mod cycle;
 mod flags;
+mod interval;
 mod map;
 mod optimize;
 mod output;

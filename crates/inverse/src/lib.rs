@@ -7,6 +7,7 @@ pub mod compare;
 pub mod design;
 pub mod document;
 pub mod error;
+pub mod interval;
 pub mod judge;
 pub mod lsq;
 pub mod measurements;
