@@ -41,12 +41,12 @@ fn uncalibrated_text() -> String {
     text[..at].to_string()
 }
 
-/// The reference machine with a fit of its dry friction alone: 134.5 N +- 1 N, 4 degrees of
-/// freedom (a well-determined calibration).
+/// The reference machine with a fit of its dry friction alone: its 34.23 N +- 1 N, 4 degrees
+/// of freedom (a well-determined calibration).
 pub fn friction_fit_text() -> String {
     format!(
         "{}[calibration.fit]\ndata = \"synthetic.csv\"\ndata_sha256 = \"{}\"\n\
-         keys = [\"machine.dry_friction\"]\nvalues = [134.5]\ndof = 4\ncovariance = [[1.0]]\n",
+         keys = [\"machine.dry_friction\"]\nvalues = [34.23053]\ndof = 4\ncovariance = [[1.0]]\n",
         uncalibrated_text(),
         "0".repeat(64)
     )
@@ -194,13 +194,13 @@ fn linear_and_monte_carlo_compared_within_the_stated_tolerance() {
 }
 
 fn design(cfg: &str, extra: &[&str]) -> Value {
-    let mut args = vec!["optimize", cfg, "--json", "--set", "design.tolerance=2.5mm"];
+    let mut args = vec!["optimize", cfg, "--json", "--set", "design.tolerance=3.5mm"];
     args.extend_from_slice(extra);
     json(&args)
 }
 
-/// With the dry friction known to +- 1 N, the least-air design (10 cm3) stops within
-/// +-2.5 mm with probability 0.94; `--confidence 0.95` makes the optimiser take a larger
+/// With the dry friction known to +- 1 N, the least-air design (400 cm3, volume.hi) stops
+/// within +-3.5 mm with probability 0.943; `--confidence 0.95` makes the optimiser take another
 /// volume, at the price of some air, whose probability is 0.95.
 #[test]
 fn confidence_changes_the_design_when_it_binds() {

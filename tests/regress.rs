@@ -199,8 +199,9 @@ fn a_baseline_without_the_envelope_reads_and_a_newer_one_is_refused() {
     let out = regress(&dir, &b, &["--update"]);
     assert_eq!(code(&out), 0, "{}", text(&out.stderr));
     let written = text(&fs::read(&b).unwrap());
+    let version = recovol_report::json::SCHEMA_VERSION;
     let head = format!(
-        "{{\n  \"schema_version\": 1,\n  \"recovol_version\": \"{}\",\n",
+        "{{\n  \"schema_version\": {version},\n  \"recovol_version\": \"{}\",\n",
         env!("CARGO_PKG_VERSION")
     );
     assert!(written.starts_with(&head), "{written}");
@@ -220,14 +221,18 @@ fn a_baseline_without_the_envelope_reads_and_a_newer_one_is_refused() {
 
     let newer = tmp.path().join("newer.json");
     let future = written
-        .replacen("\"schema_version\": 1,", "\"schema_version\": 7,", 1)
+        .replacen(
+            &format!("\"schema_version\": {version},"),
+            &format!("\"schema_version\": {},", version + 5),
+            1,
+        )
         .replacen(env!("CARGO_PKG_VERSION"), "9.9.9", 1);
     fs::write(&newer, future).unwrap();
     let out = regress(&dir, &newer, &[]);
     assert_eq!(code(&out), 2, "{}", text(&out.stderr));
     let e = text(&out.stderr);
     assert!(
-        e.contains("schema_version 7 is newer") && e.contains("9.9.9") && e.contains("newer.json"),
+        e.contains(&format!("schema_version {} is newer", version + 5)) && e.contains("9.9.9") && e.contains("newer.json"),
         "{e}"
     );
     // Nor does --update overwrite it: a newer recovol's file is not this one's to replace.

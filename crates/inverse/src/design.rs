@@ -370,7 +370,7 @@ pub enum StopCoordinates {
 }
 
 /// x_stop's interval at the nominal payload, or at each payload point of a range, [lo, hi] m.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 #[serde(untagged)]
 pub enum StopIntervals {
     One([f64; 2]),

@@ -12,7 +12,7 @@ use crate::error::InverseError;
 
 /// The version of the JSON documents' schemas (docs/schema/): raised when a field is removed or
 /// renamed, or its meaning or type changes, in any document.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The recovol that writes the documents (its Cargo package version).
 pub const RECOVOL_VERSION: &str = env!("CARGO_PKG_VERSION");

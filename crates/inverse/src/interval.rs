@@ -67,6 +67,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use rayon::prelude::*;
+use schemars::JsonSchema;
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
@@ -407,10 +408,11 @@ fn factor(c: &[Vec<f64>]) -> DMatrix<f64> {
 // ------------------------------------------------------------------------------------------
 
 /// The Monte Carlo check's result.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 pub struct MonteCarlo {
     /// Draws asked for (each redrawn until the config accepts it).
     pub samples: usize,
+    /// The seed of the draws (the same seed, the same draws on any number of threads).
     pub seed: u64,
     /// Draws made, refused ones included.
     pub draws: usize,
@@ -424,6 +426,7 @@ pub struct MonteCarlo {
     /// The quantiles at `(1 - level) / 2` and `(1 + level) / 2`, m (null with fewer than 20
     /// samples counted).
     pub interval_m: Option<[f64; 2]>,
+    /// The samples' median x_stop, m (null with fewer than 20 samples counted).
     pub median_m: Option<f64>,
     /// The Monte Carlo standard error of each end, m.
     pub interval_se_m: Option<[f64; 2]>,
@@ -583,7 +586,7 @@ fn summarise(
 // ------------------------------------------------------------------------------------------
 
 /// How the Monte Carlo check compares with the linearised interval.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 pub struct Agreement {
     /// Monte Carlo end minus linear end, low and high, m.
     pub end_difference_m: [f64; 2],
@@ -592,17 +595,20 @@ pub struct Agreement {
     pub tolerance_m: [f64; 2],
     /// The fraction of draws the config accepted.
     pub accepted: f64,
+    /// Both ends within their tolerance and enough draws accepted.
     pub agrees: bool,
 }
 
 /// x_stop's interval from the calibration (`recovol simulate`, `cycle`, `optimize --json`).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
 pub struct StopInterval {
+    /// The interval's confidence level (0.95).
     pub level: f64,
     /// How `interval_m` was computed: `linearised`.
     pub method: &'static str,
     /// x̂ ± t σ, m.
     pub interval_m: [f64; 2],
+    /// The run's own x_stop, m (the interval's centre).
     pub x_stop_m: f64,
     /// The fitted keys propagated.
     pub keys: Vec<String>,
@@ -618,6 +624,7 @@ pub struct StopInterval {
     pub sensitivities: KeyMap<f64>,
     /// Null when the check was not asked for (0 draws).
     pub monte_carlo: Option<MonteCarlo>,
+    /// How the Monte Carlo check compares with the linearised interval (null without it).
     pub agreement: Option<Agreement>,
     /// The Monte Carlo check disagrees with the linearised interval (see `notes`).
     pub linearisation_poor: bool,

@@ -344,7 +344,7 @@ impl Profile<'_> {
                 ));
             }
         }
-        CalibrationBounds { bounds }
+        CalibrationBounds { bounds, fit: None }
     }
 }
 

@@ -299,6 +299,7 @@ fn a_profile_reaching_the_box_is_flagged() {
                 hi: 115.0,
             },
         )],
+        fit: None,
     });
     let opts = cheap();
     let c = calibrate(&base, &data, &keys(), &opts).unwrap();
