@@ -232,7 +232,9 @@ fn a_baseline_without_the_envelope_reads_and_a_newer_one_is_refused() {
     assert_eq!(code(&out), 2, "{}", text(&out.stderr));
     let e = text(&out.stderr);
     assert!(
-        e.contains(&format!("schema_version {} is newer", version + 5)) && e.contains("9.9.9") && e.contains("newer.json"),
+        e.contains(&format!("schema_version {} is newer", version + 5))
+            && e.contains("9.9.9")
+            && e.contains("newer.json"),
         "{e}"
     );
     // Nor does --update overwrite it: a newer recovol's file is not this one's to replace.

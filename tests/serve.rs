@@ -238,7 +238,7 @@ fn optimize_with_confidence_equals_the_cli() {
     let cfg = dir.path().join("friction.toml");
     std::fs::write(&cfg, &text).unwrap();
     let body = json!({"command": "optimize", "config": text,
-                      "args": {"confidence": 0.95, "set": ["design.tolerance=2.5mm"]}});
+                      "args": {"confidence": 0.95, "set": ["design.tolerance=3.5mm"]}});
     let id = submit(s.addr, &body);
     let cli = std::process::Command::cargo_bin("recovol")
         .unwrap()
@@ -249,7 +249,7 @@ fn optimize_with_confidence_equals_the_cli() {
             "--confidence",
             "0.95",
         ])
-        .args(["--set", "design.tolerance=2.5mm"])
+        .args(["--set", "design.tolerance=3.5mm"])
         .output()
         .unwrap();
     assert!(

@@ -3,9 +3,9 @@
 //! inputs, its trajectory the CLI's `--trajectory` CSV and its report the CLI's HTML.
 
 use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
-use recovol_inverse::selection::assess;
 use recovol_inverse::design::DesignProblem;
 use recovol_inverse::interval::{self, IntervalOptions};
+use recovol_inverse::selection::assess;
 use recovol_inverse::studies::map::MapStudy;
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{simulate, SimOptions};
