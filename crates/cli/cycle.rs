@@ -13,7 +13,7 @@ use recovol_model::{config, Params, SimOptions};
 
 use crate::flags::{pairs, CycleArgs};
 use crate::interval::{lines, range};
-use recovol_inverse::interval::{self, IntervalOptions, StopInterval};
+use recovol_inverse::interval::{self, StopInterval};
 use recovol_report::json::CycleReport;
 
 use crate::output::{to_csv, to_json, write_atomic};
@@ -28,8 +28,12 @@ pub fn run(args: &CycleArgs) -> anyhow::Result<ExitCode> {
     let context = || format!("running the cycles of {}", args.config.display());
     let steady =
         steady_state(&params, &opts, &SteadyOptions::default(), None).with_context(context)?;
-    let interval = interval::of_cycle(&params, &steady, &IntervalOptions::default())
-        .with_context(|| format!("x_stop's interval: {}", context()))?;
+    let interval = interval::of_cycle(
+        &params,
+        &steady,
+        &crate::interval::options(args.calibration_data.as_deref(), &params)?,
+    )
+    .with_context(|| format!("x_stop's interval: {}", context()))?;
     if let Some(path) = &args.trajectory {
         let bytes = to_csv(&steady.steady.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;

@@ -152,6 +152,12 @@ pub struct SimulateArgs {
     /// units, 12 significant digits).
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
+    /// The data the config was calibrated on (the CSV its [calibration.fit] names, checked by
+    /// its SHA-256): where x_stop's linearised interval is poor (its Monte Carlo check
+    /// disagrees), the interval is then the profile likelihood's on these data, which refits the
+    /// keys at each x_stop it tries (seconds for a stroke, longer for a steady cycle).
+    #[arg(long = "data", value_name = "FILE.csv")]
+    pub calibration_data: Option<PathBuf>,
 }
 
 /// `recovol cycle CONFIG`.
@@ -173,6 +179,12 @@ pub struct CycleArgs {
     /// --trajectory` (SI units, 12 significant digits).
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
+    /// The data the config was calibrated on (the CSV its [calibration.fit] names, checked by
+    /// its SHA-256): where x_stop's linearised interval is poor (its Monte Carlo check
+    /// disagrees), the interval is then the profile likelihood's on these data, which refits the
+    /// keys at each x_stop it tries (seconds for a stroke, longer for a steady cycle).
+    #[arg(long = "data", value_name = "FILE.csv")]
+    pub calibration_data: Option<PathBuf>,
 }
 
 /// What chooses a design: shared by `optimize` and `report`, so a report's design is the
@@ -209,6 +221,12 @@ pub struct DesignArgs {
     /// which makes the search several times slower. Needs a calibrated config.
     #[arg(long, value_name = "P", allow_hyphen_values = true, value_parser = parse_confidence)]
     pub confidence: Option<f64>,
+    /// The data the config was calibrated on (the CSV its [calibration.fit] names, checked by
+    /// its SHA-256): where x_stop's linearised interval is poor (its Monte Carlo check
+    /// disagrees), the interval is then the profile likelihood's on these data, which refits the
+    /// keys at each x_stop it tries (seconds for a stroke, longer for a steady cycle).
+    #[arg(long = "data", value_name = "FILE.csv")]
+    pub calibration_data: Option<PathBuf>,
 }
 
 /// `recovol optimize CONFIG`.
@@ -675,15 +693,17 @@ impl DesignArgs {
         problem.millimetre_hint(x.m)
     }
 
-    /// The optimiser with `--grid`, `--starts` and `--confidence` (validated by their value
-    /// parsers).
-    pub fn optimizer(&self) -> anyhow::Result<Optimizer> {
+    /// The optimiser with `--grid`, `--starts`, `--confidence` (validated by their value
+    /// parsers) and `--data` (checked against the config's [calibration.fit]).
+    pub fn optimizer(&self, params: &recovol_model::Params) -> anyhow::Result<Optimizer> {
         let input = |e: recovol_inverse::InverseError| crate::InputError(e.into());
+        let interval = crate::interval::options(self.calibration_data.as_deref(), params)?;
         let o = Optimizer::default()
             .with_grid(self.grid)
             .map_err(input)?
             .with_starts(self.starts)
-            .map_err(input)?;
+            .map_err(input)?
+            .with_interval(Some(interval));
         match self.confidence {
             Some(p) => Ok(o.with_confidence(p).map_err(input)?),
             None => Ok(o),

@@ -1,8 +1,47 @@
 //! x_stop's interval from the calibration in the text outputs of `simulate`, `cycle` and
 //! `optimize`: beside the stop, and below the table how it was computed and checked.
 
-use recovol_inverse::interval::StopInterval;
+use std::path::Path;
+
+use recovol_inverse::interval::{CalibrationData, IntervalOptions, StopInterval};
 use recovol_model::units::{display_unit, sig, Dim};
+use recovol_model::Params;
+use recovol_report::signoff::sha256_hex;
+
+use crate::flags::load_data;
+use crate::InputError;
+
+/// x_stop's interval options of a run of `params`; with `--data`, the calibration's data for
+/// the profile likelihood, refused unless they are the file `[calibration.fit]` records (its
+/// SHA-256).
+pub fn options(data: Option<&Path>, params: &Params) -> anyhow::Result<IntervalOptions> {
+    let Some(path) = data else {
+        return Ok(IntervalOptions::default());
+    };
+    let input = |m: String| anyhow::Error::new(InputError(anyhow::anyhow!(m)));
+    let shown = path.display();
+    let Some(fit) = params.calibration.as_ref().and_then(|c| c.fit.as_ref()) else {
+        return Err(input(format!(
+            "--data {shown}: the config has no [calibration.fit] whose data these could be; \
+             allowed: --data with a config `recovol calibrate --write-config` wrote"
+        )));
+    };
+    let bytes = std::fs::read(path).map_err(|e| input(format!("--data {shown}: {e}")))?;
+    let sha256 = sha256_hex(&bytes);
+    if sha256 != fit.data_sha256 {
+        return Err(input(format!(
+            "--data {shown}: not the data the config was calibrated on ([calibration.fit] \
+             records {} with SHA-256 {}; this file's is {sha256}); allowed: that file",
+            fit.data, fit.data_sha256
+        )));
+    }
+    let measurements = load_data(path, params.ambient.pressure_pa)?;
+    Ok(IntervalOptions::default().with_data(Some(CalibrationData {
+        path: shown.to_string(),
+        sha256,
+        measurements,
+    })))
+}
 
 /// `396.1-403.9 mm` (`-12.0 to 30.5 mm` across 0): both ends in one unit, to the decimals
 /// `digits` significant digits give the larger.
@@ -31,15 +70,24 @@ pub fn beside(i: &StopInterval, digits: usize) -> String {
 /// The lines below a table: the interval, how it was computed, its Monte Carlo check and the
 /// notes.
 pub fn lines(i: &StopInterval, digits: usize) -> String {
-    let mut out = format!(
-        "{:.0} % interval of the stop from [calibration.fit]: {} (linearised: {} fitted keys, \
-         sigma {}, t = {} for {} dof)\n",
-        100.0 * i.level,
-        range(i.interval_m[0], i.interval_m[1], digits),
+    let linear = format!(
+        "{} fitted keys, sigma {}, t = {} for {} dof",
         i.keys.len(),
         range_one(i.sigma_m),
         sig(i.t, 4),
         i.dof
+    );
+    let how = match &i.profile {
+        Some(_) => format!(
+            "profile likelihood on the calibration's data; linearised: {}, {linear}",
+            range(i.linearised_m[0], i.linearised_m[1], digits)
+        ),
+        None => format!("linearised: {linear}"),
+    };
+    let mut out = format!(
+        "{:.0} % interval of the stop from [calibration.fit]: {} ({how})\n",
+        100.0 * i.level,
+        range(i.interval_m[0], i.interval_m[1], digits),
     );
     if let (Some(mc), Some(a)) = (&i.monte_carlo, &i.agreement) {
         if let Some([lo, hi]) = mc.interval_m {

@@ -17,11 +17,12 @@ pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     let d = &args.design;
     let params = config::load(&args.config, &pairs(&d.set))?;
     let payload = d.payload(&params);
+    let optimizer = d.optimizer(&params)?;
     let mut problem = DesignProblem::new(params, payload)?.with_judge(d.judge());
     if let Some(x) = d.target_x {
         problem = problem.with_target(x.m)?;
     }
-    let result = d.optimizer()?.optimize(&problem).map_err(|e| {
+    let result = optimizer.optimize(&problem).map_err(|e| {
         let err = match d.millimetre_hint(&problem).filter(|_| e.is_input_error()) {
             Some(hint) => InputError(anyhow::anyhow!("{e}; --target-x: {hint}")).into(),
             None => anyhow::Error::new(e),

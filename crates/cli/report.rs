@@ -45,7 +45,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("reading {}", args.config.display()))?;
     let payload = d.payload(&params);
     let target_x_m = d.target_x_m();
-    let optimizer = d.optimizer()?;
+    let optimizer = d.optimizer(&params)?;
     let stem = args
         .config
         .file_stem()

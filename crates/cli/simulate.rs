@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::interval::{self, IntervalOptions, StopInterval};
+use recovol_inverse::interval::{self, StopInterval};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{config, simulate, SimOptions, SimResult};
 use recovol_report::json::SimulateReport;
@@ -21,8 +21,12 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     };
     let context = || format!("simulating {}", args.config.display());
     let stroke = simulate(&params, &opts).with_context(context)?;
-    let interval = interval::of_stroke(&params, &stroke.result, &IntervalOptions::default())
-        .with_context(|| format!("x_stop's interval: {}", context()))?;
+    let interval = interval::of_stroke(
+        &params,
+        &stroke.result,
+        &crate::interval::options(args.calibration_data.as_deref(), &params)?,
+    )
+    .with_context(|| format!("x_stop's interval: {}", context()))?;
     if let Some(path) = &args.trajectory {
         let bytes = to_csv(&stroke.trajectory).context("cannot encode the trajectory")?;
         write_atomic(path, &bytes)?;

@@ -502,7 +502,7 @@ pub fn default_bounds(
 }
 
 /// The box of every fitted key: `[calibration]` bounds where given, else [`default_bounds`].
-fn bounds_of(
+pub(crate) fn bounds_of(
     base: &Params,
     keys: &[String],
     data: &Measurements,
@@ -705,6 +705,25 @@ fn evaluate_row(fitted: &Params, row: &Row, sim: &SimOptions) -> Result<RowEval,
             advice: "check the config's solver settings".to_string(),
         },
     })
+}
+
+/// The residual of every row of `data` for `fitted` (model minus mean, m; a row that does not
+/// stop gets calibrate's penalty residual, module doc), rows in parallel, in row order: what
+/// the least squares of the calibration minimise, for a point that is not a calibration's.
+pub fn row_residuals(
+    fitted: &Params,
+    data: &Measurements,
+    sim: &SimOptions,
+) -> Result<Vec<f64>, InverseError> {
+    data.rows
+        .par_iter()
+        .map(|row| {
+            Ok(match evaluate_row(fitted, row, sim)? {
+                RowEval::Stopped { x_m, .. } => x_m - row.mean_m(),
+                RowEval::NotStopped { residual_m, .. } => residual_m,
+            })
+        })
+        .collect()
 }
 
 /// The `i`-th point (from 1) of the Halton sequence in base `b`, in (0, 1).

@@ -64,6 +64,7 @@
 //! replicates comes on top of it.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use rayon::prelude::*;
@@ -79,6 +80,8 @@ use recovol_model::{simulate, Outcome, SimOptions, SimResult};
 
 use crate::calibrate::{apply_values, KeyMap};
 use crate::error::InverseError;
+use crate::measurements::Measurements;
+use crate::prediction::{Prediction, PredictionProfile};
 
 /// The confidence level of the intervals.
 pub const LEVEL: f64 = 0.95;
@@ -105,6 +108,17 @@ pub struct IntervalOptions {
     seed: u64,
     tries: usize,
     step: f64,
+    data: Option<Arc<CalibrationData>>,
+}
+
+/// The data a config was calibrated on, for the profile likelihood ([`crate::prediction`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationData {
+    /// Where they were read (for messages).
+    pub path: String,
+    /// The SHA-256 of the file's bytes, as `[calibration.fit]` records it.
+    pub sha256: String,
+    pub measurements: Measurements,
 }
 
 impl Default for IntervalOptions {
@@ -115,6 +129,7 @@ impl Default for IntervalOptions {
             seed: 0x2545_F491_4F6C_DD1D,
             tries: 1000,
             step: 1e-5,
+            data: None,
         }
     }
 }
@@ -141,6 +156,14 @@ impl IntervalOptions {
         }
         self.samples = n;
         Ok(self)
+    }
+
+    /// The calibration's data: where the linearisation is poor, the interval is then the
+    /// profile likelihood's (module doc). A run whose `[calibration.fit]` records another
+    /// SHA-256 is refused.
+    pub fn with_data(mut self, data: Option<CalibrationData>) -> Self {
+        self.data = data.map(Arc::new);
+        self
     }
 
     /// The seed of the draws.
@@ -604,10 +627,13 @@ pub struct Agreement {
 pub struct StopInterval {
     /// The interval's confidence level (0.95).
     pub level: f64,
-    /// How `interval_m` was computed: `linearised`.
+    /// How `interval_m` was computed: `linearised`, or `profile` where the linearisation is
+    /// poor and the calibration's data were given.
     pub method: &'static str,
-    /// x̂ ± t σ, m.
+    /// The interval, m: the profile likelihood's when computed, else `linearised_m`.
     pub interval_m: [f64; 2],
+    /// x̂ ± t σ, m.
+    pub linearised_m: [f64; 2],
     /// The run's own x_stop, m (the interval's centre).
     pub x_stop_m: f64,
     /// The fitted keys propagated.
@@ -628,6 +654,9 @@ pub struct StopInterval {
     pub agreement: Option<Agreement>,
     /// The Monte Carlo check disagrees with the linearised interval (see `notes`).
     pub linearisation_poor: bool,
+    /// The profile likelihood of x_stop on the calibration's data (null unless the
+    /// linearisation is poor and the data were given).
+    pub profile: Option<PredictionProfile>,
     /// What a reader needs to know about this interval.
     pub notes: Vec<String>,
     /// Evaluations spent (sensitivities and draws).
@@ -679,12 +708,24 @@ where
         (opts.samples > 0 && !unc.keys.is_empty()).then(|| monte_carlo(params, &unc, opts, &eval));
     let agreement = mc.as_ref().and_then(|m| agreement(m, interval));
     let linearisation_poor = agreement.as_ref().is_some_and(|a| !a.agrees);
-    let notes = notes(&unc, mc.as_ref(), agreement.as_ref(), interval, opts.level);
-    let evaluations = lin.evaluations + mc.as_ref().map_or(0, |m| m.draws - m.refused);
+    let mut notes = notes(&unc, mc.as_ref(), agreement.as_ref(), interval, opts.level);
+    let profile = match (&opts.data, linearisation_poor) {
+        (Some(data), true) => Some(profile_of(params, &unc, data, x_stop_m, half, opts, &eval)?),
+        _ => None,
+    };
+    notes.extend(profile_note(profile.as_ref(), opts, linearisation_poor));
+    let evaluations = lin.evaluations
+        + mc.as_ref().map_or(0, |m| m.draws - m.refused)
+        + profile.as_ref().map_or(0, |p| p.evaluations);
     Ok(Some(StopInterval {
         level: opts.level,
-        method: "linearised",
-        interval_m: interval,
+        method: if profile.is_some() {
+            "profile"
+        } else {
+            "linearised"
+        },
+        interval_m: profile.as_ref().map_or(interval, |p| p.interval_m),
+        linearised_m: interval,
         x_stop_m,
         sensitivities: KeyMap(unc.keys.iter().cloned().zip(lin.sensitivities).collect()),
         keys: unc.keys,
@@ -695,9 +736,72 @@ where
         monte_carlo: mc,
         agreement,
         linearisation_poor,
+        profile,
         notes,
         evaluations,
     }))
+}
+
+/// x_stop's profile likelihood on `data`, which must be the data `[calibration.fit]` records.
+fn profile_of<F>(
+    params: &Params,
+    unc: &Uncertain,
+    data: &CalibrationData,
+    x_stop_m: f64,
+    half: f64,
+    opts: &IntervalOptions,
+    eval: &F,
+) -> Result<PredictionProfile, InverseError>
+where
+    F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
+{
+    let fit = params
+        .calibration
+        .as_ref()
+        .and_then(|c| c.fit.as_ref())
+        .ok_or_else(|| bad("the profile likelihood needs [calibration.fit]".into()))?;
+    if data.sha256 != fit.data_sha256 {
+        return Err(bad(format!(
+            "--data {}: not the data the config was calibrated on ([calibration.fit] records \
+             {} with SHA-256 {}; this file's is {}); allowed: that file",
+            data.path, fit.data, fit.data_sha256, data.sha256
+        )));
+    }
+    Prediction::new(params, fit, &unc.held, &data.measurements, eval)?
+        .interval(x_stop_m, half, opts.level)
+}
+
+/// What the notes say of the profile likelihood.
+fn profile_note(
+    p: Option<&PredictionProfile>,
+    opts: &IntervalOptions,
+    poor: bool,
+) -> Option<String> {
+    match (p, &opts.data) {
+        (Some(p), Some(d)) => Some(format!(
+            "the interval is the profile likelihood's on {} ({} rows): {}{}",
+            d.path,
+            d.measurements.rows.len(),
+            mm(p.interval_m),
+            match p.open {
+                [true, true] => ", open at both ends (the keys' box, not the data, stops it)",
+                [true, false] => ", open below (the keys' box, not the data, stops it)",
+                [false, true] => ", open above (the keys' box, not the data, stops it)",
+                [false, false] => "",
+            }
+        )),
+        (None, Some(_)) if !poor => Some(
+            "the linearisation agrees with its Monte Carlo check: the profile likelihood was \
+             not needed"
+                .into(),
+        ),
+        (None, None) if poor => Some(
+            "the profile likelihood, the interval to trust here, needs the calibration's data: \
+             --data FILE"
+                .into(),
+        ),
+        _ => None,
+    }
 }
 
 /// The Monte Carlo ends against the linear ones (None without a Monte Carlo interval).

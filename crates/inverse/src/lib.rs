@@ -11,6 +11,7 @@ pub mod interval;
 pub mod judge;
 pub mod lsq;
 pub mod measurements;
+pub mod prediction;
 pub mod profile;
 pub mod selection;
 pub mod studies;

@@ -5,4 +5,5 @@ mod coverage;
 mod design;
 mod numerical_faults;
 mod parser_fuzz;
+mod prediction;
 mod selection;
