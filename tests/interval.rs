@@ -308,3 +308,73 @@ fn confidence_needs_a_probability_and_a_calibration() {
         "{err}"
     );
 }
+
+const TABLE2: &str = "data/table2-calibration.csv";
+
+/// With the calibration's data (`--data`), where the Monte Carlo check calls the linearisation
+/// poor (the reference's four keys on six rows), the interval is the profile likelihood's: the
+/// reported `x_stop_interval_m` is the profile's, encloses the stop, and the linearised one
+/// stays beside it as it was without the data; the JSON says how, and so does the terminal.
+/// The profile's own numbers are checked against its closed form in the inverse crate's tests.
+#[test]
+fn with_the_data_a_poor_linearisation_gives_the_profile() {
+    let plain = json(&["simulate", REFERENCE, "--json"]);
+    let s = json(&["simulate", REFERENCE, "--json", "--data", TABLE2]);
+    let d = &s["x_stop_interval"];
+    assert_eq!(d["method"], "profile", "{d}");
+    assert_eq!(d["linearisation_poor"], true);
+    assert_eq!(d["linearised_m"], plain["x_stop_interval"]["linearised_m"]);
+    assert_eq!(d["linearised_m"], plain["x_stop_interval_m"]);
+    assert_eq!(s["x_stop_interval_m"], d["profile"]["interval_m"]);
+    assert_eq!(d["interval_m"], d["profile"]["interval_m"]);
+    let x = f(&s, "x_stop_m");
+    let (lo, hi) = (
+        s["x_stop_interval_m"][0].as_f64().unwrap(),
+        s["x_stop_interval_m"][1].as_f64().unwrap(),
+    );
+    assert!(lo < x && x < hi, "{lo} < {x} < {hi}");
+    assert!(plain["x_stop_interval"]["profile"].is_null());
+    let out = String::from_utf8(run(&["simulate", REFERENCE, "--data", TABLE2]).stdout).unwrap();
+    assert!(
+        out.contains("(profile likelihood on the calibration's data; linearised: "),
+        "{out}"
+    );
+    assert!(
+        out.contains("note: the interval is the profile likelihood's on"),
+        "{out}"
+    );
+    // Without the data the note says what would give it.
+    let out = String::from_utf8(run(&["simulate", REFERENCE]).stdout).unwrap();
+    assert!(
+        out.contains("needs the calibration's data: --data FILE"),
+        "{out}"
+    );
+}
+
+/// `--data` must be the file `[calibration.fit]` records: another file (one digit changed) and
+/// a config without a fit are refused with exit 2, naming the flag and why.
+#[test]
+fn data_that_are_not_the_fits_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(TABLE2).unwrap();
+    let changed = write(&dir, "changed.csv", &text.replacen("0.4036", "0.4037", 1));
+    let out = run(&["simulate", REFERENCE, "--data", &changed]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("--data")
+            && e.contains("not the data the config was calibrated on")
+            && e.contains("SHA-256"),
+        "{e}"
+    );
+    let bare = write(&dir, "bare.toml", &uncalibrated_text());
+    for cmd in ["simulate", "cycle", "optimize"] {
+        let out = run(&[cmd, &bare, "--data", TABLE2]);
+        assert_eq!(out.status.code(), Some(2), "{cmd}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            e.contains("--data") && e.contains("no [calibration.fit]"),
+            "{cmd}: {e}"
+        );
+    }
+}

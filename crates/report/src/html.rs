@@ -2018,8 +2018,10 @@ fn interval_bands(d: &DesignResult, t_stop: Option<f64>) -> Vec<plots::YBand> {
         lo: i.interval_m[0],
         hi: i.interval_m[1],
         label: format!(
-            "{pct:.0} % interval of x_stop (calibration, linearised): {:.3} to {:.3} m",
-            i.interval_m[0], i.interval_m[1]
+            "{pct:.0} % interval of x_stop (calibration, {}): {:.3} to {:.3} m",
+            method_words(i),
+            i.interval_m[0],
+            i.interval_m[1]
         ),
         color: plots::INTERVAL,
     }];
@@ -2041,6 +2043,14 @@ fn interval_bands(d: &DesignResult, t_stop: Option<f64>) -> Vec<plots::YBand> {
     out
 }
 
+/// How x_stop's reported interval was computed, in words.
+fn method_words(i: &recovol_inverse::interval::StopInterval) -> &'static str {
+    match i.profile {
+        Some(_) => "profile likelihood",
+        None => "linearised",
+    }
+}
+
 /// The tornado's rows for x_stop's intervals about `x0`, mm.
 fn interval_bars(d: &DesignResult, x0: f64) -> Vec<plots::IntervalBar> {
     let Some(i) = &d.x_stop_interval else {
@@ -2048,11 +2058,23 @@ fn interval_bars(d: &DesignResult, x0: f64) -> Vec<plots::IntervalBar> {
     };
     let mm = |x: f64| (x - x0) * 1e3;
     let mut out = vec![plots::IntervalBar {
-        label: format!("calibration, {:.0} % (linearised)", 100.0 * i.level),
+        label: format!(
+            "calibration, {:.0} % ({})",
+            100.0 * i.level,
+            method_words(i)
+        ),
         lo: mm(i.interval_m[0]),
         hi: mm(i.interval_m[1]),
         color: plots::INTERVAL,
     }];
+    if i.profile.is_some() {
+        out.push(plots::IntervalBar {
+            label: format!("calibration, {:.0} % (linearised)", 100.0 * i.level),
+            lo: mm(i.linearised_m[0]),
+            hi: mm(i.linearised_m[1]),
+            color: plots::INTERVAL,
+        });
+    }
     if let Some(mc) = i.monte_carlo.as_ref().and_then(|m| m.interval_m) {
         out.push(plots::IntervalBar {
             label: format!("calibration, {:.0} % (Monte Carlo)", 100.0 * i.level),
@@ -2093,7 +2115,7 @@ fn calibration_paragraph(o: &mut String, s: &SignOff) {
         o,
         "<p id=\"robustness-calibration\">From the config's calibration \
          (<code>[calibration.fit]</code>, {} keys fitted, {} residual degrees of freedom): x_stop \
-         at the nominal payload lies in {} to {} mm with {:.0} % confidence (linearised: \
+         at the nominal payload lies in {} to {} mm with {:.0} % confidence ({}: \
          &#963; = {} mm, Student's t = {}; propagated: {}{held}). The probability of stopping \
          within &#177;{} mm of the target is {}",
         i.keys.len() + i.held.len(),
@@ -2101,6 +2123,14 @@ fn calibration_paragraph(o: &mut String, s: &SignOff) {
         m("/x_stop_interval/interval_m/0", i.interval_m[0]),
         m("/x_stop_interval/interval_m/1", i.interval_m[1]),
         100.0 * i.level,
+        match i.profile {
+            Some(_) => format!(
+                "the profile likelihood on the calibration's data; linearised {} to {} mm",
+                m("/x_stop_interval/linearised_m/0", i.linearised_m[0]),
+                m("/x_stop_interval/linearised_m/1", i.linearised_m[1]),
+            ),
+            None => "linearised".to_string(),
+        },
         num("/x_stop_interval/sigma_m", i.sigma_m, 1e3, 2),
         num("/x_stop_interval/t", i.t, 1.0, 3),
         i.keys
