@@ -107,7 +107,7 @@ mod tests {
         assert_eq!(
             text,
             format!(
-                r#"{{"schema_version":1,"recovol_version":"{RECOVOL_VERSION}","b":0.1,"a":"x"}}"#
+                r#"{{"schema_version":{SCHEMA_VERSION},"recovol_version":"{RECOVOL_VERSION}","b":0.1,"a":"x"}}"#
             )
         );
         assert_eq!(
@@ -120,9 +120,11 @@ mod tests {
 
     #[test]
     fn a_newer_or_wrong_version_is_refused() {
-        let newer = body(r#"{"schema_version": 2, "recovol_version": "9.0.0", "a": 1}"#)
-            .unwrap_err()
-            .to_string();
+        let newer = format!(
+            r#"{{"schema_version": {}, "recovol_version": "9.0.0", "a": 1}}"#,
+            SCHEMA_VERSION + 1
+        );
+        let newer = body(&newer).unwrap_err().to_string();
         assert!(
             newer.contains("newer") && newer.contains("9.0.0"),
             "{newer}"

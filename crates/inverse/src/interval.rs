@@ -24,7 +24,8 @@
 //! `t` Student's
 //! quantile at `(1 + level) / 2` for ν degrees of freedom: C carries the estimated s², so with
 //! few residual degrees of freedom the interval is wider than the normal one (ν = 2, as on the
-//! reference machine: t = 4.30, not 1.96). This is the interval `x_stop_interval_m` reports.
+//! reference machine: t = 4.30, not 1.96). This is the interval `x_stop_interval_m` reports,
+//! unless the profile likelihood replaces it (below).
 //!
 //! # The Monte Carlo check
 //!
@@ -50,12 +51,20 @@
 //! statistics: `(Q(p + δ) - Q(p - δ)) / 2`, `δ = sqrt(p (1 - p) / n)`) of the linear end, and
 //! at least [`MIN_ACCEPTED`] (90 %) of the draws were physically possible. Otherwise the
 //! result says the linearisation is poor (`linearisation_poor`, with the reasons): the linear
-//! interval then misstates the spread, the Monte Carlo one propagates the same distribution of
-//! the keys through the model without linearising it, and neither is a profile-likelihood
-//! interval (which would need the data, re-fitted at each x_stop; the config does not carry the
-//! data). A 95 % region of the keys that reaches far beyond the physical box means the fit
+//! interval then misstates the spread, and the Monte Carlo one propagates the same distribution
+//! of the keys through the model without linearising it, but still from the linearised
+//! covariance. A 95 % region of the keys that reaches far beyond the physical box means the fit
 //! does not determine them (a valley of the least squares), and the interval of a prediction
 //! then rests on the linearisation of that valley.
+//!
+//! # The profile likelihood
+//!
+//! Where the linearisation is poor and the calibration's data are given
+//! ([`IntervalOptions::with_data`], `--data`: the file `[calibration.fit]` records, checked by
+//! its SHA-256), the interval is x_stop's profile likelihood on them ([`crate::prediction`]):
+//! the keys refitted to the data at each x_stop tried, no linearisation and no covariance.
+//! `interval_m` is then the profile's, `method` is `profile`, and `linearised_m` keeps
+//! x̂ ± t σ.
 //!
 //! # What it is not
 //!

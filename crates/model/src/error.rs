@@ -29,8 +29,8 @@ pub enum ModelError {
     )]
     StickSlip { segments: usize, t_s: f64, x_m: f64 },
     #[error(
-        "no periodic steady state within {cycles} cycles: the last cycle still changed the carried \
-         state by {residual:.3e} (relative; 1e-8 needed); check cycle.dwell_home and the friction"
+        "no periodic steady state within {cycles} cycles: the last cycle of the closer iteration \
+         (accelerated, then plain) still changed the carried state by {residual:.3e} (relative; 1e-8 needed); check cycle.dwell_home and the friction"
     )]
     NoSteadyState { cycles: usize, residual: f64 },
     #[error(

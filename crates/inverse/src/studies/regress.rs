@@ -1090,7 +1090,11 @@ mod tests {
         let enveloped = serde_json::to_string_pretty(&document::Versioned::new(&b)).unwrap();
         assert!(enveloped.contains("schema_version"), "{enveloped}");
         assert_eq!(Baseline::parse(&enveloped).unwrap(), b);
-        let newer = enveloped.replacen("\"schema_version\": 1", "\"schema_version\": 2", 1);
+        let newer = enveloped.replacen(
+            &format!("\"schema_version\": {}", document::SCHEMA_VERSION),
+            &format!("\"schema_version\": {}", document::SCHEMA_VERSION + 1),
+            1,
+        );
         let e = Baseline::parse(&newer).unwrap_err().to_string();
         assert!(e.contains("newer"), "{e}");
         assert!(Baseline::parse("{}").is_err());

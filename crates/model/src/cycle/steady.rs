@@ -81,6 +81,8 @@ pub fn steady_state(
     let (mut x, mut cycles) = (x0, 0);
     let mut first = None;
     let mut budget = steady.max_cycles;
+    // The accelerated iteration's last residual, when plain iteration took over from it.
+    let mut accelerated = f64::INFINITY;
     loop {
         let c = simulate_cycle(params, &x, &quiet)?;
         cycles += 1;
@@ -116,8 +118,12 @@ pub fn steady_state(
         }
         if cycles >= budget {
             if acc.depth == 0 || budget > steady.max_cycles {
+                // The closer of the two attempts: a caller that accepts a looser tolerance
+                // (the steady-cycle start's fallback) judges by it.
+                let residual = residual.min(accelerated);
                 return Err(ModelError::NoSteadyState { cycles, residual });
             }
+            accelerated = residual;
             // The accelerated iteration did not converge. Seen where the steady state lies at
             // the edge of a jump of the cycle map (a return that just gets home on the
             // recovered air and stalls halfway with a little less precharge): the
