@@ -56,10 +56,11 @@ use recovol_model::{ModelError, Outcome, SimResult};
 
 use crate::error::InverseError;
 use crate::interval::{
-    linearise, probability_within, stop_interval, IntervalOptions, Stop, StopInterval, Uncertain,
+    draw_steady, linearise, probability_within, stop_interval, IntervalOptions, Stop, StopInterval,
+    Uncertain,
 };
 pub use crate::judge::LimitReport;
-use crate::judge::{judge, limit_values, Judge, Point, SteadyCycle};
+use crate::judge::{judge, judge_with, limit_values, Judge, Point, SteadyCycle};
 
 /// The moving mass: one value, or a range the design must hold over.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1569,11 +1570,15 @@ impl Optimizer {
             let eval = |q: &Params| {
                 judge(q, problem.judge, warm.as_ref()).map(|pt| Stop::of(q, &pt.stroke))
             };
+            let draw = |q: &Params| {
+                judge_with(q, problem.judge, warm.as_ref(), &draw_steady())
+                    .map(|pt| Stop::of(q, &pt.stroke))
+            };
             let o = match j == ev.nominal_index {
                 true => opts.clone(),
                 false => opts.clone().with_samples(0)?,
             };
-            match stop_interval(&p, x_stop, &DESIGN_KEYS, &o, eval)? {
+            match stop_interval(&p, x_stop, &DESIGN_KEYS, &o, eval, draw)? {
                 Some(i) => each.push(i),
                 None => return Ok(None),
             }

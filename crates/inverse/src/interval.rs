@@ -104,6 +104,12 @@ pub const AGREEMENT: f64 = 0.10;
 pub const MIN_ACCEPTED: f64 = 0.9;
 /// Draws usable below which the Monte Carlo interval is not given.
 const MIN_SAMPLES: usize = 20;
+/// The steady-state tolerance of a Monte Carlo draw judged by its cycle (the run's own and the
+/// sensitivities' stay at 1e-8: a central difference needs it). A carried state within 1e-5
+/// relative moves x_stop by micrometres, far below the Monte Carlo error of a quantile (0.2 mm
+/// and more on the reference), and the draws settle in about half the cycles
+/// (docs/performance.md).
+pub const DRAW_TOLERANCE: f64 = 1e-5;
 
 fn bad(msg: String) -> InverseError {
     InverseError::BadInput(msg)
@@ -692,17 +698,20 @@ pub fn probability_within(x: f64, sigma: f64, dof: usize, lo: f64, hi: f64) -> f
 }
 
 /// x_stop's interval for a run of `params` that stopped at `x_stop_m`; `eval` judges a
-/// parameter set as the run was judged; `settings` are keys the run sets (held whatever their
-/// value). None when the config has no `[calibration.fit]`.
-pub fn stop_interval<F>(
+/// parameter set as the run was judged, `draw` a Monte Carlo draw (the same, or a steady
+/// state to [`DRAW_TOLERANCE`]); `settings` are keys the run sets (held whatever their value).
+/// None when the config has no `[calibration.fit]`.
+pub fn stop_interval<F, G>(
     params: &Params,
     x_stop_m: f64,
     settings: &[&str],
     opts: &IntervalOptions,
     eval: F,
+    draw: G,
 ) -> Result<Option<StopInterval>, InverseError>
 where
     F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
+    G: Fn(&Params) -> Result<Stop, InverseError> + Sync,
 {
     let Some(unc) = Uncertain::of(params, settings) else {
         return Ok(None);
@@ -714,7 +723,7 @@ where
     let half = t * lin.sigma_m;
     let interval = [x_stop_m - half, x_stop_m + half];
     let mc =
-        (opts.samples > 0 && !unc.keys.is_empty()).then(|| monte_carlo(params, &unc, opts, &eval));
+        (opts.samples > 0 && !unc.keys.is_empty()).then(|| monte_carlo(params, &unc, opts, &draw));
     let agreement = mc.as_ref().and_then(|m| agreement(m, interval));
     let linearisation_poor = agreement.as_ref().is_some_and(|a| !a.agrees);
     let mut notes = notes(&unc, mc.as_ref(), agreement.as_ref(), interval, opts.level);
@@ -929,6 +938,22 @@ pub fn cycle_stop(warm: Carried) -> impl Fn(&Params) -> Result<Stop, InverseErro
     }
 }
 
+/// A Monte Carlo draw's steady stop: as [`cycle_stop`], to [`DRAW_TOLERANCE`].
+pub fn cycle_draw(warm: Carried) -> impl Fn(&Params) -> Result<Stop, InverseError> + Sync {
+    move |p: &Params| {
+        let s = steady_state(p, &SimOptions::default(), &draw_steady(), Some(&warm))?;
+        Ok(Stop::of(p, &s.steady.result.forward))
+    }
+}
+
+/// The steady-state options of a Monte Carlo draw ([`DRAW_TOLERANCE`]).
+pub fn draw_steady() -> SteadyOptions {
+    SteadyOptions {
+        tolerance: DRAW_TOLERANCE,
+        ..SteadyOptions::default()
+    }
+}
+
 /// `recovol simulate`'s interval of a stroke of `params` (None: uncalibrated, or no stop).
 pub fn of_stroke(
     params: &Params,
@@ -960,7 +985,7 @@ pub fn stroke_interval(
     x_stop_m: f64,
     opts: &IntervalOptions,
 ) -> Result<Option<StopInterval>, InverseError> {
-    stop_interval(params, x_stop_m, &[], opts, stroke_stop)
+    stop_interval(params, x_stop_m, &[], opts, stroke_stop, stroke_stop)
 }
 
 /// The interval of the steady cycle of `params` (its state `warm`), which stopped at
@@ -971,7 +996,14 @@ pub fn cycle_interval(
     warm: Carried,
     opts: &IntervalOptions,
 ) -> Result<Option<StopInterval>, InverseError> {
-    stop_interval(params, x_stop_m, &[], opts, cycle_stop(warm))
+    stop_interval(
+        params,
+        x_stop_m,
+        &[],
+        opts,
+        cycle_stop(warm),
+        cycle_draw(warm),
+    )
 }
 
 /// A fit's standard errors, for messages: `key +- se`.

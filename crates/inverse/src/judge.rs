@@ -83,6 +83,16 @@ impl Point {
 /// Judge `params`; `warm` is a neighbouring design's steady state to start the iteration from
 /// (the fixed point is the same; it takes fewer cycles).
 pub fn judge(params: &Params, judge: Judge, warm: Option<&Carried>) -> Result<Point, InverseError> {
+    judge_with(params, judge, warm, &SteadyOptions::default())
+}
+
+/// [`judge`] with the steady state found to `steady`'s tolerance (a Monte Carlo draw's).
+pub fn judge_with(
+    params: &Params,
+    judge: Judge,
+    warm: Option<&Carried>,
+    steady: &SteadyOptions,
+) -> Result<Point, InverseError> {
     let opts = SimOptions::default();
     match judge {
         Judge::Stroke => Ok(Point {
@@ -90,7 +100,7 @@ pub fn judge(params: &Params, judge: Judge, warm: Option<&Carried>) -> Result<Po
             cycle: None,
         }),
         Judge::Cycle => {
-            let s = steady_state(params, &opts, &SteadyOptions::default(), warm)?;
+            let s = steady_state(params, &opts, steady, warm)?;
             let result = s.steady.result;
             Ok(Point {
                 stroke: result.forward.clone(),
