@@ -51,6 +51,10 @@ pub struct SimOptions {
     /// the error norm), at about a third more time (`docs/performance.md`).
     pub balances: bool,
     pub method: MethodChoice,
+    /// Most modes (segments) the stroke may take before it counts as a stick-slip loop
+    /// ([`ModelError::StickSlip`]); `None`: 200. A smaller limit ends a stroke with that error
+    /// at a chosen event (the tests reach it at the switch).
+    pub max_segments: Option<usize>,
 }
 
 /// The result of `recovol simulate --json`: SI units, names carry the unit; null where a
@@ -145,7 +149,7 @@ pub struct Stroke {
 }
 
 /// Most segments (mode changes) one stroke may take before it is declared stuck in a
-/// stick-slip loop.
+/// stick-slip loop, unless [`SimOptions::max_segments`] says otherwise.
 const MAX_SEGMENTS: usize = 200;
 
 /// Steps after which an auto-chosen DOPRI5 segment counts as stiff and is redone with Rodas4:
@@ -420,12 +424,14 @@ impl<'a, const N: usize> Run<'a, N> {
         }
     }
 
-    /// Step 4 (failures): more than `MAX_SEGMENTS` modes is a stick-slip loop.
+    /// Step 4 (failures): more than `MAX_SEGMENTS` (or `SimOptions::max_segments`) modes is a
+    /// stick-slip loop.
     pub(crate) fn count_segment(&mut self) -> Result<(), ModelError> {
+        let limit = self.opts.max_segments.unwrap_or(MAX_SEGMENTS);
         self.segments += 1;
-        if self.segments > MAX_SEGMENTS {
+        if self.segments > limit {
             return Err(ModelError::StickSlip {
-                segments: MAX_SEGMENTS,
+                segments: limit,
                 t_s: self.t,
                 x_m: self.offset + self.plant.unscale(&self.y)[X],
             });

@@ -1,7 +1,9 @@
 //! Tests written for the mutants that survived the model's own tests (issue 15, mutation pass):
 //! each reference value comes from first principles (docs/model.md), not from the crate's
-//! formulas, and each doc comment names the mutants it kills (`file:line:col: mutation`, at
-//! commit f8be348) and the physics it checks.
+//! formulas, and each doc comment names the mutants it kills (`file:line:col: mutation`) and
+//! the physics it checks. Line numbers are those of the run that found the mutant: commit
+//! f8be348 for the tests up to `table_sliding_back_obeys_newton_and_static_friction`, commit
+//! 38c7f54 (shards 4-7 of 8, and the mutants of shards 0-3 new since f8be348) for those after.
 
 use nalgebra::SVector;
 use recovol_model::ode::{System, MAX_EVENTS};
@@ -567,4 +569,38 @@ fn table_sliding_back_obeys_newton_and_static_friction() {
         sum_gap < 1e-2 * sum_dv,
         "v is not the integral of a: {sum_gap:e} of {sum_dv:e}"
     );
+}
+
+/// A stroke that runs out of modes reports where it was, in machine coordinates. The reference
+/// stroke is stuck until breakaway, drives to x_SP and brakes to the stop (more than two
+/// segments); allowed two (`SimOptions::max_segments`), it fails with `StickSlip` as the third
+/// begins, at the switch: at t_switch of the unlimited stroke (the same steps up to there, so
+/// the same time to the bit) and at x_SP = `switch_at_m` (offset 0.1 m + 35 mm of piston
+/// travel), to the event location's tolerance. Kills stroke.rs:430:34 (`offset + x` -> `-` or `*` in the
+/// error's coordinate) and the limit's test at 425:23 (`+=` -> `-=` or `*=`: never reached) and
+/// 426:26 (`>` -> `==`, `<` or `>=`: reached a mode early, at the breakaway or the start).
+#[test]
+fn stick_slip_reports_the_machine_coordinate_at_the_switch() {
+    let mut p = reference_params();
+    p.machine.coordinate_offset_m = 0.1;
+    p.recovery.switch_at_m = 0.135;
+    let whole = simulate(&p, &SimOptions::default()).expect("simulates");
+    assert_eq!(whole.result.outcome, Outcome::Stopped);
+    assert!(
+        whole.diagnostics.segments > 2,
+        "stick, drive, then the brake"
+    );
+    let t_sw = whole.result.t_switch_s.expect("switches");
+    let o = SimOptions {
+        max_segments: Some(2),
+        ..Default::default()
+    };
+    match simulate(&p, &o) {
+        Err(ModelError::StickSlip { segments, t_s, x_m }) => {
+            assert_eq!(segments, 2);
+            assert_eq!(t_s, t_sw, "at the switch");
+            assert!((x_m - 0.135).abs() < 1e-9, "x = {x_m} m, x_SP 0.135 m");
+        }
+        other => panic!("expected StickSlip: {:?}", other.map(|s| s.result)),
+    }
 }
