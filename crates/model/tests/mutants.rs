@@ -604,3 +604,63 @@ fn stick_slip_reports_the_machine_coordinate_at_the_switch() {
         other => panic!("expected StickSlip: {:?}", other.map(|s| s.result)),
     }
 }
+
+/// At the start the end cap holds the piston against any backward force (docs/model.md "The
+/// stroke, as events", step 1): a table whose load (100 N) pulls back harder than dry friction
+/// (60 N) holds is not pulled into the cap. Here the exhaust cavity starts at 0.3 bar: at t = 0
+/// its suction nearly balances the load (F = (p_B - p_E0) F_R - F_L = -51 N, within P_0, so
+/// the table is stuck), then it fills from the atmosphere faster than a small supply line fills
+/// W, so the net force falls to about -80 N while the table is still at x = 0, before W wins and
+/// the stroke runs normally. On every sample x >= 0, and a stuck table has |F| <= P_0 unless it
+/// is at x = 0 under a backward force (the cap). Kills stroke.rs:392:55 (`x <= 0` -> `x > 0` in
+/// `next_mode`'s at-start test) and 815:16 (`!at_start` -> `at_start` in `mode_events`): both
+/// watch a backward breakaway at the start, and the table then slides behind the end cap.
+#[test]
+fn end_cap_holds_the_table_against_a_backward_pull_at_the_start() {
+    let mut p = reference_params();
+    p.cylinder.initial_pressure_exhaust_pa = 0.3e5;
+    p.lines.supply = Orifice::MuF {
+        area_m2: 2e-6,
+        flow_coefficient: 0.24,
+    };
+    p.machine.load_force_n = 100.0;
+    let s = with_trajectory(&p);
+    assert_eq!(s.result.outcome, Outcome::Stopped);
+    let (fp, fr) = areas(&p);
+    let m = &p.machine;
+    let pb = p.ambient.pressure_pa;
+    let force =
+        |q: &recovol_model::Sample| q.p_w_pa * fp - q.p_e_pa * fr - pb * (fp - fr) - m.load_force_n;
+    let f0 = force(&s.trajectory[0]);
+    assert!(
+        (f0 - ((pb - 0.3e5) * fr - 100.0)).abs() < 1e-9,
+        "F(0) = {f0} N"
+    );
+    let scale = p.supply.pressure_pa * fp;
+    let mut pull = f64::INFINITY;
+    for q in &s.trajectory {
+        assert!(
+            q.x_m >= 0.0,
+            "t = {}: x = {} behind the end cap",
+            q.t_s,
+            q.x_m
+        );
+        if q.v_m_s == 0.0 && q.a_m_s2 == 0.0 {
+            let f = force(q);
+            if q.x_m == 0.0 {
+                pull = pull.min(f);
+            }
+            assert!(
+                (q.x_m == 0.0 && f < 0.0) || f.abs() <= m.dry_friction_n + 1e-6 * scale,
+                "t = {}, x = {}: stuck under {f} N (P_0 {} N)",
+                q.t_s,
+                q.x_m,
+                m.dry_friction_n
+            );
+        }
+    }
+    assert!(
+        pull < -m.dry_friction_n - 10.0,
+        "the cap must hold more than friction could: {pull} N"
+    );
+}
