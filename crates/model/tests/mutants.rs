@@ -664,3 +664,194 @@ fn end_cap_holds_the_table_against_a_backward_pull_at_the_start() {
         "the cap must hold more than friction could: {pull} N"
     );
 }
+
+fn reference_config() -> Params {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
+    recovol_model::config::load(&path, &[]).expect("reference config loads")
+}
+
+/// A cycle whose return switch x_R lies half-way back: on a 60 N table the recovered air drives
+/// the table back from the stop (leg `recovered_return`) until it stalls; with x_R half-way
+/// between the stop and that stall, line 3 closes at x_R and S -> E opens (`supplied_return`) for
+/// the rest of the way home. The switch is reported at x_R (to the event location's
+/// round-off) for the reason `position`, and the trajectory changes leg there, at the switch.
+/// The sampled supply air is the air drawn so far: at the end of the cycle it is the
+/// bookkeeping's integral of every flow from S (the balances' `supply_in_kg`, a quadrature of
+/// G over the supply lines, independent of the chamber masses it is compared with), it starts
+/// the supplied return at the forward stroke's air, and it only grows there (S feeds E).
+/// Kills plant.rs:698:44 (`x_R - x` -> `x_R / x` in the ReturnAt event: positive throughout,
+/// it never fires and the table runs back on the recovered air until it stalls) and
+/// stroke.rs:222:78 (`+ m_E - m_E0` -> `+ m_E0` in the return's supply air).
+#[test]
+fn return_switch_half_way_back() {
+    use recovol_model::cycle::{simulate_cycle, Carried, CycleOutcome, Leg, SwitchReason};
+    let mut p = reference_config();
+    p.machine.dry_friction_n = 60.0;
+    let home = simulate_cycle(&p, &Carried::configured(&p), &SimOptions::default())
+        .expect("cycles")
+        .result;
+    let x_stop = home.x_stop_m.expect("stops");
+    let stall = home.return_switch.expect("switches back");
+    assert_eq!(stall.reason, SwitchReason::Stick, "x_R at home: R1 stalls");
+    assert!(stall.x_m < x_stop - 0.05, "stall at {} m", stall.x_m);
+    let x_r = 0.5 * (x_stop + stall.x_m);
+    p.cycle.return_switch_at_m = x_r;
+    let o = SimOptions {
+        trajectory: true,
+        balances: true,
+        ..Default::default()
+    };
+    let c = simulate_cycle(&p, &Carried::configured(&p), &o).expect("cycles");
+    let r = &c.result;
+    assert_eq!(r.outcome, CycleOutcome::Stopped);
+    let sw = r.return_switch.expect("switches back");
+    assert_eq!(sw.reason, SwitchReason::Position);
+    assert!(
+        (sw.x_m - x_r).abs() < 1e-9,
+        "switch at {} m, x_R {x_r} m",
+        sw.x_m
+    );
+    let last_r1 = c
+        .trajectory
+        .iter()
+        .rev()
+        .find(|q| q.phase == Some(Leg::RecoveredReturn))
+        .expect("a recovered return");
+    let first_r2 = c
+        .trajectory
+        .iter()
+        .find(|q| q.phase == Some(Leg::SuppliedReturn))
+        .expect("a supplied return");
+    for q in [last_r1, first_r2] {
+        assert!((q.x_m - x_r).abs() < 1e-9, "t = {}: x = {}", q.t_s, q.x_m);
+        assert_eq!(q.t_s, sw.t_s);
+    }
+    let b = c.balances.expect("balances");
+    let end = c.trajectory.last().unwrap();
+    assert!(
+        rel(end.supply_air_kg, b.supply_in_kg) < 1e-9,
+        "sampled {} kg, drawn {} kg",
+        end.supply_air_kg,
+        b.supply_in_kg
+    );
+    let r2: Vec<_> = c
+        .trajectory
+        .iter()
+        .filter(|q| matches!(q.phase, Some(Leg::SuppliedReturn | Leg::DwellHome)))
+        .collect();
+    assert!(r2.len() > 3);
+    assert!(rel(r2[0].supply_air_kg, r.air.forward_supply_kg) < 1e-12);
+    for w in r2.windows(2) {
+        assert!(
+            w[1].supply_air_kg >= w[0].supply_air_kg - 1e-15,
+            "t = {}",
+            w[1].t_s
+        );
+    }
+}
+
+/// The cheap screen of `Params` built in code passes only positive sizes: a zero mass, bore,
+/// stroke, dead volume, volume, pressure or temperature makes a chamber vanish or the motion
+/// undefined, and must be refused as a config error like a negative one. Kills
+/// stroke.rs:762:49 (`x > 0` -> `x >= 0`: a zero passed the screen and was integrated).
+#[test]
+fn zero_sizes_are_refused() {
+    type Case = (&'static str, fn(&mut Params));
+    let cases: [Case; 12] = [
+        ("mass", |p| p.machine.mass_kg = 0.0),
+        ("bore", |p| p.cylinder.bore_m = 0.0),
+        ("stroke", |p| p.cylinder.stroke_m = 0.0),
+        ("dead volume W", |p| p.cylinder.dead_volume_work_m3 = 0.0),
+        ("dead volume E", |p| p.cylinder.dead_volume_exhaust_m3 = 0.0),
+        ("volume A", |p| p.recovery.volume_m3 = 0.0),
+        ("supply pressure", |p| p.supply.pressure_pa = 0.0),
+        ("ambient pressure", |p| p.ambient.pressure_pa = 0.0),
+        ("precharge", |p| p.recovery.precharge_pa = 0.0),
+        ("initial p_E", |p| {
+            p.cylinder.initial_pressure_exhaust_pa = 0.0
+        }),
+        ("supply temperature", |p| p.supply.temperature_k = 0.0),
+        ("ambient temperature", |p| p.ambient.temperature_k = 0.0),
+    ];
+    for (name, zero) in cases {
+        let mut p = reference_params();
+        zero(&mut p);
+        match simulate(&p, &SimOptions::default()) {
+            Err(ModelError::Config(_)) => {}
+            other => panic!("zero {name}: {:?}", other.map(|s| s.result)),
+        }
+    }
+}
+
+/// A table that never breaks away still has a trajectory: the one state it stayed in, the
+/// configured start (docs/model.md "The stroke, as events", 1): at t = 0, at home, at rest,
+/// W at p_B, E at its initial pressure, A at the precharge, all three at T_B, no air drawn.
+/// Kills stroke.rs:626:58 (`segments == 0` -> `!= 0`: the no-motion stroke's only sample lost).
+#[test]
+fn no_motion_trajectory_is_the_configured_start() {
+    let mut p = reference_params();
+    p.machine.coordinate_offset_m = 0.05;
+    p.recovery.switch_at_m = 0.05 + 0.035;
+    p.cylinder.initial_pressure_exhaust_pa = 1.5e5;
+    p.machine.dry_friction_n = 1000.0;
+    let s = with_trajectory(&p);
+    assert_eq!(s.result.outcome, Outcome::NoMotion);
+    assert_eq!(s.trajectory.len(), 1, "{:?}", s.trajectory);
+    let q = s.trajectory[0];
+    let t_b = p.ambient.temperature_k;
+    assert_eq!((q.t_s, q.x_m, q.v_m_s, q.a_m_s2), (0.0, 0.05, 0.0, 0.0));
+    assert_eq!(
+        (q.p_w_pa, q.p_e_pa, q.p_a_pa),
+        (p.ambient.pressure_pa, 1.5e5, p.recovery.precharge_pa)
+    );
+    for t in [q.t_w_k, q.t_e_k, q.t_a_k] {
+        assert!(rel(t, t_b) < 1e-12, "T = {t} K");
+    }
+    assert_eq!(q.supply_air_kg, 0.0);
+}
+
+/// The return legs' event functions, on their own: the integrator fires an event where its
+/// function crosses zero from below, so each must be negative before the event and reach zero
+/// exactly at it. ReturnAt(x_R): a table sliding back reaches x_R (negative at x > x_R, zero at
+/// x_R, positive below). CreepBack(v_rest): a backward slide slows to the creep speed
+/// (negative while |v| > v_rest, zero at v = -v_rest, positive below it). Kills
+/// plant.rs:698:44 (`x_R - x` -> `x_R / x`: positive throughout) and plant.rs:699:50
+/// (`v + v_rest` -> `v - v_rest`: negative at every backward speed, so a return that creeps
+/// towards rest without reaching v = 0 is never declared stalled).
+#[test]
+fn return_event_functions_cross_zero_from_below_at_their_events() {
+    use recovol_model::ode::Events;
+    use recovol_model::plant::{EventKind, V};
+    let p = reference_params();
+    let plant = Plant::<FULL>::new(&p);
+    let (x_r, v_rest) = (0.2, 1e-6);
+    let mut events = [None; MAX_EVENTS];
+    events[0] = Some(EventKind::ReturnAt(x_r));
+    events[1] = Some(EventKind::CreepBack(v_rest));
+    let mode = Mode {
+        plant: &plant,
+        phase: Phase::Recovered,
+        motion: Motion::Backward,
+        eq8: None,
+        events,
+    };
+    let g = |x: f64, v: f64| {
+        let mut z = plant.initial_state(&p);
+        (z[X], z[V]) = (x, v);
+        let mut g = [0.0; MAX_EVENTS];
+        mode.eval(0.0, &plant.rescale(&z), &mut g);
+        (g[0], g[1])
+    };
+    assert_eq!(Events::<FULL>::count(&mode), 2);
+    let (before, at, after) = (g(0.3, -0.2).0, g(x_r, -0.2).0, g(0.1, -0.2).0);
+    assert!(
+        before < 0.0 && at == 0.0 && after > 0.0,
+        "ReturnAt: {before} {at} {after}"
+    );
+    let (before, at, after) = (g(0.3, -0.2).1, g(0.3, -v_rest).1, g(0.3, -0.5 * v_rest).1);
+    assert!(
+        before < 0.0 && at == 0.0 && after > 0.0,
+        "CreepBack: {before} {at} {after}"
+    );
+}
