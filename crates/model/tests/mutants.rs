@@ -855,3 +855,113 @@ fn return_event_functions_cross_zero_from_below_at_their_events() {
         "CreepBack: {before} {at} {after}"
     );
 }
+
+/// The reported peaks are the extremes of the stroke itself: the peak deceleration is the largest
+/// -a of the table over the stroke, the peak speed the largest v (from the same states as the
+/// samples, whose accelerations `sampled_acceleration_is_newtons_law` checks against Newton's
+/// law). The drive's largest acceleration is far from the brake's deceleration, so a peak of
+/// +a would be told apart. Kills stroke.rs:185:37 (`-a` -> `a` in `Peaks::update`: the peak
+/// deceleration became the peak acceleration).
+#[test]
+fn peaks_are_the_extremes_of_the_trajectory() {
+    let s = with_trajectory(&reference_params());
+    let t = &s.trajectory;
+    let decel = t
+        .iter()
+        .map(|q| -q.a_m_s2)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let accel = t.iter().map(|q| q.a_m_s2).fold(f64::NEG_INFINITY, f64::max);
+    let v_max = t.iter().map(|q| q.v_m_s).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        decel > 1.0 && (accel - decel).abs() > 1.0,
+        "a in [{}, {accel}]",
+        -decel
+    );
+    assert_eq!(s.result.peak_deceleration_m_s2, decel);
+    assert_eq!(s.result.v_max_m_s, v_max);
+}
+
+/// A cycle's trajectory names each sample's leg: the forward stroke's samples are `drive` up to
+/// the forward switch and `brake` from it to the stop. Kills stroke.rs:252:17 (the `Drive` arm
+/// of the leg's match deleted: the whole forward stroke tagged `brake`).
+#[test]
+fn cycle_samples_name_the_forward_legs() {
+    use recovol_model::cycle::{simulate_cycle, Carried, Leg};
+    let p = reference_config();
+    let o = SimOptions {
+        trajectory: true,
+        ..Default::default()
+    };
+    let c = simulate_cycle(&p, &Carried::configured(&p), &o).expect("cycles");
+    let (t_sw, t_stop) = (
+        c.result.forward.t_switch_s.expect("switches"),
+        c.result.t_stop_s.expect("stops"),
+    );
+    let (mut drive, mut brake) = (0, 0);
+    for q in &c.trajectory {
+        match q.phase {
+            Some(Leg::Drive) => {
+                assert!(q.t_s <= t_sw, "drive sample at {} s", q.t_s);
+                drive += 1;
+            }
+            Some(Leg::Brake) => {
+                assert!(
+                    t_sw <= q.t_s && q.t_s <= t_stop,
+                    "brake sample at {} s",
+                    q.t_s
+                );
+                brake += 1;
+            }
+            _ => assert!(q.t_s >= t_stop, "{:?} sample at {} s", q.phase, q.t_s),
+        }
+    }
+    assert!(
+        drive > 3 && brake > 3,
+        "{drive} drive, {brake} brake samples"
+    );
+}
+
+/// x_SP at the home position (docs/model.md "The stroke, as events", step 2): the switch is a
+/// time, t_d after the start, not a position the table must cross. Without a delay the valves
+/// switch at t = 0, before line 1 lets any air into W: the table never moves and the stroke
+/// stops at home at once, drawing no supply air. With t_d = 1 ms, shorter than the table
+/// needs to break away (its force starts at 0 and P_0 is 60 N), the switch seals W at
+/// t = t_d with the table still at rest: it stops there, at home, and the trajectory logs that
+/// instant twice, the drive's last state and the stop (a table switched while moving has one
+/// sample at the switch: the reference stroke). Kills stroke.rs:664:20 (`x_SP > 0` -> `>=` in
+/// `first_switch`: a switch at x = 0 that never fires, so the table is never braked) and
+/// 552:24 (`Stick` -> `!= Stick` in `switch_at_event`: the stopped sample logged for a moving
+/// table instead of a stuck one).
+#[test]
+fn switch_at_home_is_a_time() {
+    let moving = with_trajectory(&reference_params());
+    let t_sw = moving.result.t_switch_s.unwrap();
+    assert_eq!(
+        moving.trajectory.iter().filter(|q| q.t_s == t_sw).count(),
+        1
+    );
+    for delay in [0.0, 1e-3] {
+        let mut p = reference_params();
+        p.machine.coordinate_offset_m = 0.02;
+        p.recovery.switch_at_m = 0.02;
+        p.recovery.valve_delay_s = delay;
+        let s = with_trajectory(&p);
+        let r = &s.result;
+        assert_eq!(r.outcome, Outcome::Stopped, "t_d {delay}");
+        let t_sw = r.t_switch_s.expect("switches");
+        assert!(
+            (t_sw - delay).abs() < 1e-9,
+            "t_d {delay}: switch at {t_sw} s"
+        );
+        assert_eq!((r.x_stop_m, r.t_stop_s), (Some(0.02), Some(t_sw)));
+        assert_eq!(r.v_max_m_s, 0.0);
+        if delay == 0.0 {
+            assert_eq!(r.supply_air_kg, 0.0);
+        } else {
+            assert!(r.supply_air_kg > 0.0);
+            let last: Vec<_> = s.trajectory.iter().filter(|q| q.t_s == t_sw).collect();
+            assert_eq!(last.len(), 2, "before and after the switch: {last:?}");
+            assert_eq!(s.trajectory.last().unwrap().t_s, t_sw);
+        }
+    }
+}
