@@ -1,7 +1,9 @@
 //! Tests written for the mutants that survived the model's own tests (issue 15, mutation pass):
 //! each reference value comes from first principles (docs/model.md), not from the crate's
-//! formulas, and each doc comment names the mutants it kills (`file:line:col: mutation`, at
-//! commit f8be348) and the physics it checks.
+//! formulas, and each doc comment names the mutants it kills (`file:line:col: mutation`) and
+//! the physics it checks. Line numbers are those of the run that found the mutant: commit
+//! f8be348 for the tests up to `table_sliding_back_obeys_newton_and_static_friction`, commit
+//! 38c7f54 (shards 4-7 of 8, and the mutants of shards 0-3 new since f8be348) for those after.
 
 use nalgebra::SVector;
 use recovol_model::ode::{System, MAX_EVENTS};
@@ -567,4 +569,399 @@ fn table_sliding_back_obeys_newton_and_static_friction() {
         sum_gap < 1e-2 * sum_dv,
         "v is not the integral of a: {sum_gap:e} of {sum_dv:e}"
     );
+}
+
+/// A stroke that runs out of modes reports where it was, in machine coordinates. The reference
+/// stroke is stuck until breakaway, drives to x_SP and brakes to the stop (more than two
+/// segments); allowed two (`SimOptions::max_segments`), it fails with `StickSlip` as the third
+/// begins, at the switch: at t_switch of the unlimited stroke (the same steps up to there, so
+/// the same time to the bit) and at x_SP = `switch_at_m` (offset 0.1 m + 35 mm of piston
+/// travel), to the event location's tolerance. Kills stroke.rs:430:34 (`offset + x` -> `-` or `*` in the
+/// error's coordinate) and the limit's test at 425:23 (`+=` -> `-=` or `*=`: never reached) and
+/// 426:26 (`>` -> `==`, `<` or `>=`: reached a mode early, at the breakaway or the start).
+#[test]
+fn stick_slip_reports_the_machine_coordinate_at_the_switch() {
+    let mut p = reference_params();
+    p.machine.coordinate_offset_m = 0.1;
+    p.recovery.switch_at_m = 0.135;
+    let whole = simulate(&p, &SimOptions::default()).expect("simulates");
+    assert_eq!(whole.result.outcome, Outcome::Stopped);
+    assert!(
+        whole.diagnostics.segments > 2,
+        "stick, drive, then the brake"
+    );
+    let t_sw = whole.result.t_switch_s.expect("switches");
+    let o = SimOptions {
+        max_segments: Some(2),
+        ..Default::default()
+    };
+    match simulate(&p, &o) {
+        Err(ModelError::StickSlip { segments, t_s, x_m }) => {
+            assert_eq!(segments, 2);
+            assert_eq!(t_s, t_sw, "at the switch");
+            assert!((x_m - 0.135).abs() < 1e-9, "x = {x_m} m, x_SP 0.135 m");
+        }
+        other => panic!("expected StickSlip: {:?}", other.map(|s| s.result)),
+    }
+}
+
+/// At the start the end cap holds the piston against any backward force (docs/model.md "The
+/// stroke, as events", step 1): a table whose load (100 N) pulls back harder than dry friction
+/// (60 N) holds is not pulled into the cap. Here the exhaust cavity starts at 0.3 bar: at t = 0
+/// its suction nearly balances the load (F = (p_B - p_E0) F_R - F_L = -51 N, within P_0, so
+/// the table is stuck), then it fills from the atmosphere faster than a small supply line fills
+/// W, so the net force falls to about -80 N while the table is still at x = 0, before W wins and
+/// the stroke runs normally. On every sample x >= 0, and a stuck table has |F| <= P_0 unless it
+/// is at x = 0 under a backward force (the cap). Kills stroke.rs:392:55 (`x <= 0` -> `x > 0` in
+/// `next_mode`'s at-start test) and 815:16 (`!at_start` -> `at_start` in `mode_events`): both
+/// watch a backward breakaway at the start, and the table then slides behind the end cap.
+#[test]
+fn end_cap_holds_the_table_against_a_backward_pull_at_the_start() {
+    let mut p = reference_params();
+    p.cylinder.initial_pressure_exhaust_pa = 0.3e5;
+    p.lines.supply = Orifice::MuF {
+        area_m2: 2e-6,
+        flow_coefficient: 0.24,
+    };
+    p.machine.load_force_n = 100.0;
+    let s = with_trajectory(&p);
+    assert_eq!(s.result.outcome, Outcome::Stopped);
+    let (fp, fr) = areas(&p);
+    let m = &p.machine;
+    let pb = p.ambient.pressure_pa;
+    let force =
+        |q: &recovol_model::Sample| q.p_w_pa * fp - q.p_e_pa * fr - pb * (fp - fr) - m.load_force_n;
+    let f0 = force(&s.trajectory[0]);
+    assert!(
+        (f0 - ((pb - 0.3e5) * fr - 100.0)).abs() < 1e-9,
+        "F(0) = {f0} N"
+    );
+    let scale = p.supply.pressure_pa * fp;
+    let mut pull = f64::INFINITY;
+    for q in &s.trajectory {
+        assert!(
+            q.x_m >= 0.0,
+            "t = {}: x = {} behind the end cap",
+            q.t_s,
+            q.x_m
+        );
+        if q.v_m_s == 0.0 && q.a_m_s2 == 0.0 {
+            let f = force(q);
+            if q.x_m == 0.0 {
+                pull = pull.min(f);
+            }
+            assert!(
+                (q.x_m == 0.0 && f < 0.0) || f.abs() <= m.dry_friction_n + 1e-6 * scale,
+                "t = {}, x = {}: stuck under {f} N (P_0 {} N)",
+                q.t_s,
+                q.x_m,
+                m.dry_friction_n
+            );
+        }
+    }
+    assert!(
+        pull < -m.dry_friction_n - 10.0,
+        "the cap must hold more than friction could: {pull} N"
+    );
+}
+
+fn reference_config() -> Params {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/alur-1500.toml");
+    recovol_model::config::load(&path, &[]).expect("reference config loads")
+}
+
+/// A cycle whose return switch x_R lies half-way back: on a 60 N table the recovered air drives
+/// the table back from the stop (leg `recovered_return`) until it stalls; with x_R half-way
+/// between the stop and that stall, line 3 closes at x_R and S -> E opens (`supplied_return`) for
+/// the rest of the way home. The switch is reported at x_R (to the event location's
+/// round-off) for the reason `position`, and the trajectory changes leg there, at the switch.
+/// The sampled supply air is the air drawn so far: at the end of the cycle it is the
+/// bookkeeping's integral of every flow from S (the balances' `supply_in_kg`, a quadrature of
+/// G over the supply lines, independent of the chamber masses it is compared with), it starts
+/// the supplied return at the forward stroke's air, and it only grows there (S feeds E).
+/// Kills plant.rs:698:44 (`x_R - x` -> `x_R / x` in the ReturnAt event: positive throughout,
+/// it never fires and the table runs back on the recovered air until it stalls) and
+/// stroke.rs:222:78 (`+ m_E - m_E0` -> `+ m_E0` in the return's supply air).
+#[test]
+fn return_switch_half_way_back() {
+    use recovol_model::cycle::{simulate_cycle, Carried, CycleOutcome, Leg, SwitchReason};
+    let mut p = reference_config();
+    p.machine.dry_friction_n = 60.0;
+    let home = simulate_cycle(&p, &Carried::configured(&p), &SimOptions::default())
+        .expect("cycles")
+        .result;
+    let x_stop = home.x_stop_m.expect("stops");
+    let stall = home.return_switch.expect("switches back");
+    assert_eq!(stall.reason, SwitchReason::Stick, "x_R at home: R1 stalls");
+    assert!(stall.x_m < x_stop - 0.05, "stall at {} m", stall.x_m);
+    let x_r = 0.5 * (x_stop + stall.x_m);
+    p.cycle.return_switch_at_m = x_r;
+    let o = SimOptions {
+        trajectory: true,
+        balances: true,
+        ..Default::default()
+    };
+    let c = simulate_cycle(&p, &Carried::configured(&p), &o).expect("cycles");
+    let r = &c.result;
+    assert_eq!(r.outcome, CycleOutcome::Stopped);
+    let sw = r.return_switch.expect("switches back");
+    assert_eq!(sw.reason, SwitchReason::Position);
+    assert!(
+        (sw.x_m - x_r).abs() < 1e-9,
+        "switch at {} m, x_R {x_r} m",
+        sw.x_m
+    );
+    let last_r1 = c
+        .trajectory
+        .iter()
+        .rev()
+        .find(|q| q.phase == Some(Leg::RecoveredReturn))
+        .expect("a recovered return");
+    let first_r2 = c
+        .trajectory
+        .iter()
+        .find(|q| q.phase == Some(Leg::SuppliedReturn))
+        .expect("a supplied return");
+    for q in [last_r1, first_r2] {
+        assert!((q.x_m - x_r).abs() < 1e-9, "t = {}: x = {}", q.t_s, q.x_m);
+        assert_eq!(q.t_s, sw.t_s);
+    }
+    let b = c.balances.expect("balances");
+    let end = c.trajectory.last().unwrap();
+    assert!(
+        rel(end.supply_air_kg, b.supply_in_kg) < 1e-9,
+        "sampled {} kg, drawn {} kg",
+        end.supply_air_kg,
+        b.supply_in_kg
+    );
+    let r2: Vec<_> = c
+        .trajectory
+        .iter()
+        .filter(|q| matches!(q.phase, Some(Leg::SuppliedReturn | Leg::DwellHome)))
+        .collect();
+    assert!(r2.len() > 3);
+    assert!(rel(r2[0].supply_air_kg, r.air.forward_supply_kg) < 1e-12);
+    for w in r2.windows(2) {
+        assert!(
+            w[1].supply_air_kg >= w[0].supply_air_kg - 1e-15,
+            "t = {}",
+            w[1].t_s
+        );
+    }
+}
+
+/// The cheap screen of `Params` built in code passes only positive sizes: a zero mass, bore,
+/// stroke, dead volume, volume, pressure or temperature makes a chamber vanish or the motion
+/// undefined, and must be refused as a config error like a negative one. Kills
+/// stroke.rs:762:49 (`x > 0` -> `x >= 0`: a zero passed the screen and was integrated).
+#[test]
+fn zero_sizes_are_refused() {
+    type Case = (&'static str, fn(&mut Params));
+    let cases: [Case; 12] = [
+        ("mass", |p| p.machine.mass_kg = 0.0),
+        ("bore", |p| p.cylinder.bore_m = 0.0),
+        ("stroke", |p| p.cylinder.stroke_m = 0.0),
+        ("dead volume W", |p| p.cylinder.dead_volume_work_m3 = 0.0),
+        ("dead volume E", |p| p.cylinder.dead_volume_exhaust_m3 = 0.0),
+        ("volume A", |p| p.recovery.volume_m3 = 0.0),
+        ("supply pressure", |p| p.supply.pressure_pa = 0.0),
+        ("ambient pressure", |p| p.ambient.pressure_pa = 0.0),
+        ("precharge", |p| p.recovery.precharge_pa = 0.0),
+        ("initial p_E", |p| {
+            p.cylinder.initial_pressure_exhaust_pa = 0.0
+        }),
+        ("supply temperature", |p| p.supply.temperature_k = 0.0),
+        ("ambient temperature", |p| p.ambient.temperature_k = 0.0),
+    ];
+    for (name, zero) in cases {
+        let mut p = reference_params();
+        zero(&mut p);
+        match simulate(&p, &SimOptions::default()) {
+            Err(ModelError::Config(_)) => {}
+            other => panic!("zero {name}: {:?}", other.map(|s| s.result)),
+        }
+    }
+}
+
+/// A table that never breaks away still has a trajectory: the one state it stayed in, the
+/// configured start (docs/model.md "The stroke, as events", 1): at t = 0, at home, at rest,
+/// W at p_B, E at its initial pressure, A at the precharge, all three at T_B, no air drawn.
+/// Kills stroke.rs:626:58 (`segments == 0` -> `!= 0`: the no-motion stroke's only sample lost).
+#[test]
+fn no_motion_trajectory_is_the_configured_start() {
+    let mut p = reference_params();
+    p.machine.coordinate_offset_m = 0.05;
+    p.recovery.switch_at_m = 0.05 + 0.035;
+    p.cylinder.initial_pressure_exhaust_pa = 1.5e5;
+    p.machine.dry_friction_n = 1000.0;
+    let s = with_trajectory(&p);
+    assert_eq!(s.result.outcome, Outcome::NoMotion);
+    assert_eq!(s.trajectory.len(), 1, "{:?}", s.trajectory);
+    let q = s.trajectory[0];
+    let t_b = p.ambient.temperature_k;
+    assert_eq!((q.t_s, q.x_m, q.v_m_s, q.a_m_s2), (0.0, 0.05, 0.0, 0.0));
+    assert_eq!(
+        (q.p_w_pa, q.p_e_pa, q.p_a_pa),
+        (p.ambient.pressure_pa, 1.5e5, p.recovery.precharge_pa)
+    );
+    for t in [q.t_w_k, q.t_e_k, q.t_a_k] {
+        assert!(rel(t, t_b) < 1e-12, "T = {t} K");
+    }
+    assert_eq!(q.supply_air_kg, 0.0);
+}
+
+/// The return legs' event functions, on their own: the integrator fires an event where its
+/// function crosses zero from below, so each must be negative before the event and reach zero
+/// exactly at it. ReturnAt(x_R): a table sliding back reaches x_R (negative at x > x_R, zero at
+/// x_R, positive below). CreepBack(v_rest): a backward slide slows to the creep speed
+/// (negative while |v| > v_rest, zero at v = -v_rest, positive below it). Kills
+/// plant.rs:698:44 (`x_R - x` -> `x_R / x`: positive throughout) and plant.rs:699:50
+/// (`v + v_rest` -> `v - v_rest`: negative at every backward speed, so a return that creeps
+/// towards rest without reaching v = 0 is never declared stalled).
+#[test]
+fn return_event_functions_cross_zero_from_below_at_their_events() {
+    use recovol_model::ode::Events;
+    use recovol_model::plant::{EventKind, V};
+    let p = reference_params();
+    let plant = Plant::<FULL>::new(&p);
+    let (x_r, v_rest) = (0.2, 1e-6);
+    let mut events = [None; MAX_EVENTS];
+    events[0] = Some(EventKind::ReturnAt(x_r));
+    events[1] = Some(EventKind::CreepBack(v_rest));
+    let mode = Mode {
+        plant: &plant,
+        phase: Phase::Recovered,
+        motion: Motion::Backward,
+        eq8: None,
+        events,
+    };
+    let g = |x: f64, v: f64| {
+        let mut z = plant.initial_state(&p);
+        (z[X], z[V]) = (x, v);
+        let mut g = [0.0; MAX_EVENTS];
+        mode.eval(0.0, &plant.rescale(&z), &mut g);
+        (g[0], g[1])
+    };
+    assert_eq!(Events::<FULL>::count(&mode), 2);
+    let (before, at, after) = (g(0.3, -0.2).0, g(x_r, -0.2).0, g(0.1, -0.2).0);
+    assert!(
+        before < 0.0 && at == 0.0 && after > 0.0,
+        "ReturnAt: {before} {at} {after}"
+    );
+    let (before, at, after) = (g(0.3, -0.2).1, g(0.3, -v_rest).1, g(0.3, -0.5 * v_rest).1);
+    assert!(
+        before < 0.0 && at == 0.0 && after > 0.0,
+        "CreepBack: {before} {at} {after}"
+    );
+}
+
+/// The reported peaks are the extremes of the stroke itself: the peak deceleration is the largest
+/// -a of the table over the stroke, the peak speed the largest v (from the same states as the
+/// samples, whose accelerations `sampled_acceleration_is_newtons_law` checks against Newton's
+/// law). The drive's largest acceleration is far from the brake's deceleration, so a peak of
+/// +a would be told apart. Kills stroke.rs:185:37 (`-a` -> `a` in `Peaks::update`: the peak
+/// deceleration became the peak acceleration).
+#[test]
+fn peaks_are_the_extremes_of_the_trajectory() {
+    let s = with_trajectory(&reference_params());
+    let t = &s.trajectory;
+    let decel = t
+        .iter()
+        .map(|q| -q.a_m_s2)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let accel = t.iter().map(|q| q.a_m_s2).fold(f64::NEG_INFINITY, f64::max);
+    let v_max = t.iter().map(|q| q.v_m_s).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        decel > 1.0 && (accel - decel).abs() > 1.0,
+        "a in [{}, {accel}]",
+        -decel
+    );
+    assert_eq!(s.result.peak_deceleration_m_s2, decel);
+    assert_eq!(s.result.v_max_m_s, v_max);
+}
+
+/// A cycle's trajectory names each sample's leg: the forward stroke's samples are `drive` up to
+/// the forward switch and `brake` from it to the stop. Kills stroke.rs:252:17 (the `Drive` arm
+/// of the leg's match deleted: the whole forward stroke tagged `brake`).
+#[test]
+fn cycle_samples_name_the_forward_legs() {
+    use recovol_model::cycle::{simulate_cycle, Carried, Leg};
+    let p = reference_config();
+    let o = SimOptions {
+        trajectory: true,
+        ..Default::default()
+    };
+    let c = simulate_cycle(&p, &Carried::configured(&p), &o).expect("cycles");
+    let (t_sw, t_stop) = (
+        c.result.forward.t_switch_s.expect("switches"),
+        c.result.t_stop_s.expect("stops"),
+    );
+    let (mut drive, mut brake) = (0, 0);
+    for q in &c.trajectory {
+        match q.phase {
+            Some(Leg::Drive) => {
+                assert!(q.t_s <= t_sw, "drive sample at {} s", q.t_s);
+                drive += 1;
+            }
+            Some(Leg::Brake) => {
+                assert!(
+                    t_sw <= q.t_s && q.t_s <= t_stop,
+                    "brake sample at {} s",
+                    q.t_s
+                );
+                brake += 1;
+            }
+            _ => assert!(q.t_s >= t_stop, "{:?} sample at {} s", q.phase, q.t_s),
+        }
+    }
+    assert!(
+        drive > 3 && brake > 3,
+        "{drive} drive, {brake} brake samples"
+    );
+}
+
+/// x_SP at the home position (docs/model.md "The stroke, as events", step 2): the switch is a
+/// time, t_d after the start, not a position the table must cross. Without a delay the valves
+/// switch at t = 0, before line 1 lets any air into W: the table never moves and the stroke
+/// stops at home at once, drawing no supply air. With t_d = 1 ms, shorter than the table
+/// needs to break away (its force starts at 0 and P_0 is 60 N), the switch seals W at
+/// t = t_d with the table still at rest: it stops there, at home, and the trajectory logs that
+/// instant twice, the drive's last state and the stop (a table switched while moving has one
+/// sample at the switch: the reference stroke). Kills stroke.rs:664:20 (`x_SP > 0` -> `>=` in
+/// `first_switch`: a switch at x = 0 that never fires, so the table is never braked) and
+/// 552:24 (`Stick` -> `!= Stick` in `switch_at_event`: the stopped sample logged for a moving
+/// table instead of a stuck one).
+#[test]
+fn switch_at_home_is_a_time() {
+    let moving = with_trajectory(&reference_params());
+    let t_sw = moving.result.t_switch_s.unwrap();
+    assert_eq!(
+        moving.trajectory.iter().filter(|q| q.t_s == t_sw).count(),
+        1
+    );
+    for delay in [0.0, 1e-3] {
+        let mut p = reference_params();
+        p.machine.coordinate_offset_m = 0.02;
+        p.recovery.switch_at_m = 0.02;
+        p.recovery.valve_delay_s = delay;
+        let s = with_trajectory(&p);
+        let r = &s.result;
+        assert_eq!(r.outcome, Outcome::Stopped, "t_d {delay}");
+        let t_sw = r.t_switch_s.expect("switches");
+        assert!(
+            (t_sw - delay).abs() < 1e-9,
+            "t_d {delay}: switch at {t_sw} s"
+        );
+        assert_eq!((r.x_stop_m, r.t_stop_s), (Some(0.02), Some(t_sw)));
+        assert_eq!(r.v_max_m_s, 0.0);
+        if delay == 0.0 {
+            assert_eq!(r.supply_air_kg, 0.0);
+        } else {
+            assert!(r.supply_air_kg > 0.0);
+            let last: Vec<_> = s.trajectory.iter().filter(|q| q.t_s == t_sw).collect();
+            assert_eq!(last.len(), 2, "before and after the switch: {last:?}");
+            assert_eq!(s.trajectory.last().unwrap().t_s, t_sw);
+        }
+    }
 }
