@@ -645,7 +645,9 @@ impl<'a, const N: usize> Run<'a, N> {
         let z = plant.unscale(&y);
         let final_mode = self.mode([None; MAX_EVENTS]);
         let d = final_mode.derived(&z);
-        if outcome == Outcome::NoMotion && self.segments == 0 {
+        // A stroke that ran no mode (no motion; or x_SP at home with no delay, braked before it
+        // moved) still has its one state: its trajectory and its peaks.
+        if self.segments == 0 {
             self.log.record(&final_mode, t, &y);
         }
         let stopped = outcome == Outcome::Stopped;

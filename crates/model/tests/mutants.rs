@@ -811,6 +811,32 @@ fn no_motion_trajectory_is_the_configured_start() {
     assert_eq!(q.supply_air_kg, 0.0);
 }
 
+/// A switch at home with no valve delay brakes before the table moves: the stroke stops at
+/// the start having run no mode, and its one state is still logged, so its peak pressures are
+/// the configured W and E (they were reported as 0 and the trajectory was empty, which let a
+/// peak-pressure limit pass at any precharge). Kills stroke.rs's `segments == 0` condition
+/// widened to `outcome == NoMotion || ...` or narrowed back to no-motion strokes only.
+#[test]
+fn a_stroke_braked_at_home_keeps_its_one_state() {
+    let mut p = reference_params();
+    p.recovery.switch_at_m = p.machine.coordinate_offset_m;
+    p.recovery.valve_delay_s = 0.0;
+    p.cylinder.initial_pressure_exhaust_pa = 1.5e5;
+    let s = with_trajectory(&p);
+    assert_eq!(s.result.outcome, Outcome::Stopped, "{:?}", s.result);
+    assert_eq!(s.trajectory.len(), 1, "{:?}", s.trajectory);
+    let q = s.trajectory[0];
+    assert_eq!((q.t_s, q.v_m_s), (0.0, 0.0));
+    assert_eq!(s.result.peak_pressure_work_pa, q.p_w_pa);
+    // Braking, A is joined to the exhaust cavity: the exhaust peak counts A's precharge.
+    assert_eq!(q.p_e_pa, 1.5e5);
+    assert_eq!(
+        s.result.peak_pressure_exhaust_pa,
+        q.p_e_pa.max(p.recovery.precharge_pa)
+    );
+    assert!(s.result.peak_pressure_work_pa >= p.ambient.pressure_pa);
+}
+
 /// The return legs' event functions, on their own: the integrator fires an event where its
 /// function crosses zero from below, so each must be negative before the event and reach zero
 /// exactly at it. ReturnAt(x_R): a table sliding back reaches x_R (negative at x > x_R, zero at
