@@ -671,7 +671,7 @@ fn reference_config() -> Params {
     recovol_model::config::load(&path, &[]).expect("reference config loads")
 }
 
-/// A cycle whose return switch x_R lies half-way back: on a 60 N table the recovered air drives
+/// A cycle whose return switch x_R lies half-way back: on an 80 N table the recovered air drives
 /// the table back from the stop (leg `recovered_return`) until it stalls; with x_R half-way
 /// between the stop and that stall, line 3 closes at x_R and S -> E opens (`supplied_return`) for
 /// the rest of the way home. The switch is reported at x_R (to the event location's
@@ -687,7 +687,8 @@ fn reference_config() -> Params {
 fn return_switch_half_way_back() {
     use recovol_model::cycle::{simulate_cycle, Carried, CycleOutcome, Leg, SwitchReason};
     let mut p = reference_config();
-    p.machine.dry_friction_n = 60.0;
+    // The calibrated 34 N table gets home on the recovered air; at 80 N R1 stalls at 100 mm.
+    p.machine.dry_friction_n = 80.0;
     let home = simulate_cycle(&p, &Carried::configured(&p), &SimOptions::default())
         .expect("cycles")
         .result;
