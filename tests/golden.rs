@@ -271,6 +271,8 @@ fn report_json() {
         html.to_str().unwrap(),
         "--json",
         json.to_str().unwrap(),
+        "--data",
+        "data/table2-calibration.csv",
     ]);
     let written = std::fs::read(&json).unwrap();
     validate("report", &written);

@@ -271,6 +271,37 @@ fn optimize_with_confidence_equals_the_cli() {
     assert_eq!(v["confidence"], 0.95);
 }
 
+/// The calibration's data with `simulate` (the CLI's `--data`): where the linearisation is poor
+/// the interval is the profile likelihood's, and the result is the CLI's bytes.
+#[test]
+fn simulate_with_the_calibrations_data_equals_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = server(dir.path(), |_| {});
+    let table2 = read("data/table2-calibration.csv");
+    let body = json!({"command": "simulate", "config": reference(), "data": table2});
+    let id = submit(s.addr, &body);
+    let cli = std::process::Command::cargo_bin("recovol")
+        .unwrap()
+        .args(["simulate", REFERENCE, "--json", "--data"])
+        .arg("data/table2-calibration.csv")
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        cli.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cli.stderr)
+    );
+    assert_eq!(
+        wait(s.addr, &id, Duration::from_secs(60))["status"],
+        "succeeded"
+    );
+    let served = result_of(s.addr, &id);
+    assert_eq!(served.as_bytes(), &cli.stdout[..]);
+    let v: Value = serde_json::from_str(&served).unwrap();
+    assert_eq!(v["x_stop_interval"]["method"], "profile");
+}
+
 #[test]
 fn a_report_job_serves_the_report_and_reads_no_file_of_the_server() {
     let dir = tempfile::tempdir().unwrap();
@@ -349,7 +380,8 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
         (json!({"command": "calibrate", "config": cfg, "args": {"fit": "machine.dry_friction"}}).to_string().into_bytes(), 400, "needs the measurements", Some("data")),
         (json!({"command": "calibrate", "config": cfg, "args": {"fit": "machine.dry_friction"}, "data": "a,b\n1,2\n"}).to_string().into_bytes(), 400, "", Some("data")),
         (json!({"command": "calibrate", "config": cfg, "args": {"fit": "machine.colour"}, "data": "x"}).to_string().into_bytes(), 400, "not a parameter key", Some("fit")),
-        (json!({"command": "simulate", "config": cfg, "data": "x"}).to_string().into_bytes(), 400, "reads no data", Some("data")),
+        (json!({"command": "simulate", "config": cfg, "data": "x"}).to_string().into_bytes(), 400, "not the data the config was calibrated on", Some("data")),
+        (json!({"command": "map", "config": cfg, "data": "x", "args": {"precharge": "400kPa", "volume": "20cm3..100cm3:3"}}).to_string().into_bytes(), 400, "map reads no data", Some("data")),
     ];
     for (body, status, words, key) in &cases {
         let r = client::request(

@@ -797,9 +797,10 @@ fn profile_note(
 ) -> Option<String> {
     match (p, &opts.data) {
         (Some(p), Some(d)) => Some(format!(
-            "the interval is the profile likelihood's on {} ({} rows): {}{}",
-            d.path,
+            "the interval is the profile likelihood's on the calibration's data ({} rows, \
+             SHA-256 {}...): {}{}",
             d.measurements.rows.len(),
+            &d.sha256[..d.sha256.len().min(12)],
             mm(p.interval_m),
             match p.open {
                 [true, true] => ", open at both ends (the keys' box, not the data, stops it)",

@@ -7,6 +7,7 @@
 //! exit 2 is refused here with `400` and the same words, the key named.
 
 use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
+use recovol_inverse::interval::{CalibrationData, IntervalOptions};
 use recovol_inverse::judge::Judge;
 use recovol_inverse::measurements::{parse_measurements, Measurements};
 use recovol_inverse::studies::map::MapStudy;
@@ -84,6 +85,9 @@ pub struct Job {
     pub params: Params,
     /// The `set` overrides as given.
     pub overrides: Vec<Override>,
+    /// x_stop's interval options: with the calibration's data when `data` is theirs (the
+    /// CLI's `--data`).
+    pub interval: IntervalOptions,
 }
 
 impl JobRequest {
@@ -176,7 +180,8 @@ impl JobRequest {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let params = config::parse_str(&self.config, &pairs(&overrides))?;
-        let command = match self.command.as_str() {
+        let interval = self.interval_options(&params)?;
+        let mut command = match self.command.as_str() {
             "simulate" => Command::Simulate,
             "cycle" => Command::Cycle,
             "optimize" => Command::Optimize(design(&mut args, &params)?),
@@ -184,15 +189,15 @@ impl JobRequest {
             "map" => map(&mut args, &params)?,
             _ => self.calibrate(&mut args, &params)?,
         };
-        if self.data.is_some() && !matches!(command, Command::Calibrate { .. } | Command::Report(_))
-        {
+        if let Command::Optimize(d) | Command::Report(d) = &mut command {
+            d.optimizer = d.optimizer.clone().with_interval(Some(interval.clone()));
+        }
+        if self.data.is_some() && matches!(command, Command::Map { .. }) {
             return Err(ApiError::invalid(
                 "data",
                 "(CSV)",
-                &format!(
-                    "{} reads no data; allowed: data with calibrate or report",
-                    self.command
-                ),
+                "map reads no data; allowed: data with calibrate, report, or the calibration's \
+                 data with simulate, cycle and optimize",
             ));
         }
         args.finish()?;
@@ -201,7 +206,55 @@ impl JobRequest {
             command,
             params,
             overrides,
+            interval,
         })
+    }
+
+    /// The CLI's `--data` for x_stop's interval: `data` must be the text `[calibration.fit]`
+    /// records (its SHA-256) for simulate, cycle and optimize; a report's `data` re-checks the
+    /// calibration and, when it is the fit's, gives the profile too.
+    fn interval_options(&self, params: &Params) -> Result<IntervalOptions, ApiError> {
+        let profiled = ["simulate", "cycle", "optimize", "report"];
+        let (Some(text), true) = (&self.data, profiled.contains(&self.command.as_str())) else {
+            return Ok(IntervalOptions::default());
+        };
+        let report = self.command == "report";
+        let fit = params.calibration.as_ref().and_then(|c| c.fit.as_ref());
+        let sha256 = hex(&Sha256::digest(text.as_bytes()));
+        match fit {
+            None if report => return Ok(IntervalOptions::default()),
+            None => {
+                return Err(ApiError::invalid(
+                    "data",
+                    "(CSV)",
+                    &format!(
+                        "{}: the config has no [calibration.fit] whose data these could be; \
+                         allowed: data with a config `recovol calibrate --write-config` wrote",
+                        self.command
+                    ),
+                ))
+            }
+            Some(f) if f.data_sha256 != sha256 && report => return Ok(IntervalOptions::default()),
+            Some(f) if f.data_sha256 != sha256 => {
+                return Err(ApiError::invalid(
+                    "data",
+                    "(CSV)",
+                    &format!(
+                        "not the data the config was calibrated on ([calibration.fit] records \
+                         {} with SHA-256 {}; this text's is {sha256}); allowed: that file's text",
+                        f.data, f.data_sha256
+                    ),
+                ))
+            }
+            Some(_) => {}
+        }
+        let measurements = parse_measurements(text, params.ambient.pressure_pa)
+            .map_err(|e| ApiError::invalid("data", "(CSV)", &e.to_string()))?;
+        Ok(IntervalOptions::default().with_data(Some(CalibrationData {
+            path: "(the request's data)".into(),
+            sha256,
+            measurements,
+        })))
     }
 
     fn calibrate(&self, args: &mut Args, params: &Params) -> Result<Command, ApiError> {

@@ -4,7 +4,7 @@
 
 use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
 use recovol_inverse::design::DesignProblem;
-use recovol_inverse::interval::{self, IntervalOptions};
+use recovol_inverse::interval;
 use recovol_inverse::selection::assess;
 use recovol_inverse::studies::map::MapStudy;
 use recovol_model::cycle::{steady_state, SteadyOptions};
@@ -37,8 +37,8 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
                 ..Default::default()
             };
             let stroke = simulate(params, &opts).map_err(|e| text(&e))?;
-            let i = interval::of_stroke(params, &stroke.result, &IntervalOptions::default())
-                .map_err(|e| text(&e))?;
+            let i =
+                interval::of_stroke(params, &stroke.result, &job.interval).map_err(|e| text(&e))?;
             let report = SimulateReport::new(&stroke.result, i.as_ref());
             Ok(Outputs {
                 result: to_json(&report).map_err(|e| text(&e))?,
@@ -53,8 +53,7 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             };
             let steady = steady_state(params, &opts, &SteadyOptions::default(), None)
                 .map_err(|e| text(&e))?;
-            let i = interval::of_cycle(params, &steady, &IntervalOptions::default())
-                .map_err(|e| text(&e))?;
+            let i = interval::of_cycle(params, &steady, &job.interval).map_err(|e| text(&e))?;
             Ok(Outputs {
                 result: to_json(&CycleReport::new(&steady, i.as_ref())).map_err(|e| text(&e))?,
                 trajectory_csv: Some(csv_text(&steady.steady.trajectory)?),
