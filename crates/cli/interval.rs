@@ -3,44 +3,27 @@
 
 use std::path::Path;
 
+use crate::InputError;
 use recovol_inverse::interval::{CalibrationData, IntervalOptions, StopInterval};
 use recovol_model::units::{display_unit, sig, Dim};
 use recovol_model::Params;
-use recovol_report::signoff::sha256_hex;
-
-use crate::flags::load_data;
-use crate::InputError;
 
 /// x_stop's interval options of a run of `params`; with `--data`, the calibration's data for
-/// the profile likelihood, refused unless they are the file `[calibration.fit]` records (its
-/// SHA-256).
+/// the profile likelihood, refused (exit 2) unless they are the file `[calibration.fit]`
+/// records.
 pub fn options(data: Option<&Path>, params: &Params) -> anyhow::Result<IntervalOptions> {
     let Some(path) = data else {
         return Ok(IntervalOptions::default());
     };
-    let input = |m: String| anyhow::Error::new(InputError(anyhow::anyhow!(m)));
-    let shown = path.display();
-    let Some(fit) = params.calibration.as_ref().and_then(|c| c.fit.as_ref()) else {
-        return Err(input(format!(
-            "--data {shown}: the config has no [calibration.fit] whose data these could be; \
-             allowed: --data with a config `recovol calibrate --write-config` wrote"
-        )));
+    let input = |e: &dyn std::fmt::Display| {
+        anyhow::Error::new(InputError(anyhow::anyhow!(
+            "--data {}: {e}",
+            path.display()
+        )))
     };
-    let bytes = std::fs::read(path).map_err(|e| input(format!("--data {shown}: {e}")))?;
-    let sha256 = sha256_hex(&bytes);
-    if sha256 != fit.data_sha256 {
-        return Err(input(format!(
-            "--data {shown}: not the data the config was calibrated on ([calibration.fit] \
-             records {} with SHA-256 {}; this file's is {sha256}); allowed: that file",
-            fit.data, fit.data_sha256
-        )));
-    }
-    let measurements = load_data(path, params.ambient.pressure_pa)?;
-    Ok(IntervalOptions::default().with_data(Some(CalibrationData {
-        path: shown.to_string(),
-        sha256,
-        measurements,
-    })))
+    let bytes = std::fs::read(path).map_err(|e| input(&e))?;
+    let data = CalibrationData::of_fit(params, &bytes).map_err(|e| input(&e))?;
+    Ok(IntervalOptions::default().with_data(Some(data)))
 }
 
 /// `396.1-403.9 mm` (`-12.0 to 30.5 mm` across 0): both ends in one unit, to the decimals

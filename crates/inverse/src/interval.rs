@@ -79,6 +79,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::Serialize;
+use sha2::{Digest, Sha256};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 use recovol_model::config;
@@ -89,7 +90,7 @@ use recovol_model::{simulate, Outcome, SimOptions, SimResult};
 
 use crate::calibrate::{apply_values, KeyMap};
 use crate::error::InverseError;
-use crate::measurements::Measurements;
+use crate::measurements::{parse_measurements, Measurements};
 use crate::prediction::{Prediction, PredictionProfile};
 
 /// The confidence level of the intervals.
@@ -129,11 +130,42 @@ pub struct IntervalOptions {
 /// The data a config was calibrated on, for the profile likelihood ([`crate::prediction`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationData {
-    /// Where they were read (for messages).
-    pub path: String,
     /// The SHA-256 of the file's bytes, as `[calibration.fit]` records it.
     pub sha256: String,
     pub measurements: Measurements,
+}
+
+impl CalibrationData {
+    /// The bytes of a data file (`--data`, or a service request's `data`) for the profile of
+    /// `params`' fit: refused unless the config has a `[calibration.fit]` that records their
+    /// SHA-256; parsed as `calibrate` reads them. The message says what would be accepted.
+    pub fn of_fit(params: &Params, bytes: &[u8]) -> Result<Self, InverseError> {
+        let Some(fit) = params.calibration.as_ref().and_then(|c| c.fit.as_ref()) else {
+            return Err(bad(
+                "the config has no [calibration.fit] whose data these could be; allowed: data \
+                 with a config `recovol calibrate --write-config` wrote"
+                    .into(),
+            ));
+        };
+        let sha256: String = Sha256::digest(bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        if sha256 != fit.data_sha256 {
+            return Err(bad(format!(
+                "not the data the config was calibrated on ([calibration.fit] records {} with \
+                 SHA-256 {}; these are {sha256}); allowed: that file",
+                fit.data, fit.data_sha256
+            )));
+        }
+        let text = std::str::from_utf8(bytes).map_err(|e| bad(format!("not UTF-8 text: {e}")))?;
+        let measurements =
+            parse_measurements(text, params.ambient.pressure_pa).map_err(|e| bad(e.to_string()))?;
+        Ok(CalibrationData {
+            sha256,
+            measurements,
+        })
+    }
 }
 
 impl Default for IntervalOptions {
@@ -773,18 +805,14 @@ fn profile_of<F>(
 where
     F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
 {
+    // The options were made for this run's config ([`CalibrationData::of_fit`]); a fit that is
+    // gone, or another fit's data, is a caller's mistake, refused all the same.
     let fit = params
         .calibration
         .as_ref()
         .and_then(|c| c.fit.as_ref())
-        .ok_or_else(|| bad("the profile likelihood needs [calibration.fit]".into()))?;
-    if data.sha256 != fit.data_sha256 {
-        return Err(bad(format!(
-            "--data {}: not the data the config was calibrated on ([calibration.fit] records \
-             {} with SHA-256 {}; this file's is {}); allowed: that file",
-            data.path, fit.data, fit.data_sha256, data.sha256
-        )));
-    }
+        .filter(|f| f.data_sha256 == data.sha256)
+        .ok_or_else(|| bad("the profile's data are not this config's fit's".into()))?;
     Prediction::new(params, fit, &unc.held, &data.measurements, eval)?
         .interval(x_stop_m, half, opts.level)
 }

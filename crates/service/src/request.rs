@@ -218,43 +218,11 @@ impl JobRequest {
         let (Some(text), true) = (&self.data, profiled.contains(&self.command.as_str())) else {
             return Ok(IntervalOptions::default());
         };
-        let report = self.command == "report";
-        let fit = params.calibration.as_ref().and_then(|c| c.fit.as_ref());
-        let sha256 = hex(&Sha256::digest(text.as_bytes()));
-        match fit {
-            None if report => return Ok(IntervalOptions::default()),
-            None => {
-                return Err(ApiError::invalid(
-                    "data",
-                    "(CSV)",
-                    &format!(
-                        "{}: the config has no [calibration.fit] whose data these could be; \
-                         allowed: data with a config `recovol calibrate --write-config` wrote",
-                        self.command
-                    ),
-                ))
-            }
-            Some(f) if f.data_sha256 != sha256 && report => return Ok(IntervalOptions::default()),
-            Some(f) if f.data_sha256 != sha256 => {
-                return Err(ApiError::invalid(
-                    "data",
-                    "(CSV)",
-                    &format!(
-                        "not the data the config was calibrated on ([calibration.fit] records \
-                         {} with SHA-256 {}; this text's is {sha256}); allowed: that file's text",
-                        f.data, f.data_sha256
-                    ),
-                ))
-            }
-            Some(_) => {}
+        match CalibrationData::of_fit(params, text.as_bytes()) {
+            Ok(data) => Ok(IntervalOptions::default().with_data(Some(data))),
+            Err(_) if self.command == "report" => Ok(IntervalOptions::default()),
+            Err(e) => Err(ApiError::invalid("data", "(CSV)", &e.to_string())),
         }
-        let measurements = parse_measurements(text, params.ambient.pressure_pa)
-            .map_err(|e| ApiError::invalid("data", "(CSV)", &e.to_string()))?;
-        Ok(IntervalOptions::default().with_data(Some(CalibrationData {
-            path: "(the request's data)".into(),
-            sha256,
-            measurements,
-        })))
     }
 
     fn calibrate(&self, args: &mut Args, params: &Params) -> Result<Command, ApiError> {
