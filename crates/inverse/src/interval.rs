@@ -133,6 +133,9 @@ pub struct CalibrationData {
     /// The SHA-256 of the file's bytes, as `[calibration.fit]` records it.
     pub sha256: String,
     pub measurements: Measurements,
+    /// The machine the data were taken on: the config as loaded, before a run applies its
+    /// design or payload (a design's mass is not the rig's).
+    pub machine: Params,
 }
 
 impl CalibrationData {
@@ -164,6 +167,7 @@ impl CalibrationData {
         Ok(CalibrationData {
             sha256,
             measurements,
+            machine: params.clone(),
         })
     }
 }
@@ -813,8 +817,15 @@ where
         .and_then(|c| c.fit.as_ref())
         .filter(|f| f.data_sha256 == data.sha256)
         .ok_or_else(|| bad("the profile's data are not this config's fit's".into()))?;
-    Prediction::new(params, fit, &unc.held, &data.measurements, eval)?
-        .interval(x_stop_m, half, opts.level)
+    Prediction::new(
+        params,
+        &data.machine,
+        fit,
+        &unc.held,
+        &data.measurements,
+        eval,
+    )?
+    .interval(x_stop_m, half, opts.level)
 }
 
 /// What the notes say of the profile likelihood.

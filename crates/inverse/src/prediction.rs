@@ -27,7 +27,8 @@
 //!
 //! Held keys (a design's own switch, `--set`) are the run's in the prediction and free in the
 //! data: the rig's switch of the Table 2 rows stays a fitted unknown while the design switches
-//! where it chooses.
+//! where it chooses. The rows are simulated on the machine the data were taken on (the config
+//! as loaded), not on the run's design or payload.
 //!
 //! # The search
 //!
@@ -124,10 +125,12 @@ impl<'a, F> Prediction<'a, F>
 where
     F: Fn(&Params) -> Result<Stop, InverseError> + Sync,
 {
-    /// The profile of the run of `params` (calibrated by `fit` on `data`); `held` are the
-    /// fitted keys the run sets itself; `eval` judges a parameter set as the run was judged.
+    /// The profile of the run of `params`, calibrated by `fit` on `data` taken on `machine`
+    /// (the config before the run's design or payload); `held` are the fitted keys the run sets
+    /// itself; `eval` judges a parameter set as the run was judged.
     pub fn new(
         params: &Params,
+        machine: &Params,
         fit: &Fit,
         held: &[String],
         data: &'a Measurements,
@@ -135,11 +138,10 @@ where
     ) -> Result<Self, InverseError> {
         let mut run_plant = params.clone();
         run_plant.calibration = None;
-        let mut data_plant = plant_of(params);
-        data_plant.calibration = params.calibration.clone().map(|mut c| {
+        let mut data_plant = plant_of(machine);
+        if let Some(c) = data_plant.calibration.as_mut() {
             c.fit = None;
-            c
-        });
+        }
         let bounds = bounds_of(&data_plant, &fit.keys, data)?;
         data_plant.calibration = None;
         let theta_hat: Vec<f64> = fit

@@ -103,7 +103,7 @@ fn one_key_profile_is_the_closed_form() {
     let half = g.abs() * (F_1_12 * s2 / (n * b)).sqrt();
 
     let eval = stroke_stop;
-    let profile = Prediction::new(&p, &fit, &[], &data, &eval)
+    let profile = Prediction::new(&p, &p, &fit, &[], &data, &eval)
         .unwrap()
         .interval(x_hat, 2.0 * half, 0.95)
         .unwrap();
@@ -134,7 +134,7 @@ fn the_reference_profile_separates_inside_from_outside() {
     let fit = p.calibration.as_ref().unwrap().fit.clone().unwrap();
     let x_hat = stop(&p);
     let eval = stroke_stop;
-    let profile = Prediction::new(&p, &fit, &[], &data, &eval)
+    let profile = Prediction::new(&p, &p, &fit, &[], &data, &eval)
         .unwrap()
         .interval(x_hat, 5e-3, 0.95)
         .unwrap();
@@ -161,4 +161,28 @@ fn the_reference_profile_separates_inside_from_outside() {
             "a point outside the limit between the points inside: {q:?}"
         );
     }
+}
+
+/// The rows are simulated on the machine the data were taken on, whatever the run: a run at
+/// another payload (30 kg instead of the rig's 34 kg) has the same SSR at the calibrated keys,
+/// and its own prediction inside its own interval.
+#[test]
+fn the_rows_are_the_rigs_whatever_the_run() {
+    let (p, data) = reference();
+    let fit = p.calibration.as_ref().unwrap().fit.clone().unwrap();
+    let mut run = p.clone();
+    run.machine.mass_kg = 30.0;
+    let eval = stroke_stop;
+    let rig = Prediction::new(&p, &p, &fit, &[], &data, &eval)
+        .unwrap()
+        .interval(stop(&p), 5e-3, 0.95)
+        .unwrap();
+    let x = stop(&run);
+    let other = Prediction::new(&run, &p, &fit, &[], &data, &eval)
+        .unwrap()
+        .interval(x, 5e-3, 0.95)
+        .unwrap();
+    assert_eq!(rig.ssr_min_m2, other.ssr_min_m2);
+    assert!((x - stop(&p)).abs() > 1e-3, "the payload moves the stop");
+    assert!(other.interval_m[0] < x && x < other.interval_m[1]);
 }
