@@ -332,6 +332,17 @@ enum RowEval {
     },
 }
 
+impl RowEval {
+    /// The least squares' residual of a row whose mean stop is `mean`: model minus mean, or
+    /// the penalty residual of a row that does not stop (module doc).
+    fn residual(&self, mean: f64) -> f64 {
+        match self {
+            RowEval::Stopped { x_m, .. } => x_m - mean,
+            RowEval::NotStopped { residual_m, .. } => *residual_m,
+        }
+    }
+}
+
 /// Describe a row's settings for messages: `recovery.volume = 4.2e-5 m3, ...`.
 pub fn describe_settings(row: &Row) -> String {
     if row.settings.is_empty() {
@@ -648,10 +659,7 @@ impl Problem<'_> {
             .evaluate(u)?
             .iter()
             .zip(&self.means)
-            .map(|(e, mean)| match e {
-                RowEval::Stopped { x_m, .. } => x_m - mean,
-                RowEval::NotStopped { residual_m, .. } => *residual_m,
-            })
+            .map(|(e, mean)| e.residual(*mean))
             .collect())
     }
 }
@@ -717,12 +725,7 @@ pub fn row_residuals(
 ) -> Result<Vec<f64>, InverseError> {
     data.rows
         .par_iter()
-        .map(|row| {
-            Ok(match evaluate_row(fitted, row, sim)? {
-                RowEval::Stopped { x_m, .. } => x_m - row.mean_m(),
-                RowEval::NotStopped { residual_m, .. } => residual_m,
-            })
-        })
+        .map(|row| Ok(evaluate_row(fitted, row, sim)?.residual(row.mean_m())))
         .collect()
 }
 
