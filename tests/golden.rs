@@ -202,29 +202,23 @@ fn map_fixed_and_solved_switch() {
 
 #[test]
 fn calibrate_and_adequacy() {
-    let out = run(&[
-        "calibrate",
-        REFERENCE,
-        "--data",
-        "data/table2-calibration.csv",
-        "--fit",
-        "machine.dry_friction,machine.viscous_friction",
-        "--json",
-    ]);
-    validate("calibrate", &out);
-    check("calibrate.json", &masked_json(&out));
-    let out = run(&[
-        "calibrate",
-        REFERENCE,
-        "--data",
-        "data/table2-calibration.csv",
-        "--fit",
-        "machine.dry_friction,machine.viscous_friction",
-        "--cross-validate",
-        "--json",
-    ]);
-    validate("calibrate-cross-validate", &out);
-    check("calibrate-cross-validate.json", &masked_json(&out));
+    for (kind, extra) in [
+        ("calibrate", &[][..]),
+        ("calibrate-cross-validate", &["--cross-validate"][..]),
+    ] {
+        let fit = [
+            "calibrate",
+            REFERENCE,
+            "--data",
+            "data/table2-calibration.csv",
+            "--fit",
+            "machine.dry_friction,machine.viscous_friction",
+            "--json",
+        ];
+        let out = run(&[&fit[..], extra].concat());
+        validate(kind, &out);
+        check(&format!("{kind}.json"), &masked_json(&out));
+    }
     let out = run(&[
         "adequacy",
         "--data",

@@ -97,6 +97,29 @@ fn result_of(addr: SocketAddr, id: &str) -> String {
     r.text()
 }
 
+/// The result of job `id` once it succeeded.
+fn succeeded_result(addr: SocketAddr, id: &str) -> String {
+    let v = wait(addr, id, Duration::from_secs(60));
+    assert_eq!(v["status"], "succeeded", "{v}");
+    result_of(addr, id)
+}
+
+/// What `recovol ARGS` prints on stdout, run from the repository root; it must succeed.
+fn cli_stdout(args: &[&str]) -> String {
+    let out = std::process::Command::cargo_bin("recovol")
+        .unwrap()
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "recovol {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
 /// A job that keeps a worker busy for seconds (~7 s of CPU): a map of 800 points, each
 /// point's switch solved for the target by its steady cycles.
 fn slow_job(tag: usize) -> Value {
@@ -205,28 +228,14 @@ fn optimize_equals_a_live_cli_run_byte_for_byte() {
             json!({"target_x": "380mm", "payload": "30kg", "set": ["design.tolerance=1mm"]}),
         ),
     );
-    let cli = std::process::Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(root())
-        .args(["optimize", REFERENCE, "--json"])
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(cli.status.success());
-    assert_eq!(
-        wait(s.addr, &id, Duration::from_secs(60))["status"],
-        "succeeded"
-    );
+    let cli = cli_stdout(&[&["optimize", REFERENCE, "--json"][..], &args].concat());
     let wall = |t: &str| -> String {
         t.lines()
             .filter(|l| !l.contains("\"wall_time_s\""))
             .collect::<Vec<_>>()
             .join("\n")
     };
-    assert_eq!(
-        wall(&result_of(s.addr, &id)),
-        wall(&String::from_utf8(cli.stdout).unwrap())
-    );
+    assert_eq!(wall(&succeeded_result(s.addr, &id)), wall(&cli));
 }
 
 /// `confidence` is the CLI's `--confidence`: the same parser, the same design.
@@ -240,31 +249,19 @@ fn optimize_with_confidence_equals_the_cli() {
     let body = json!({"command": "optimize", "config": text,
                       "args": {"confidence": 0.95, "set": ["design.tolerance=3.5mm"]}});
     let id = submit(s.addr, &body);
-    let cli = std::process::Command::cargo_bin("recovol")
-        .unwrap()
-        .args([
-            "optimize",
-            cfg.to_str().unwrap(),
-            "--json",
-            "--confidence",
-            "0.95",
-        ])
-        .args(["--set", "design.tolerance=3.5mm"])
-        .output()
-        .unwrap();
-    assert!(
-        cli.status.success(),
-        "{}",
-        String::from_utf8_lossy(&cli.stderr)
-    );
-    assert_eq!(
-        wait(s.addr, &id, Duration::from_secs(60))["status"],
-        "succeeded"
-    );
-    let served = result_of(s.addr, &id);
+    let cli = cli_stdout(&[
+        "optimize",
+        cfg.to_str().unwrap(),
+        "--json",
+        "--confidence",
+        "0.95",
+        "--set",
+        "design.tolerance=3.5mm",
+    ]);
+    let served = succeeded_result(s.addr, &id);
     assert_eq!(
         masked_json(served.as_bytes()),
-        masked_json(&cli.stdout),
+        masked_json(cli.as_bytes()),
         "the service's design differs from the CLI's"
     );
     let v: Value = serde_json::from_str(&served).unwrap();
@@ -280,24 +277,15 @@ fn simulate_with_the_calibrations_data_equals_the_cli() {
     let table2 = read("data/table2-calibration.csv");
     let body = json!({"command": "simulate", "config": reference(), "data": table2});
     let id = submit(s.addr, &body);
-    let cli = std::process::Command::cargo_bin("recovol")
-        .unwrap()
-        .args(["simulate", REFERENCE, "--json", "--data"])
-        .arg("data/table2-calibration.csv")
-        .current_dir(root())
-        .output()
-        .unwrap();
-    assert!(
-        cli.status.success(),
-        "{}",
-        String::from_utf8_lossy(&cli.stderr)
-    );
-    assert_eq!(
-        wait(s.addr, &id, Duration::from_secs(60))["status"],
-        "succeeded"
-    );
-    let served = result_of(s.addr, &id);
-    assert_eq!(served.as_bytes(), &cli.stdout[..]);
+    let cli = cli_stdout(&[
+        "simulate",
+        REFERENCE,
+        "--json",
+        "--data",
+        "data/table2-calibration.csv",
+    ]);
+    let served = succeeded_result(s.addr, &id);
+    assert_eq!(served, cli);
     let v: Value = serde_json::from_str(&served).unwrap();
     assert_eq!(v["x_stop_interval"]["method"], "profile");
 }
