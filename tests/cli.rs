@@ -9,6 +9,7 @@ mod cycle;
 mod golden;
 mod interrupt;
 mod interval;
+mod layering;
 mod map;
 mod nightly;
 mod optimize;
