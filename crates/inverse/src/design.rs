@@ -49,7 +49,8 @@ use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use recovol_model::cycle::{baseline_cycle_air, Carried};
+use recovol_model::air::{baseline_cycle_air, baseline_stroke_air};
+use recovol_model::cycle::Carried;
 use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
 use recovol_model::units::{readable, readable_as, Dim};
 use recovol_model::{ModelError, Outcome, SimResult};
@@ -631,15 +632,10 @@ impl<'a> Evaluator<'a> {
             .map(|(i, _)| i)
             .unwrap_or(0);
         let b = &problem.base;
-        let fp = b.cylinder.piston_area_m2();
-        let x01 = b.cylinder.dead_volume_work_m3 / fp;
         let travel = (design.target_x_m - b.machine.coordinate_offset_m).max(1e-3);
         // The conventional air over the travel to the target: a scale for the cost.
         let air_ref = match problem.judge {
-            Judge::Stroke => {
-                (b.supply.pressure_pa * fp * (x01 + travel) - b.ambient.pressure_pa * fp * x01)
-                    / (b.gas.gas_constant_j_kg_k * b.ambient.temperature_k)
-            }
+            Judge::Stroke => baseline_stroke_air(b, travel),
             Judge::Cycle => baseline_cycle_air(b, travel),
         };
         Evaluator {

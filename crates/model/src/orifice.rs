@@ -2,31 +2,7 @@
 //! ISO 6358, both with the linearised band below sigma = 1, flow in either direction, and the
 //! partial derivatives the Rosenbrock integrator's analytic Jacobian needs.
 
-use serde::Serialize;
-
-use crate::params::Gas;
-
-/// One line's flow law, SI units.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-#[serde(tag = "law", rename_all = "kebab-case")]
-pub enum Orifice {
-    /// The paper's form (eqs 2-3): G = mu f p_u sqrt(2k/((k-1) R T_u)) sqrt(phi(sigma)).
-    MuF {
-        /// Effective area f, m^2.
-        area_m2: f64,
-        /// Flow coefficient mu in (0, 1].
-        flow_coefficient: f64,
-    },
-    /// ISO 6358: G = C rho_0 p_u sqrt(T_0/T_u) psi(sigma).
-    Iso6358 {
-        /// Sonic conductance C, m^3/(s Pa).
-        sonic_conductance_m3_s_pa: f64,
-        /// Critical pressure ratio b in [0, 1).
-        critical_ratio: f64,
-        /// Subsonic exponent m (0.5 by default).
-        exponent: f64,
-    },
-}
+use crate::params::{Gas, Orifice, ANR_TEMPERATURE_K};
 
 /// Mass flow from side 1 to side 2 (negative when it runs 2 -> 1) with its partial derivatives.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -37,17 +13,6 @@ pub struct Flow {
     pub dg_dp2: f64,
     pub dg_dt1: f64,
     pub dg_dt2: f64,
-}
-
-/// ISO 8778 reference ("ANR", standard reference atmosphere) pressure p_0, Pa.
-pub const ANR_PRESSURE_PA: f64 = 100_000.0;
-/// ISO 8778 reference temperature T_0, K.
-pub const ANR_TEMPERATURE_K: f64 = 293.15;
-
-/// Density of `gas` at the ISO 8778 reference state, rho_0 = p_0 / (R T_0), kg/m^3
-/// (the ISO 6358 law's rho_0, and the divisor that turns a mass into free-air normal volume).
-pub fn anr_density(gas: &Gas) -> f64 {
-    ANR_PRESSURE_PA / (gas.gas_constant_j_kg_k * ANR_TEMPERATURE_K)
 }
 
 /// The mu-f law's critical pressure ratio beta = (2/(k+1))^(k/(k-1)) (~0.528 for k = 1.4).
@@ -70,7 +35,7 @@ pub fn matched_iso(area_m2: f64, flow_coefficient: f64, gas: &Gas) -> Orifice {
         flow_coefficient * area_m2 * (2.0 * k / ((k - 1.0) * r)).sqrt() * phi_beta.sqrt();
     Orifice::Iso6358 {
         sonic_conductance_m3_s_pa: choked_per_pu_sqrt_tu
-            / (anr_density(gas) * ANR_TEMPERATURE_K.sqrt()),
+            / (gas.anr_density() * ANR_TEMPERATURE_K.sqrt()),
         critical_ratio: beta,
         exponent: 0.5,
     }
@@ -117,7 +82,7 @@ impl Orifice {
                 critical_ratio,
                 exponent,
             } => (
-                sonic_conductance_m3_s_pa * anr_density(gas) * ANR_TEMPERATURE_K.sqrt(),
+                sonic_conductance_m3_s_pa * gas.anr_density() * ANR_TEMPERATURE_K.sqrt(),
                 Law::Iso {
                     b: critical_ratio,
                     inv_one_minus_b: 1.0 / (1.0 - critical_ratio),
@@ -673,7 +638,7 @@ mod tests {
 
     #[test]
     fn anr_reference() {
-        let rho = anr_density(&gas());
+        let rho = gas().anr_density();
         assert!(rel(rho, 1.0e5 / (287.05 * 293.15)) < 1e-15);
         assert!((rho - 1.188).abs() < 1e-3, "rho_ANR = {rho}");
     }

@@ -5,8 +5,6 @@
 
 use serde::Serialize;
 
-use crate::orifice::Orifice;
-
 /// Air as an ideal gas (docs/model.md "Chambers").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Gas {
@@ -14,6 +12,19 @@ pub struct Gas {
     pub adiabatic_index: f64,
     /// R in J/(kg K) (287.05 for air).
     pub gas_constant_j_kg_k: f64,
+}
+
+/// ISO 8778 reference ("ANR", standard reference atmosphere) pressure p_0, Pa.
+pub const ANR_PRESSURE_PA: f64 = 100_000.0;
+/// ISO 8778 reference temperature T_0, K.
+pub const ANR_TEMPERATURE_K: f64 = 293.15;
+
+impl Gas {
+    /// Density at the ISO 8778 reference state, rho_0 = p_0 / (R T_0), kg/m^3 (docs/model.md
+    /// "Air drawn"): the ISO 6358 law's rho_0, and the divisor that turns a mass into free air.
+    pub fn anr_density(&self) -> f64 {
+        ANR_PRESSURE_PA / (self.gas_constant_j_kg_k * ANR_TEMPERATURE_K)
+    }
 }
 
 impl Default for Gas {
@@ -92,6 +103,28 @@ impl Cylinder {
 pub struct Reservoir {
     pub pressure_pa: f64,
     pub temperature_k: f64,
+}
+
+/// One line's flow law, SI units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "law", rename_all = "kebab-case")]
+pub enum Orifice {
+    /// The paper's form (eqs 2-3): G = mu f p_u sqrt(2k/((k-1) R T_u)) sqrt(phi(sigma)).
+    MuF {
+        /// Effective area f, m^2.
+        area_m2: f64,
+        /// Flow coefficient mu in (0, 1].
+        flow_coefficient: f64,
+    },
+    /// ISO 6358: G = C rho_0 p_u sqrt(T_0/T_u) psi(sigma).
+    Iso6358 {
+        /// Sonic conductance C, m^3/(s Pa).
+        sonic_conductance_m3_s_pa: f64,
+        /// Critical pressure ratio b in [0, 1).
+        critical_ratio: f64,
+        /// Subsonic exponent m (0.5 by default).
+        exponent: f64,
+    },
 }
 
 /// `[lines]`: the three pneumatic lines of docs/model.md.

@@ -4,7 +4,8 @@
 //! The state is scaled to order one (pressures by the supply pressure, masses by each chamber's
 //! mass at supply pressure, energies by `p_M V_W(s)`), so one scalar `atol` fits every component.
 //! Dry friction is a mode (`Motion`), never a `signum(v)` in the right-hand side; the valves'
-//! state is a `Phase`. Both are switched by events in `stroke.rs`.
+//! state is a `Phase`. Both are switched by events in `sim/run.rs`. Each physics term is written
+//! once, as its value with its gradient, in `plant/terms.rs`.
 //!
 //! The dry friction may grow with the pressure difference across the piston seal,
 //! F_dry = P0 + k_s F_p |p_W - p_E| ([`Plant::dry_friction`], `machine.seal_friction`; default
@@ -22,8 +23,14 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::ode::{Events, System, MAX_EVENTS};
-use crate::orifice::{Flow, PreparedOrifice};
+use crate::orifice::PreparedOrifice;
 use crate::params::{Connection, Params};
+
+mod terms;
+#[cfg(test)]
+mod tests;
+
+use terms::{port_flows, Term};
 
 /// State components with the bookkeeping quadratures.
 pub const FULL: usize = 14;
@@ -58,13 +65,6 @@ pub const M2: usize = 13;
 
 const C: usize = CORE;
 type Grad = SVector<f64, C>;
-
-#[inline]
-fn unit(i: usize) -> Grad {
-    let mut g = Grad::zeros();
-    g[i] = 1.0;
-    g
-}
 
 /// Which lines are open, and to what (docs/model.md "The stroke, as events", "The cycle").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -381,12 +381,25 @@ impl<const N: usize> Plant<N> {
         let p_e = p.cylinder.initial_pressure_exhaust_pa;
         let p_a = p.recovery.precharge_pa;
         z[PW] = p_w;
-        z[MW] = p_w * self.vol_w(0.0) / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
+        z[MW] = self.ambient_mass_kg(p_w, self.vol_w(0.0));
         z[PE] = p_e;
-        z[ME] = p_e * self.vol_e(0.0) / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
+        z[ME] = self.ambient_mass_kg(p_e, self.vol_e(0.0));
         z[PA] = p_a;
-        z[MA] = p_a * self.volume_a_m3 / (self.gas_constant_j_kg_k * self.ambient_temperature_k);
+        z[MA] = self.ambient_mass_kg(p_a, self.volume_a_m3);
         z
+    }
+
+    /// The temperature of the mass `m` of air at pressure `p` in the volume `v`,
+    /// T = p V / (m R), K.
+    #[inline]
+    pub fn temperature(&self, p: f64, v: f64, m: f64) -> f64 {
+        p * v / (m * self.gas_constant_j_kg_k)
+    }
+
+    /// The mass of air at pressure `p` and ambient temperature in the volume `v`,
+    /// m = p V / (R T_B), kg.
+    pub fn ambient_mass_kg(&self, p: f64, v: f64) -> f64 {
+        p * v / (self.gas_constant_j_kg_k * self.ambient_temperature_k)
     }
 
     /// Net pressure force on the piston (positive forward), N.
@@ -446,8 +459,8 @@ impl<const N: usize> Mode<'_, N> {
             }
             _ => (
                 z[PA],
-                z[PE] * pl.vol_e(x) / (z[ME] * pl.gas_constant_j_kg_k),
-                z[PA] * pl.volume_a_m3 / (z[MA] * pl.gas_constant_j_kg_k),
+                pl.temperature(z[PE], pl.vol_e(x), z[ME]),
+                pl.temperature(z[PA], pl.volume_a_m3, z[MA]),
             ),
         };
         let f = pl.net_force(z[PW], p_e);
@@ -464,260 +477,71 @@ impl<const N: usize> Mode<'_, N> {
             p_w_pa: z[PW],
             p_e_pa: p_e,
             p_a_pa: p_a,
-            t_w_k: z[PW] * pl.vol_w(x) / (z[MW] * pl.gas_constant_j_kg_k),
+            t_w_k: pl.temperature(z[PW], pl.vol_w(x), z[MW]),
             t_e_k: t_e,
             t_a_k: t_a,
             net_pressure_force_n: f,
         }
     }
 
-    /// dz/dt and (if `jac_out` is given) d(dz/dt)/dz, physical units. One function for both
-    /// so the physics is written once; the Jacobian (zero on entry) is only touched when asked for.
-    /// The quadratures (rows MSUP.. of both) only when `N` is [`FULL`].
+    /// dz/dt and (if `jac_out` is given) d(dz/dt)/dz, physical units: the terms of
+    /// `plant/terms.rs`, each a value with its gradient, put in their rows. The Jacobian (zero
+    /// on entry) is only touched when asked for; the quadratures (rows MSUP..) only when `N`
+    /// is [`FULL`].
     #[inline(always)]
-    fn eval(&self, z: &State<N>, jac_out: Option<&mut Jacobian<N>>) -> State<N> {
+    fn eval(&self, z: &State<N>, mut jac_out: Option<&mut Jacobian<N>>) -> State<N> {
         let quad = N == FULL;
         let jac = jac_out.is_some();
-        let pl = self.plant;
-        let (k, r) = (pl.adiabatic_index, pl.gas_constant_j_kg_k);
-        let x = z[X];
-        let v = z[V];
         let mut dz = State::<N>::zeros();
-
-        // Volumes and temperatures with their gradients over the core states.
-        let vw = pl.vol_w(x);
-        let ve = pl.vol_e(x);
-        let (pw, mw) = (z[PW], z[MW]);
-        let (pe, me) = (z[PE], z[ME]);
-        let (pa, ma) = (z[PA], z[MA]);
-        let tw = pw * vw / (mw * r);
-        let te = pe * ve / (me * r);
-        let ta = pa * pl.volume_a_m3 / (ma * r);
-        let mut g_tw = Grad::zeros();
-        let mut g_te = Grad::zeros();
-        let mut g_ta = Grad::zeros();
-        if jac {
-            g_tw[X] = tw * pl.piston_area_m2 / vw;
-            g_tw[PW] = tw / pw;
-            g_tw[MW] = -tw / mw;
-            g_te[X] = -te * pl.rod_side_area_m2 / ve;
-            g_te[PE] = te / pe;
-            g_te[ME] = -te / me;
-            g_ta[PA] = ta / pa;
-            g_ta[MA] = -ta / ma;
-        }
-
-        let eq8 = self.phase == Phase::Brake && self.eq8.is_some();
-
-        // Line flows G (line 1 into W, line 2 out of E, line 3 from E to A) and upstream
-        // temperatures.
-        let zero = (Flow::default(), 0.0, Grad::zeros(), Grad::zeros());
-        // (flow, upstream temperature, grad G, grad T_up)
-        let (g1, tup1, gg1, gtup1) = match self.phase.line1() {
-            None => zero,
-            Some(port) => {
-                let (p_o, t_o) = pl.port(port);
-                let f = pl.line1.flow(p_o, t_o, pw, tw);
-                let gg = if jac {
-                    f.dg_dp2 * unit(PW) + f.dg_dt2 * g_tw
-                } else {
-                    Grad::zeros()
-                };
-                if f.g >= 0.0 {
-                    (f, t_o, gg, Grad::zeros())
-                } else {
-                    (f, tw, gg, g_tw)
-                }
-            }
-        };
-        let (g2, tup2, gg2, gtup2) = match self.phase.line2() {
-            None => zero,
-            Some(port) => {
-                let (p_o, t_o) = pl.port(port);
-                let f = pl.line2.flow(pe, te, p_o, t_o);
-                let gg = if jac {
-                    f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te
-                } else {
-                    Grad::zeros()
-                };
-                if f.g >= 0.0 {
-                    (f, te, gg, g_te)
-                } else {
-                    (f, t_o, gg, Grad::zeros())
-                }
-            }
-        };
-        let (g3, tup3, gg3, gtup3) = if !self.phase.line3() || eq8 {
-            zero
-        } else {
-            let f = pl.line3.flow(pe, te, pa, ta);
-            let gg = if jac {
-                f.dg_dp1 * unit(PE) + f.dg_dt1 * g_te + f.dg_dp2 * unit(PA) + f.dg_dt2 * g_ta
-            } else {
-                Grad::zeros()
-            };
-            if f.g >= 0.0 {
-                (f, te, gg, g_te)
-            } else {
-                (f, ta, gg, g_ta)
-            }
-        };
-        let (g1, g2, g3) = (g1.g, g2.g, g3.g);
-
-        // Enthalpy flow terms sum(G_in T_in) - G_out T for each chamber.
-        let e1 = g1 * tup1; // into W through line 1
-        let e2 = g2 * tup2; // out of E through line 2
-        let e3 = g3 * tup3; // from E to A through line 3
-        let ge1 = if jac {
-            tup1 * gg1 + g1 * gtup1
-        } else {
-            Grad::zeros()
-        };
-        let ge2 = if jac {
-            tup2 * gg2 + g2 * gtup2
-        } else {
-            Grad::zeros()
-        };
-        let ge3 = if jac {
-            tup3 * gg3 + g3 * gtup3
-        } else {
-            Grad::zeros()
-        };
-
-        // Wall heat exchange: q = h A (T_wall - T), per chamber.
-        let (mut qw, mut qe, mut qa) = (0.0, 0.0, 0.0);
-        let (mut gqw, mut gqe, mut gqa) = (Grad::zeros(), Grad::zeros(), Grad::zeros());
-        if let Some((h, t_wall)) = pl.wall_heat {
-            let pi_d = std::f64::consts::PI * pl.bore_m;
-            let aw = 2.0 * pl.piston_area_m2 + pi_d * (pl.dead_length_work_m + x);
-            let ae =
-                2.0 * pl.rod_side_area_m2 + pi_d * (pl.stroke_m + pl.dead_length_exhaust_m - x);
-            qw = h * aw * (t_wall - tw);
-            qe = h * ae * (t_wall - te);
-            if !eq8 {
-                qa = h * pl.wall_area_a_m2 * (t_wall - ta);
-            }
-            if jac {
-                gqw = -h * aw * g_tw + h * pi_d * (t_wall - tw) * unit(X);
-                gqe = -h * ae * g_te - h * pi_d * (t_wall - te) * unit(X);
-                if !eq8 {
-                    gqa = -h * pl.wall_area_a_m2 * g_ta;
-                }
-            }
-        }
-
-        let (dx, v_eff) = match self.motion {
-            Motion::Stick => (0.0, 0.0),
-            _ => (v, v),
-        };
-
-        // Working cavity W: dp = (k R e + (k-1) q - k p dV/dt) / V.
-        let num_w = k * r * e1 + (k - 1.0) * qw - k * pw * pl.piston_area_m2 * v_eff;
-        dz[PW] = num_w / vw;
-        dz[MW] = g1;
-        // Exhaust cavity E and additional volume A (frozen under eq 8: closed form instead).
-        let num_e = k * r * (-e2 - e3) + (k - 1.0) * qe + k * pe * pl.rod_side_area_m2 * v_eff;
-        let num_a = k * r * e3 + (k - 1.0) * qa;
-        if !eq8 {
-            dz[PE] = num_e / ve;
-            dz[ME] = -g2 - g3;
-            dz[PA] = num_a / pl.volume_a_m3;
-            dz[MA] = g3;
-        }
-
-        // Motion.
-        let (p_e_force, dpe_dx) = self.exhaust_pressure(z);
-        let f = pl.net_force(pw, p_e_force);
-        let dry = pl.dry_friction(pw, p_e_force);
-        let fric_sign = match self.motion {
-            Motion::Stick => 0.0,
-            Motion::Forward => 1.0,
-            Motion::Backward => -1.0,
-        };
-        dz[X] = dx;
-        if self.motion != Motion::Stick {
-            dz[V] = (f - fric_sign * dry - pl.viscous_friction_n_s_per_m * v) / pl.mass_kg;
-        }
-
-        // Quadratures.
-        if quad {
-            let fric = fric_sign * dry + pl.viscous_friction_n_s_per_m * v_eff;
-            let [a1s, a1b, a2s, a2b] = port_signs(self.phase);
-            dz[MSUP] = a1s * g1 + a2s * g2;
-            dz[WFR] = fric * v_eff;
-            dz[H1] = pl.cp_j_kg_k * (a1s * e1 + a2s * e2);
-            dz[H2] = pl.cp_j_kg_k * (a1b * e1 + a2b * e2);
-            dz[QH] = qw + qe + qa;
-            dz[M2] = a1b * g1 + a2b * g2;
-        }
-
-        if let Some(j) = jac_out {
-            let set_row = |j: &mut Jacobian<N>, row: usize, g: &Grad| {
+        let mut put = |row: usize, t: &Term| {
+            dz[row] = t.v;
+            if let Some(j) = jac_out.as_deref_mut() {
                 for c in 0..C {
-                    j[(row, c)] = g[c];
+                    j[(row, c)] = t.g[c];
                 }
+            }
+        };
+        let eq8 = self.phase == Phase::Brake && self.eq8.is_some();
+        let temps = self.temperatures(z, jac);
+        let [l1, l2, l3] = self.line_flows(z, &temps, eq8, jac);
+        let (e1, e2, e3) = (l1.enthalpy(jac), l2.enthalpy(jac), l3.enthalpy(jac));
+        let [qw, qe, qa] = self.wall_heat(z[X], &temps, eq8, jac);
+
+        // The chambers' energy and mass balances (E and A frozen under eq 8: closed form).
+        put(PW, &self.work_pressure(z, &e1, &qw, jac));
+        put(MW, &l1.g);
+        if !eq8 {
+            put(PE, &self.exhaust_pressure_rate(z, &e2, &e3, &qe, jac));
+            let out_of_e = Term {
+                v: -l2.g.v - l3.g.v,
+                g: if jac { -l2.g.g - l3.g.g } else { Grad::zeros() },
             };
-            let mv = if self.motion == Motion::Stick {
-                0.0
-            } else {
-                1.0
+            put(ME, &out_of_e);
+            put(PA, &self.additional_pressure_rate(&e3, &qa, jac));
+            put(MA, &l3.g);
+        }
+
+        let motion = self.motion_terms(z, quad, jac);
+        put(X, &motion.dx);
+        put(V, &motion.dv);
+
+        if quad {
+            let cp = self.plant.cp_j_kg_k;
+            let [msup, h1, h2, m2] = port_flows(self.phase, cp, [&l1.g, &l2.g], [&e1, &e2], jac);
+            let heat = Term {
+                v: qw.v + qe.v + qa.v,
+                g: if jac {
+                    qw.g + qe.g + qa.g
+                } else {
+                    Grad::zeros()
+                },
             };
-            // W
-            let mut gnw = k * r * ge1 + (k - 1.0) * gqw;
-            gnw[PW] -= k * pl.piston_area_m2 * v_eff;
-            gnw[V] -= k * pw * pl.piston_area_m2 * mv;
-            let mut gdpw = gnw / vw;
-            gdpw[X] -= num_w / (vw * vw) * pl.piston_area_m2;
-            set_row(j, PW, &gdpw);
-            set_row(j, MW, &gg1);
-            if !eq8 {
-                // E: d(1/V_E)/dx = +F_R / V_E^2.
-                let mut gne = -k * r * (ge2 + ge3) + (k - 1.0) * gqe;
-                gne[PE] += k * pl.rod_side_area_m2 * v_eff;
-                gne[V] += k * pe * pl.rod_side_area_m2 * mv;
-                let mut gdpe = gne / ve;
-                gdpe[X] += num_e / (ve * ve) * pl.rod_side_area_m2;
-                set_row(j, PE, &gdpe);
-                set_row(j, ME, &(-gg2 - gg3));
-                let gna = k * r * ge3 + (k - 1.0) * gqa;
-                set_row(j, PA, &(gna / pl.volume_a_m3));
-                set_row(j, MA, &gg3);
-            }
-            if self.motion != Motion::Stick {
-                j[(X, V)] = 1.0;
-                // The dry friction's gradient: the seal term's, along p_W and p_E (x under eq 8).
-                let ds = pl.dry_friction_slope(pw, p_e_force);
-                let mut g_dry = Grad::zeros();
-                g_dry[PW] = ds;
-                if eq8 {
-                    g_dry[X] = -ds * dpe_dx;
-                } else {
-                    g_dry[PE] = -ds;
-                }
-                let mut gf = Grad::zeros();
-                gf[PW] = pl.piston_area_m2;
-                if eq8 {
-                    gf[X] = -pl.rod_side_area_m2 * dpe_dx;
-                } else {
-                    gf[PE] = -pl.rod_side_area_m2;
-                }
-                gf -= fric_sign * g_dry;
-                gf[V] = -pl.viscous_friction_n_s_per_m;
-                set_row(j, V, &(gf / pl.mass_kg));
-                if quad {
-                    set_row(j, WFR, &(fric_sign * v * g_dry));
-                    j[(WFR, V)] = fric_sign * dry + 2.0 * pl.viscous_friction_n_s_per_m * v;
-                }
-            }
-            if quad {
-                let [a1s, a1b, a2s, a2b] = port_signs(self.phase);
-                let cp = pl.cp_j_kg_k;
-                set_row(j, MSUP, &(a1s * gg1 + a2s * gg2));
-                set_row(j, H1, &(cp * (a1s * ge1 + a2s * ge2)));
-                set_row(j, H2, &(cp * (a1b * ge1 + a2b * ge2)));
-                set_row(j, QH, &(gqw + gqe + gqa));
-                set_row(j, M2, &(a1b * gg1 + a2b * gg2));
-            }
+            put(MSUP, &msup);
+            put(WFR, &motion.friction_power);
+            put(H1, &h1);
+            put(H2, &h2);
+            put(QH, &heat);
+            put(M2, &m2);
         }
         dz
     }
@@ -748,21 +572,6 @@ impl<const N: usize> Mode<'_, N> {
             }
         }
     }
-}
-
-/// Signs that turn the line flows (line 1 into W, line 2 out of E) into the bookkeeping's
-/// supply inflow and atmosphere outflow: `[line 1 from S, line 1 to B, line 2 from S, line 2
-/// to B]`, 0 where the line does not lead there.
-#[inline]
-fn port_signs(phase: Phase) -> [f64; 4] {
-    let is = |p: Option<Port>, want: Port| if p == Some(want) { 1.0 } else { 0.0 };
-    let (l1, l2) = (phase.line1(), phase.line2());
-    [
-        is(l1, Port::Supply),
-        -is(l1, Port::Ambient),
-        -is(l2, Port::Supply),
-        is(l2, Port::Ambient),
-    ]
 }
 
 impl<const N: usize> System<N> for Mode<'_, N> {
@@ -807,139 +616,6 @@ impl<const N: usize> Events<N> for Mode<'_, N> {
         for (gi, e) in g.iter_mut().zip(self.events.iter()) {
             if let Some(kind) = e {
                 *gi = self.event_value(*kind, t, &z);
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::params::Params;
-
-    pub(crate) fn sample_state<const N: usize>(pl: &Plant<N>, p: &Params) -> State<N> {
-        let mut z = pl.initial_state(p);
-        z[X] = 0.13;
-        z[V] = 0.8;
-        z[PW] = 4.1e5;
-        z[MW] *= 2.3;
-        z[PE] = 2.2e5;
-        z[ME] *= 1.4;
-        z[PA] = 2.05e5;
-        z[MA] *= 0.8;
-        z
-    }
-
-    /// The analytic Jacobian agrees with central differences in every mode, at both sizes.
-    #[test]
-    fn jacobian_matches_finite_differences() {
-        jacobian_check::<CORE>();
-        jacobian_check::<FULL>();
-    }
-
-    /// The core plant is the full one without its quadratures: same core derivatives and
-    /// Jacobian, to the last bit.
-    #[test]
-    fn core_is_the_full_plant_without_quadratures() {
-        let p = crate::testing::reference_params();
-        let (full, core) = (Plant::<FULL>::new(&p), Plant::<CORE>::new(&p));
-        let z = sample_state(&full, &p);
-        let zc = State::<CORE>::from_fn(|i, _| z[i]);
-        for phase in [
-            Phase::Drive,
-            Phase::Brake,
-            Phase::Recovered,
-            Phase::Supplied,
-        ] {
-            for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
-                let (mf, mc) = (
-                    Mode {
-                        plant: &full,
-                        phase,
-                        motion,
-                        eq8: None,
-                        events: [None; MAX_EVENTS],
-                    },
-                    Mode {
-                        plant: &core,
-                        phase,
-                        motion,
-                        eq8: None,
-                        events: [None; MAX_EVENTS],
-                    },
-                );
-                let (yf, yc) = (full.rescale(&z), core.rescale(&zc));
-                let (jf, jc) = (mf.jacobian(0.0, &yf), mc.jacobian(0.0, &yc));
-                let (ff, fc) = (mf.rhs(0.0, &yf), mc.rhs(0.0, &yc));
-                for r in 0..CORE {
-                    assert_eq!(
-                        ff[r].to_bits(),
-                        fc[r].to_bits(),
-                        "f[{r}] {phase:?} {motion:?}"
-                    );
-                    for c in 0..CORE {
-                        assert_eq!(jf[(r, c)].to_bits(), jc[(r, c)].to_bits(), "J[{r},{c}]");
-                    }
-                }
-            }
-        }
-    }
-
-    fn jacobian_check<const N: usize>() {
-        let mut p = crate::testing::reference_params();
-        for (heat, seal) in [(false, 0.0), (true, 0.0), (false, 0.07), (true, 0.07)] {
-            p.machine.seal_friction = seal;
-            p.heat = heat.then_some(crate::params::Heat {
-                coefficient_w_m2_k: 30.0,
-                wall_temperature_k: 300.0,
-            });
-            let pl = Plant::<N>::new(&p);
-            let z = sample_state(&pl, &p);
-            let eq8 = Eq8 {
-                c: 1e-3,
-                p_e_sp: 2e5,
-                t_e_sp: 300.0,
-                p_a_sp: 3e5,
-                t_a_sp: 293.0,
-            };
-            for phase in [
-                Phase::Drive,
-                Phase::Brake,
-                Phase::Recovered,
-                Phase::Supplied,
-            ] {
-                for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
-                    for e8 in [None, Some(eq8)] {
-                        let m = Mode {
-                            plant: &pl,
-                            phase,
-                            motion,
-                            eq8: e8,
-                            events: [None; MAX_EVENTS],
-                        };
-                        let y = pl.rescale(&z);
-                        let ja = m.jacobian(0.0, &y);
-                        for c in 0..N {
-                            let h = 1e-6 * y[c].abs().max(1e-3);
-                            let mut yp = y;
-                            let mut ym = y;
-                            yp[c] += h;
-                            ym[c] -= h;
-                            let col = (m.rhs(0.0, &yp) - m.rhs(0.0, &ym)) / (2.0 * h);
-                            for r in 0..N {
-                                let err = (ja[(r, c)] - col[r]).abs();
-                                let tol = 1e-5 * (col[r].abs().max(ja[(r, c)].abs())) + 1e-6;
-                                assert!(
-                                    err <= tol,
-                                    "J[{r},{c}] {phase:?} {motion:?} eq8={} heat={heat} seal={seal}: analytic {} vs fd {}",
-                                    e8.is_some(),
-                                    ja[(r, c)],
-                                    col[r]
-                                );
-                            }
-                        }
-                    }
-                }
             }
         }
     }

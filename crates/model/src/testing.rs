@@ -1,7 +1,6 @@
 //! Test fixtures shared by the crate's tests and by the crates above it: a plant close to the
 //! paper's Table 1 machine, built in code so that physics tests do not depend on the config parser.
 
-use crate::orifice::Orifice;
 use crate::params::*;
 
 /// The paper's Table 1 machine with this project's estimates for what it leaves out

@@ -1,9 +1,9 @@
 //! The cycle against balances, limits and fixed points (docs/model.md "The cycle"). Each test
 //! says which bug it catches.
 
+use recovol_model::air::baseline_cycle_air;
 use recovol_model::cycle::{
-    baseline_cycle_air, simulate_cycle, steady_state, Carried, CycleOutcome, Leg, Steady,
-    SteadyOptions, SwitchReason,
+    simulate_cycle, steady_state, Carried, CycleOutcome, Leg, Steady, SteadyOptions, SwitchReason,
 };
 use recovol_model::params::PrechargeSource;
 use recovol_model::{simulate, ModelError, Params, SimOptions};

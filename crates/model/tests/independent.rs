@@ -3,8 +3,7 @@
 //! called only for the result under test. Each test names the bug it catches; every one was
 //! seen to fail with that bug planted in `crates/model/src` (issue 15).
 
-use recovol_model::orifice::Orifice;
-use recovol_model::params::{Params, PrechargeSource};
+use recovol_model::params::{Orifice, Params, PrechargeSource};
 use recovol_model::testing::reference_params;
 use recovol_model::{simulate, MethodChoice, Outcome, SimOptions, Stroke};
 

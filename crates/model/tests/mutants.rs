@@ -7,8 +7,7 @@
 
 use nalgebra::SVector;
 use recovol_model::ode::{System, MAX_EVENTS};
-use recovol_model::orifice::Orifice;
-use recovol_model::params::{Connection, Heat, Params};
+use recovol_model::params::{Connection, Heat, Orifice, Params};
 use recovol_model::plant::{Mode, Motion, Phase, Plant, FULL, MA, ME, MW, PA, PE, PW, QH, X};
 use recovol_model::testing::reference_params;
 use recovol_model::{simulate, ModelError, Outcome, SimOptions, Stroke};

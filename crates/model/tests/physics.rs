@@ -105,7 +105,7 @@ fn textbook_line1(p: &Params, p_w: f64) -> f64 {
     if pm - p_w < band * pm {
         return textbook_line1(p, pm * (1.0 - band)) * (pm - p_w) / (band * pm);
     }
-    let recovol_model::orifice::Orifice::MuF {
+    let recovol_model::params::Orifice::MuF {
         area_m2,
         flow_coefficient,
     } = p.lines.supply
@@ -424,7 +424,7 @@ fn large_line3_tends_to_adiabatic_mixing() {
     let mut gaps = Vec::new();
     for factor in [1.0, 10.0, 100.0, 1000.0] {
         let mut p = base.clone();
-        if let recovol_model::orifice::Orifice::MuF { area_m2, .. } = &mut p.lines.recovery {
+        if let recovol_model::params::Orifice::MuF { area_m2, .. } = &mut p.lines.recovery {
             *area_m2 *= factor;
         }
         gaps.push((x_stop(&p) - limit).abs());
@@ -529,7 +529,7 @@ fn x_stop_is_smooth_in_switch_point() {
 /// point where the net force equals the dry friction never crosses v = 0; it must still stop.
 #[test]
 fn regression_overdamped_creep_stops() {
-    use recovol_model::orifice::Orifice;
+    use recovol_model::params::Orifice;
     let mut p = reference_params();
     p.cylinder.bore_m = 0.01;
     p.cylinder.rod_m = 0.0046;
@@ -565,7 +565,7 @@ fn regression_overdamped_creep_stops() {
 /// rod, 1 cm3 dead volumes and additional volume, 1.5 bar supply, no dry friction, every line a
 /// 1 mm2 orifice (mu 0.2).
 fn tiny_actuator(stroke_m: f64, switch_at_m: f64) -> Params {
-    use recovol_model::orifice::Orifice;
+    use recovol_model::params::Orifice;
     let mut p = reference_params();
     p.cylinder.bore_m = 0.01;
     p.cylinder.rod_m = 0.002;
@@ -625,7 +625,7 @@ fn regression_stiff_drive_phase_finishes() {
     let mut p = tiny_actuator(0.38, 0.272);
     p.machine.mass_kg = 246.0;
     p.machine.viscous_friction_n_s_m = 0.0;
-    p.lines.supply = recovol_model::orifice::Orifice::MuF {
+    p.lines.supply = recovol_model::params::Orifice::MuF {
         area_m2: 5.98e-5,
         flow_coefficient: 0.2,
     };

@@ -11,8 +11,7 @@
 //! --test properties` is the long run.
 
 use proptest::prelude::*;
-use recovol_model::orifice::Orifice;
-use recovol_model::params::{Connection, Params};
+use recovol_model::params::{Connection, Orifice, Params};
 use recovol_model::testing::reference_params;
 use recovol_model::{simulate, Outcome, SimOptions, SimResult};
 

@@ -48,9 +48,8 @@ use recovol_inverse::studies::traces::TracesStudy;
 use recovol_inverse::studies::tradeoff::TradeoffStudy;
 use recovol_inverse::studies::GridAxis;
 use recovol_inverse::InverseError;
+use recovol_model::air::conventional_parts;
 use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
-use recovol_model::orifice::anr_density;
-use recovol_model::plant::{Plant, CORE};
 use recovol_model::{Outcome, Params};
 
 pub use recovol_inverse::studies::robustness::{Factor, PayloadStop, Perturbed, Robustness};
@@ -706,21 +705,9 @@ impl DesignMap {
     }
 }
 
-/// The conventional cycle's air over the piston travel `x`, split into its forward fill of W
-/// (p_B to p_M: the throttled stroke's baseline) and its return fill of E (docs/model.md), kg.
-pub fn conventional_parts(params: &Params, x: f64) -> (f64, f64) {
-    let pl = Plant::<CORE>::new(params);
-    let (p_m, p_b) = (pl.supply_pressure_pa, pl.ambient_pressure_pa);
-    let rt = pl.gas_constant_j_kg_k * pl.ambient_temperature_k;
-    (
-        (p_m * pl.vol_w(x) - p_b * pl.vol_w(0.0)) / rt,
-        (p_m * pl.vol_e(0.0) - p_b * pl.vol_e(x)) / rt,
-    )
-}
-
 /// `at_design`: the plant at the design's settings and the nominal payload.
 fn air(at_design: &Params, design: &DesignResult) -> Air {
-    let rho = anr_density(&at_design.gas);
+    let rho = at_design.gas.anr_density();
     let nl = |kg: f64| kg / rho * 1e3;
     let cycle = match (&design.steady, design.judged_by) {
         (Some(s), Judge::Cycle) => {
@@ -1054,23 +1041,6 @@ mod tests {
             sha256_hex(b"abc"),
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
         );
-    }
-
-    /// The conventional cycle's two fills add up to the model's conventional cycle, and the
-    /// forward fill is the throttled stroke's baseline.
-    #[test]
-    fn the_conventional_cycle_splits_into_its_two_fills() {
-        let p = recovol_model::testing::reference_params();
-        for x in [0.05, 0.3, 0.45] {
-            let (fwd, ret) = conventional_parts(&p, x);
-            let total = recovol_model::cycle::baseline_cycle_air(&p, x);
-            assert!((fwd + ret - total).abs() <= 1e-12 * total, "{x}");
-            let fp = p.cylinder.piston_area_m2();
-            let v01 = p.cylinder.dead_volume_work_m3;
-            let rt = p.gas.gas_constant_j_kg_k * p.ambient.temperature_k;
-            let want = (p.supply.pressure_pa * (v01 + fp * x) - p.ambient.pressure_pa * v01) / rt;
-            assert!((fwd - want).abs() <= 1e-12 * want, "{fwd} vs {want}");
-        }
     }
 
     #[test]

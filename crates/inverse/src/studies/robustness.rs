@@ -13,7 +13,7 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use recovol_model::cycle::CycleOutcome;
-use recovol_model::orifice::Orifice;
+use recovol_model::params::Orifice;
 use recovol_model::{Outcome, Params};
 
 use crate::design::{DesignResult, Payload, StopCoordinates};

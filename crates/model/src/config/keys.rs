@@ -1,8 +1,7 @@
 //! The one key table: every config key with its unit kind, range, default, advice and the
 //! `Params` field it reaches. Parsing, validation, `get_si`/`set_si` and writing all read it.
 
-use crate::orifice::Orifice;
-use crate::params::{Bounds, Connection, InitialState, Params, PrechargeSource};
+use crate::params::{Bounds, Connection, InitialState, Orifice, Params, PrechargeSource};
 use crate::units::{self, Dim};
 
 use super::ConfigError;

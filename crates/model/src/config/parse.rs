@@ -6,10 +6,9 @@ use std::collections::HashMap;
 
 use toml::{Table, Value};
 
-use crate::orifice::Orifice;
 use crate::params::{
     Bounds, Calibration, Cylinder, Design, Economics, Fit, Gas, Heat, Limits, Lines, Machine,
-    Params, Recovery, Reservoir, Solver,
+    Orifice, Params, Recovery, Reservoir, Solver,
 };
 use crate::units::{self, Dim};
 

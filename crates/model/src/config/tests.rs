@@ -3,8 +3,7 @@
 use std::path::PathBuf;
 
 use super::*;
-use crate::orifice::Orifice;
-use crate::params::{Bounds, Connection, Cycle, Gas, PrechargeSource, Solver};
+use crate::params::{Bounds, Connection, Cycle, Gas, Orifice, PrechargeSource, Solver};
 use crate::units::Dim;
 
 /// A small complete config; tests change it with `--set` overrides.

@@ -18,7 +18,7 @@
 use crate::error::ModelError;
 use crate::params::{InitialState, Params, PrechargeSource};
 use crate::plant::{Plant, CORE, ME, PE};
-use crate::stroke::SimOptions;
+use crate::sim::SimOptions;
 
 use super::{steady_state, Carried, SteadyOptions};
 

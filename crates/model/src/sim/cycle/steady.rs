@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::ModelError;
 use crate::params::Params;
 use crate::plant::{Plant, CORE};
-use crate::stroke::SimOptions;
+use crate::sim::SimOptions;
 
 use super::{simulate_cycle, Carried, Cycle, CycleOutcome};
 
@@ -149,8 +149,7 @@ pub fn steady_state(
 /// supply pressure and ambient temperature at home.
 fn scales(params: &Params) -> [f64; 6] {
     let pl = Plant::<CORE>::new(params);
-    let m =
-        |v: f64| pl.supply_pressure_pa * v / (pl.gas_constant_j_kg_k * pl.ambient_temperature_k);
+    let m = |v: f64| pl.ambient_mass_kg(pl.supply_pressure_pa, v);
     let p = pl.supply_pressure_pa;
     [
         p,

@@ -4,16 +4,17 @@
 //! (R2), home and the dwell at home; then the periodic steady state (`steady.rs`) that a
 //! design is judged by.
 //!
-//! One cycle is one `Run` of `stroke.rs` (the same modes, events, integrator and logging) that
+//! One cycle is one `Run` of `sim/run.rs` (the same modes, events, integrator and logging) that
 //! goes on after the forward stop through the legs of `legs.rs`.
 
 use schemars::JsonSchema;
 use serde::Serialize;
 
+pub use super::Leg;
+use super::{Balances, Sample, SimOptions, SimResult};
 use crate::error::ModelError;
 use crate::params::Params;
 use crate::plant::{Plant, State, CORE, FULL, MA, ME, MW, PA, PE, PW};
-use crate::stroke::{Balances, Sample, SimOptions, SimResult};
 
 mod bench;
 mod legs;
@@ -69,18 +70,6 @@ pub enum SwitchReason {
     Stick,
     /// R1 could not break away at all.
     NoBreakaway,
-}
-
-/// The parts of a cycle, as the trajectory's `phase` column names them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum Leg {
-    Drive,
-    Brake,
-    DwellStop,
-    RecoveredReturn,
-    SuppliedReturn,
-    DwellHome,
 }
 
 /// The state a cycle hands to the next: W, E and A at the start of the forward stroke (the
@@ -242,16 +231,4 @@ pub fn simulate_cycle(
     } else {
         legs::cycle::<CORE>(params, start, opts)
     }
-}
-
-/// The conventional cycle's air over the travel to the piston displacement `x` (5/2 valve, no
-/// brake: W filled from p_B to p_M on the way out, E on the way back), kg.
-pub fn baseline_cycle_air(params: &Params, x: f64) -> f64 {
-    baseline_with(&Plant::<CORE>::new(params), x)
-}
-
-fn baseline_with<const N: usize>(pl: &Plant<N>, x: f64) -> f64 {
-    let (p_m, p_b) = (pl.supply_pressure_pa, pl.ambient_pressure_pa);
-    (p_m * pl.vol_w(x) - p_b * pl.vol_w(0.0) + p_m * pl.vol_e(0.0) - p_b * pl.vol_e(x))
-        / (pl.gas_constant_j_kg_k * pl.ambient_temperature_k)
 }

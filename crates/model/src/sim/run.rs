@@ -1,152 +1,17 @@
-//! One stroke as a sequence of modes switched by events (docs/model.md "The stroke, as events"):
-//! stick until breakaway, drive, switch at x_SP (optionally after a valve delay), brake, stop.
-//! Also the air drawn, the throttled baseline and the savings (docs/model.md "Air drawn").
+//! One run of the plant between its events (docs/model.md "The stroke, as events"): the mode,
+//! the integrator, the peaks and the trajectory, the air drawn, the throttled baseline and the
+//! savings (docs/model.md "Air drawn"). A stroke is one run to the forward stop; a cycle's legs
+//! go on with the same run.
 
-use schemars::JsonSchema;
-use serde::Serialize;
-
-use crate::cycle::{Carried, Leg};
+use crate::air::{self, baseline_stroke, precharge_air};
 use crate::error::ModelError;
 use crate::ode::{Method, OdeError, Problem, Segment, Settings, Solver, Stats, MAX_EVENTS};
-use crate::orifice::anr_density;
-use crate::params::{Connection, InitialState, Params, PrechargeSource};
+use crate::params::{Connection, Params};
 use crate::plant::*;
 
-/// How a stroke ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    /// v returned to zero after the switch.
-    Stopped,
-    /// The piston reached the stroke end while still moving.
-    EndOfStroke,
-    /// The table never broke away.
-    NoMotion,
-}
-
-/// Which integrator each mode uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum MethodChoice {
-    /// Dormand-Prince in every mode until its stiffness test fires, Rodas4 from there (the
-    /// measurements behind it: `docs/performance.md`).
-    #[default]
-    Auto,
-    /// Rodas4 everywhere.
-    Rodas4,
-    /// Dormand-Prince everywhere.
-    Dopri5,
-}
-
-/// Options of one simulation that are not part of the machine.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct SimOptions {
-    /// Record the trajectory at every accepted step and event.
-    pub trajectory: bool,
-    /// The plain cylinder: the valves never switch, so lines 1 and 2 stay open to the end
-    /// (the conventional stroke that reports compare against).
-    pub plain_cylinder: bool,
-    /// Also integrate the energy and mass bookkeeping (friction work, enthalpy through the
-    /// lines, heat, mass through lines 1 and 2) and report [`Diagnostics::balances`]: 14 states
-    /// instead of 8, for the same steps and the same result (the bookkeeping is left out of
-    /// the error norm), at about a third more time (`docs/performance.md`).
-    pub balances: bool,
-    pub method: MethodChoice,
-    /// Most modes (segments) the stroke may take before it counts as a stick-slip loop
-    /// ([`ModelError::StickSlip`]); `None`: 200. A smaller limit ends a stroke with that error
-    /// at a chosen event (the tests reach it at the switch).
-    pub max_segments: Option<usize>,
-}
-
-/// The result of `recovol simulate --json`: SI units, names carry the unit; null where a
-/// field does not apply.
-#[derive(Clone, Debug, PartialEq, Serialize, JsonSchema)]
-pub struct SimResult {
-    pub outcome: Outcome,
-    /// Whether static friction holds the table at the stop (stopped only).
-    pub holds: Option<bool>,
-    /// Stop coordinate, machine coordinates (stopped only).
-    pub x_stop_m: Option<f64>,
-    pub t_stop_s: Option<f64>,
-    /// When the valves switched (null if they never did).
-    pub t_switch_s: Option<f64>,
-    pub v_max_m_s: f64,
-    /// Velocity at the stroke end (end_of_stroke only).
-    pub impact_velocity_m_s: Option<f64>,
-    pub peak_pressure_work_pa: f64,
-    /// Highest pressure in the exhaust cavity (and the additional volume once connected).
-    pub peak_pressure_exhaust_pa: f64,
-    pub peak_deceleration_m_s2: f64,
-    pub supply_air_kg: f64,
-    pub precharge_air_kg: f64,
-    /// Supply plus precharge air in normal litres (ISO 8778).
-    pub free_air_nl: f64,
-    /// The conventional throttled stroke over the same travel (stopped only).
-    pub baseline_air_kg: Option<f64>,
-    /// 1 - (supply + precharge) / baseline (stopped only).
-    pub savings: Option<f64>,
-    pub steps: usize,
-    pub rhs_evaluations: usize,
-}
-
-/// One row of `--trajectory`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, JsonSchema)]
-pub struct Sample {
-    /// The cycle's leg (a cycle's trajectory only; no column for a stroke).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub phase: Option<Leg>,
-    pub t_s: f64,
-    /// Machine coordinate.
-    pub x_m: f64,
-    pub v_m_s: f64,
-    pub a_m_s2: f64,
-    pub p_w_pa: f64,
-    pub p_e_pa: f64,
-    pub p_a_pa: f64,
-    pub t_w_k: f64,
-    pub t_e_k: f64,
-    pub t_a_k: f64,
-    pub supply_air_kg: f64,
-}
-
-/// What the tests and benchmarks check beyond the result.
-#[derive(Clone, Debug)]
-pub struct Diagnostics {
-    pub stats: Stats,
-    /// Piston displacement at the end, m.
-    pub x_end_m: f64,
-    pub t_end_s: f64,
-    /// Modes run (segments integrated).
-    pub segments: usize,
-    /// The balances, when [`SimOptions::balances`] asked for them.
-    pub balances: Option<Balances>,
-}
-
-/// Mass and energy balances over the stroke (docs/model.md "Chambers"; the first law over W + E + A).
-#[derive(Clone, Copy, Debug)]
-pub struct Balances {
-    /// Energy balance: change of kinetic + internal energy minus the work and heat that crossed
-    /// the boundary, J (orifice connection only; NaN under eq 8).
-    pub energy_residual_j: f64,
-    /// Enthalpy that entered through line 1, J: the scale of the energy residual.
-    pub energy_in_j: f64,
-    /// Mass balance: change of the gas mass minus what the lines carried, kg.
-    pub mass_residual_kg: f64,
-    /// Total gas mass at the end, kg.
-    pub gas_mass_kg: f64,
-    /// Mass drawn from the supply, kg (the bookkeeping's integral of every flow from S).
-    pub supply_in_kg: f64,
-    /// Mass let out to the atmosphere, kg.
-    pub atmosphere_out_kg: f64,
-}
-
-/// A simulated stroke.
-#[derive(Clone, Debug)]
-pub struct Stroke {
-    pub result: SimResult,
-    pub diagnostics: Diagnostics,
-    /// Empty unless `SimOptions::trajectory`.
-    pub trajectory: Vec<Sample>,
-}
+use super::{
+    Balances, Diagnostics, Leg, MethodChoice, Outcome, Sample, SimOptions, SimResult, Stroke,
+};
 
 /// Most segments (mode changes) one stroke may take before it is declared stuck in a
 /// stick-slip loop, unless [`SimOptions::max_segments`] says otherwise.
@@ -190,38 +55,6 @@ impl Peaks {
     }
 }
 
-/// Simulate one stroke of `params`, from the configured state or (`cylinder.initial_state =
-/// "steady-cycle"`) from what the machine's steady cycle leaves in W and E.
-pub fn simulate(params: &Params, opts: &SimOptions) -> Result<Stroke, ModelError> {
-    let start = match params.cylinder.initial_state {
-        InitialState::Configured => None,
-        InitialState::SteadyCycle => Some(crate::cycle::steady_cycle_start(params, opts)?),
-    };
-    if opts.balances {
-        stroke::<FULL>(params, opts, start.as_ref())
-    } else {
-        stroke::<CORE>(params, opts, start.as_ref())
-    }
-}
-
-/// `simulate` with the plant of `N` states, from `start` (None: the configured state): mode
-/// after mode until an outcome.
-fn stroke<const N: usize>(
-    params: &Params,
-    opts: &SimOptions,
-    start: Option<&Carried>,
-) -> Result<Stroke, ModelError> {
-    screen(params)?;
-    let plant = Plant::<N>::new(params);
-    let z0 = match start {
-        Some(c) => c.state::<N>(),
-        None => plant.initial_state(params),
-    };
-    let mut run = Run::start(params, opts, &plant, z0)?;
-    run.forward()?;
-    Ok(run.finish())
-}
-
 /// How a sample's `supply_air_kg` follows from the state: the supply air drawn so far is what
 /// the one chamber open to the supply gained since that line opened, plus what came before.
 #[derive(Clone, Copy, Debug)]
@@ -248,13 +81,13 @@ pub(crate) struct Log<'a, const N: usize> {
     /// Whether to keep the samples (`SimOptions::trajectory`).
     keep: bool,
     offset: f64,
-    pub(crate) supply: SupplyBasis,
-    pub(crate) peaks: Peaks,
-    pub(crate) samples: Vec<Sample>,
+    supply: SupplyBasis,
+    peaks: Peaks,
+    samples: Vec<Sample>,
     /// Whether samples name their leg (a cycle's trajectory).
-    pub(crate) tag: bool,
+    tag: bool,
     /// The cycle's leg after the forward stroke (`None`: drive or brake, by the phase).
-    pub(crate) leg: Option<Leg>,
+    leg: Option<Leg>,
 }
 
 impl<const N: usize> Log<'_, N> {
@@ -278,38 +111,38 @@ impl<const N: usize> Log<'_, N> {
 }
 
 /// One stroke between its events: the mode it is in and what it has seen so far. A cycle
-/// (`cycle.rs`) goes on with the same value after the stroke.
+/// (`cycle/legs.rs`) goes on with the same value after the stroke, through the methods below.
 pub(crate) struct Run<'a, const N: usize> {
-    pub(crate) params: &'a Params,
+    params: &'a Params,
     opts: &'a SimOptions,
-    pub(crate) plant: &'a Plant<N>,
+    plant: &'a Plant<N>,
     settings: Settings,
-    pub(crate) z0: State<N>,
-    pub(crate) offset: f64,
+    z0: State<N>,
+    offset: f64,
     /// Valve delay t_d, s.
     delay: f64,
-    pub(crate) stats: Stats,
-    pub(crate) log: Log<'a, N>,
-    pub(crate) t: f64,
+    stats: Stats,
+    log: Log<'a, N>,
+    t: f64,
     /// The scaled state at `t`.
-    pub(crate) y: State<N>,
+    y: State<N>,
     /// End of the time span the next segment may integrate to, s.
-    pub(crate) t_end: f64,
+    t_end: f64,
     /// First step of the next segment (`None`: the integrator picks one).
-    pub(crate) h: Option<f64>,
-    pub(crate) phase: Phase,
-    pub(crate) eq8: Option<Eq8>,
-    pub(crate) t_switch: Option<f64>,
+    h: Option<f64>,
+    phase: Phase,
+    eq8: Option<Eq8>,
+    t_switch: Option<f64>,
     /// The switch still to come: at x_SP, or at a time once x_SP is passed with a valve delay.
     pending: Option<EventKind>,
-    pub(crate) motion: Motion,
-    pub(crate) segments: usize,
+    motion: Motion,
+    segments: usize,
     /// Whether DOPRI5 found the current mode stiff (Auto then runs it with Rodas4).
     stiff: bool,
-    pub(crate) outcome: Option<Outcome>,
-    pub(crate) impact: Option<f64>,
+    outcome: Option<Outcome>,
+    impact: Option<f64>,
     /// Kinetic energy the end caps took when they stopped the table, J (the energy balance).
-    pub(crate) impact_energy_j: f64,
+    impact_energy_j: f64,
 }
 
 impl<'a, const N: usize> Run<'a, N> {
@@ -610,9 +443,157 @@ impl<'a, const N: usize> Run<'a, N> {
         self.motion = Motion::Stick;
     }
 
+    /// The physical state at `t`.
+    pub(crate) fn z(&self) -> State<N> {
+        self.plant.unscale(&self.y)
+    }
+
+    pub(crate) fn params(&self) -> &'a Params {
+        self.params
+    }
+
+    pub(crate) fn plant(&self) -> &'a Plant<N> {
+        self.plant
+    }
+
+    /// The machine coordinate of the piston's start, m.
+    pub(crate) fn offset(&self) -> f64 {
+        self.offset
+    }
+
+    /// The time reached, s.
+    pub(crate) fn t(&self) -> f64 {
+        self.t
+    }
+
+    pub(crate) fn motion(&self) -> Motion {
+        self.motion
+    }
+
+    pub(crate) fn set_motion(&mut self, motion: Motion) {
+        self.motion = motion;
+    }
+
+    pub(crate) fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// The forward stroke's peaks.
+    pub(crate) fn peaks(&self) -> Peaks {
+        self.log.peaks
+    }
+
+    /// How the samples' supply air follows from the state.
+    pub(crate) fn supply(&self) -> SupplyBasis {
+        self.log.supply
+    }
+
+    pub(crate) fn set_supply(&mut self, supply: SupplyBasis) {
+        self.log.supply = supply;
+    }
+
+    /// Name every sample's leg (a cycle's trajectory).
+    pub(crate) fn tag_legs(&mut self) {
+        self.log.tag = true;
+    }
+
+    /// The trajectory recorded, the run ended.
+    pub(crate) fn into_samples(self) -> Vec<Sample> {
+        self.log.samples
+    }
+
+    /// The friction mode the forces give the table at rest at the current state.
+    pub(crate) fn reexamine_rest(&mut self) {
+        let z = self.z();
+        let (p_e, _) = exhaust_of(&self.mode([None; MAX_EVENTS]), &z);
+        self.motion = rest_motion(self.plant, z[PW], p_e, z[X]);
+    }
+
+    /// The cap at the stroke end stops a table pushed there: its kinetic energy is lost.
+    pub(crate) fn absorb_impact_at_end(&mut self) {
+        let v = self.z()[V];
+        self.impact_energy_j += 0.5 * self.plant.mass_kg * v * v;
+        self.hold_at_end();
+    }
+
+    /// The cap at the stroke end holds the table.
+    pub(crate) fn hold_at_end(&mut self) {
+        self.y[V] = 0.0;
+        self.motion = Motion::Stick;
+    }
+
+    /// Start a cycle's leg: its lines, its end time, a fresh first step (the lines' flows
+    /// jump). A table at rest is re-examined: a net force already beyond P0 moves it at once
+    /// (a breakaway event only fires on a crossing).
+    pub(crate) fn begin_leg(&mut self, leg: Leg, phase: Phase, t_end: f64) {
+        if self.motion == Motion::Stick {
+            self.reexamine_rest();
+        }
+        self.phase = phase;
+        self.t_end = t_end;
+        self.h = None;
+        self.segments = 0;
+        self.log.leg = Some(leg);
+    }
+
+    /// Integrate the current phase and motion to its first event (also watching `extra`, and
+    /// a creep back: a return that stalls without ever reaching v = 0) or to the leg's end
+    /// (`None`), acting on the motion's own events: breakaway, stop.
+    pub(crate) fn slide(
+        &mut self,
+        extra: Option<EventKind>,
+    ) -> Result<Option<EventKind>, ModelError> {
+        let at_start = self.z()[X] <= 0.0;
+        let mut events = mode_events(self.phase, self.motion, None, at_start);
+        let creep =
+            (self.motion == Motion::Backward).then_some(EventKind::CreepBack(CREEP_SPEED_M_S));
+        let mut free = events.iter_mut().filter(|e| e.is_none());
+        for e in [extra, creep].into_iter().flatten() {
+            if let Some(slot) = free.next() {
+                *slot = Some(e);
+            }
+        }
+        let mode = self.mode(events);
+        let kind = self.advance(&mode)?;
+        match kind {
+            Some(EventKind::BreakawayForward) => self.motion = Motion::Forward,
+            Some(EventKind::BreakawayBackward) => self.motion = Motion::Backward,
+            Some(
+                EventKind::StopForward
+                | EventKind::StopBackward
+                | EventKind::Creep(_)
+                | EventKind::CreepBack(_),
+            ) => self.rest(&mode),
+            _ => {}
+        }
+        let next = self.mode(events);
+        self.log.record(&next, self.t, &self.y);
+        Ok(kind)
+    }
+
+    /// Under eq 8 the brake has no E and A states of its own: R1 starts from the closed form's
+    /// common pressure, with E and A at the temperature that keeps their mass and energy.
+    pub(crate) fn materialise_eq8(&mut self) {
+        let Some(_) = self.eq8 else { return };
+        let mode = self.mode([None; MAX_EVENTS]);
+        let mut z = self.z();
+        let (p, _) = exhaust_of(&mode, &z);
+        let pl = self.plant;
+        let (ve, va, r) = (pl.vol_e(z[X]), pl.volume_a_m3, pl.gas_constant_j_kg_k);
+        let t = p * (ve + va) / ((z[ME] + z[MA]) * r);
+        (z[PE], z[ME], z[PA], z[MA]) = (p, p * ve / (r * t), p, p * va / (r * t));
+        self.y = pl.rescale(&z);
+        self.eq8 = None;
+    }
+
+    /// The balances from the run's start to now (`eq8`: no energy balance).
+    pub(crate) fn balances_to_now(&self, eq8: bool) -> Balances {
+        balances(self.plant, &self.z0, &self.z(), eq8, self.impact_energy_j)
+    }
+
     /// The result (step 3: `holds`; step 4: `no_motion`) and the air drawn (docs/model.md "Air
     /// drawn").
-    fn finish(mut self) -> Stroke {
+    pub(crate) fn finish(mut self) -> Stroke {
         let result = self.result();
         let z = self.plant.unscale(&self.y);
         let diagnostics = Diagnostics {
@@ -656,7 +637,7 @@ impl<'a, const N: usize> Run<'a, N> {
         let supply_air_kg = z[MW] - self.z0[MW];
         let precharge_air_kg = precharge_air(self.params, plant);
         let drawn = supply_air_kg + precharge_air_kg;
-        let baseline = stopped.then(|| baseline_air(plant, z[X]));
+        let baseline = stopped.then(|| baseline_stroke(plant, z[X]));
         let peaks = self.log.peaks;
         SimResult {
             outcome,
@@ -671,7 +652,7 @@ impl<'a, const N: usize> Run<'a, N> {
             peak_deceleration_m_s2: peaks.decel,
             supply_air_kg,
             precharge_air_kg,
-            free_air_nl: drawn / anr_density(&self.params.gas) * 1000.0,
+            free_air_nl: air::free_air_nl(drawn, &self.params.gas),
             baseline_air_kg: baseline,
             savings: baseline.map(|b| 1.0 - drawn / b),
             steps: self.stats.steps,
@@ -691,25 +672,6 @@ fn first_switch(params: &Params, opts: &SimOptions) -> Option<EventKind> {
     } else {
         Some(EventKind::SwitchTime(params.recovery.valve_delay_s))
     }
-}
-
-/// Air drawn to precharge the additional volume from the supply, kg (docs/model.md "Air drawn").
-fn precharge_air<const N: usize>(params: &Params, plant: &Plant<N>) -> f64 {
-    let p_b = plant.ambient_pressure_pa;
-    match params.recovery.precharge_source {
-        PrechargeSource::Supply if params.recovery.precharge_pa > p_b => {
-            (params.recovery.precharge_pa - p_b) * plant.volume_a_m3
-                / (plant.gas_constant_j_kg_k * plant.ambient_temperature_k)
-        }
-        _ => 0.0,
-    }
-}
-
-/// The conventional throttled stroke's air over the travel to `x`, kg: W filled to p_M.
-fn baseline_air<const N: usize>(plant: &Plant<N>, x: f64) -> f64 {
-    let (p_m, p_b) = (plant.supply_pressure_pa, plant.ambient_pressure_pa);
-    (p_m * plant.vol_w(x) - p_b * plant.vol_w(0.0))
-        / (plant.gas_constant_j_kg_k * plant.ambient_temperature_k)
 }
 
 /// Balances (docs/model.md "Chambers"; energy per the first law over W + E + A) from `z0` to `z`,
@@ -816,9 +778,9 @@ fn switch_state<const N: usize>(plant: &Plant<N>, z: &State<N>) -> Option<Eq8> {
     Some(Eq8 {
         c: ve * z[PE].powf(inv_k) + plant.volume_a_m3 * z[PA].powf(inv_k),
         p_e_sp: z[PE],
-        t_e_sp: z[PE] * ve / (z[ME] * plant.gas_constant_j_kg_k),
+        t_e_sp: plant.temperature(z[PE], ve, z[ME]),
         p_a_sp: z[PA],
-        t_a_sp: z[PA] * plant.volume_a_m3 / (z[MA] * plant.gas_constant_j_kg_k),
+        t_a_sp: plant.temperature(z[PA], plant.volume_a_m3, z[MA]),
     })
 }
 
