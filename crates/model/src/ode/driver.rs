@@ -221,27 +221,14 @@ where
     let h_max = settings.h_max.min(span);
     if span == 0.0 {
         let h = h0.or(settings.h_init).unwrap_or(1e-6).min(settings.h_max);
-        return Ok(Segment {
-            t: t0,
-            y: y0,
-            event: None,
-            h_next: h,
-            stiff: false,
-        });
+        return Ok(Segment::at(t0, y0, h));
     }
-    let bad_at = |b: Bad, t: f64| match b {
-        Bad::Value(quantity, index) => OdeError::NonFinite { quantity, index, t },
-        Bad::Jacobian(row, col) => OdeError::NonFiniteJacobian { row, col, t },
-    };
-
-    let mut t = t0;
-    let mut y = y0;
+    let (mut t, mut y) = (t0, y0);
     stepper.start(sys, t, &y, stats).map_err(|b| bad_at(b, t))?;
 
     let n_ev = events.count().min(MAX_EVENTS);
     debug_assert!(events.count() <= MAX_EVENTS, "at most MAX_EVENTS events");
-    let mut g_old = [0.0; MAX_EVENTS];
-    let mut g_new = [0.0; MAX_EVENTS];
+    let (mut g_old, mut g_new) = ([0.0; MAX_EVENTS], [0.0; MAX_EVENTS]);
     if n_ev > 0 {
         events.eval(t, &y, &mut g_old);
     }
@@ -253,12 +240,7 @@ where
     .min(h_max);
 
     let mut n_steps = 0usize;
-    let mut reject = false;
-    let mut retries = 0usize;
-    // The last non-finite value met, and at which attempt: an underflow soon after one is
-    // reported as that non-finite value (the usual cause: a state pushed out of the model's
-    // domain, e.g. a pressure through zero, which shorter steps only approach).
-    let mut last_bad: Option<(Bad, usize)> = None;
+    let mut rej = Rejections::default();
     loop {
         if n_steps >= settings.max_steps {
             return Err(OdeError::StepBudget {
@@ -269,12 +251,8 @@ where
         }
         // Underflow: h below ~ 1e-14 of the time scale (and of the float spacing at t).
         let h_min = 1e-14 * t.abs().max(span);
-        if !(h >= h_min) || retries > MAX_RETRIES {
-            return Err(match last_bad {
-                Some((b, at)) if n_steps - at <= RECENT => bad_at(b, t),
-                _ if retries > MAX_RETRIES => OdeError::SingularMatrix { t },
-                _ => OdeError::StepSizeUnderflow { t, h },
-            });
+        if let Some(e) = rej.give_up(h >= h_min, n_steps, t, h) {
+            return Err(e);
         }
         // Stretch the last step to t_end rather than leave a sliver (as in Hairer's codes).
         let h_opt = h;
@@ -286,24 +264,18 @@ where
         let err = match stepper.attempt(sys, t, &y, h, settings.rtol, settings.atol, stats) {
             Trial::Done { err } => err,
             Trial::NonFinite(b) => {
-                last_bad = Some((b, n_steps));
-                retries += 1;
-                stats.rejected += 1;
-                reject = true;
+                rej.retry(stats, Some((b, n_steps)));
                 h *= SHRINK_NONFINITE;
                 continue;
             }
             Trial::Singular => {
-                retries += 1;
-                stats.rejected += 1;
-                reject = true;
+                rej.retry(stats, None);
                 h *= SHRINK_SINGULAR;
                 continue;
             }
         };
         if !(err <= 1.0) {
-            stats.rejected += 1;
-            reject = true;
+            rej.too_large(stats);
             h = stepper.h_rejected(h, err);
             continue;
         }
@@ -311,7 +283,7 @@ where
         // The error test passed.
         let t_new = if last { t_end } else { t + h };
         let mut h_new = stepper.h_accepted(h, err).min(h_max);
-        if reject {
+        if rej.reject {
             h_new = h_new.min(h);
         }
         if last {
@@ -321,29 +293,16 @@ where
 
         if n_ev > 0 {
             events.eval(t_new, stepper.y_new(), &mut g_new);
-            if let Some((i, t_ev)) = locate(stepper, events, n_ev, t, h, t_new, &g_old, &g_new) {
+            let g = (&g_old, &g_new);
+            if let Some(seg) = event_segment(stepper, events, n_ev, (t, h, t_new), g, h_new) {
                 stats.steps += 1;
-                let y_ev = if t_ev >= t_new {
-                    *stepper.y_new()
-                } else {
-                    stepper.dense(((t_ev - t) / h).clamp(0.0, 1.0))
-                };
-                return Ok(Segment {
-                    t: t_ev,
-                    y: y_ev,
-                    event: Some(i),
-                    h_next: h_new,
-                    stiff: false,
-                });
+                return Ok(seg);
             }
         }
 
         if let Err(b) = stepper.advance(sys, t_new, stats) {
             // f or J is non-finite at the new point: reject, restore the old point.
-            last_bad = Some((b, n_steps));
-            retries += 1;
-            stats.rejected += 1;
-            reject = true;
+            rej.retry(stats, Some((b, n_steps)));
             h *= SHRINK_NONFINITE;
             stepper.start(sys, t, &y, stats).map_err(|b| bad_at(b, t))?;
             continue;
@@ -355,18 +314,98 @@ where
         observer(t, &y);
         let stiff = stepper.accepted_is_stiff() && settings.stop_if_stiff;
         if last || stiff {
-            return Ok(Segment {
-                t,
-                y,
-                event: None,
-                h_next: h_new,
-                stiff,
-            });
+            let mut seg = Segment::at(t, y, h_new);
+            seg.stiff = stiff;
+            return Ok(seg);
         }
         h = h_new;
-        reject = false;
-        retries = 0;
+        (rej.reject, rej.retries) = (false, 0);
     }
+}
+
+impl<const N: usize> Segment<N> {
+    /// A segment that stopped at `t` in state `y` on no event, not stiff.
+    fn at(t: f64, y: SVector<f64, N>, h_next: f64) -> Self {
+        Segment {
+            t,
+            y,
+            event: None,
+            h_next,
+            stiff: false,
+        }
+    }
+}
+
+/// The error for a non-finite value met at `t`.
+fn bad_at(b: Bad, t: f64) -> OdeError {
+    match b {
+        Bad::Value(quantity, index) => OdeError::NonFinite { quantity, index, t },
+        Bad::Jacobian(row, col) => OdeError::NonFiniteJacobian { row, col, t },
+    }
+}
+
+/// The loop's record of the attempts rejected since the last accepted step.
+#[derive(Default)]
+struct Rejections {
+    /// Whether the step now tried follows a rejection (the next step may then not grow).
+    reject: bool,
+    /// Consecutive non-finite or singular attempts.
+    retries: usize,
+    /// The last non-finite value met, and at which attempt: an underflow soon after one is
+    /// reported as that non-finite value (the usual cause: a state pushed out of the model's
+    /// domain, e.g. a pressure through zero, which shorter steps only approach).
+    last_bad: Option<(Bad, usize)>,
+}
+
+impl Rejections {
+    /// The error to stop with when the step `h` underflowed (`!h_ok`) or the retries ran out.
+    fn give_up(&self, h_ok: bool, n_steps: usize, t: f64, h: f64) -> Option<OdeError> {
+        if h_ok && self.retries <= MAX_RETRIES {
+            return None;
+        }
+        Some(match self.last_bad {
+            Some((b, at)) if n_steps - at <= RECENT => bad_at(b, t),
+            _ if self.retries > MAX_RETRIES => OdeError::SingularMatrix { t },
+            _ => OdeError::StepSizeUnderflow { t, h },
+        })
+    }
+
+    /// An attempt whose error estimate failed the test.
+    fn too_large(&mut self, stats: &mut Stats) {
+        stats.rejected += 1;
+        self.reject = true;
+    }
+
+    /// A non-finite (`bad`) or singular attempt, to be retried with a shorter step.
+    fn retry(&mut self, stats: &mut Stats, bad: Option<(Bad, usize)>) {
+        if bad.is_some() {
+            self.last_bad = bad;
+        }
+        self.retries += 1;
+        stats.rejected += 1;
+        self.reject = true;
+    }
+}
+
+/// The segment up to the earliest event firing in the step (t, t_new] of length `h`, if one
+/// does: the state there from the dense output, `h_next` the step to go on with.
+fn event_segment<const N: usize, M: Stepper<N>, E: Events<N>>(
+    stepper: &M,
+    events: &E,
+    n_ev: usize,
+    (t, h, t_new): (f64, f64, f64),
+    (g_old, g_new): (&[f64; MAX_EVENTS], &[f64; MAX_EVENTS]),
+    h_next: f64,
+) -> Option<Segment<N>> {
+    let (i, t_ev) = locate(stepper, events, n_ev, t, h, t_new, g_old, g_new)?;
+    let y_ev = if t_ev >= t_new {
+        *stepper.y_new()
+    } else {
+        stepper.dense(((t_ev - t) / h).clamp(0.0, 1.0))
+    };
+    let mut seg = Segment::at(t_ev, y_ev, h_next);
+    seg.event = Some(i);
+    Some(seg)
 }
 
 /// The earliest event firing in the step (t, t + h], located on the dense output.
