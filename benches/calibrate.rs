@@ -5,7 +5,7 @@
 //! simulations used. Target: under 2 s.
 //!
 //! Then the leave-one-out cross-validation of one candidate (`recovol calibrate
-//! --cross-validate`, `recovol_inverse::selection::assess`: the full fit and six folds) on the
+//! --cross-validate`, `recovol_inverse::selection::assess::assess`: the full fit and six folds) on the
 //! six rows, for two readings of `data/candidates.toml` from the same estimates: the rod side
 //! vented at the start (`leave_one_out_ambient`) and at the supply pressure
 //! (`leave_one_out_supply`). Target: under 10 s each on 2 cores. The steady-cycle start, whose
@@ -16,9 +16,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
-use recovol_inverse::measurements::{self, Measurements};
-use recovol_inverse::selection::assess;
+use recovol_inverse::calibration::measurements::{self, Measurements};
+use recovol_inverse::calibration::{calibrate, CalibrationOptions};
+use recovol_inverse::selection::assess::assess;
 use recovol_model::params::InitialState;
 use recovol_model::{config, Params};
 

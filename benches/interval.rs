@@ -11,7 +11,9 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use recovol_inverse::interval::{cycle_interval, stroke_interval, IntervalOptions, StopInterval};
+use recovol_inverse::uncertainty::interval::{
+    cycle_interval, stroke_interval, IntervalOptions, StopInterval,
+};
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{config, simulate, Params, SimOptions};
 

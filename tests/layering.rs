@@ -32,7 +32,10 @@ fn modules(dir: &Path) -> BTreeMap<Module, String> {
                     .iter()
                     .map(|p| p.to_string_lossy().into_owned())
                     .collect();
-                if matches!(parts.last().map(String::as_str), Some("mod" | "lib" | "main")) {
+                if matches!(
+                    parts.last().map(String::as_str),
+                    Some("mod" | "lib" | "main")
+                ) {
                     parts.pop();
                 }
                 let text = std::fs::read_to_string(&path).expect("a source file");
@@ -91,7 +94,12 @@ fn expand(prefix: &[String], tree: &str, out: &mut Vec<Module>) {
             prefix
                 .iter()
                 .cloned()
-                .chain(name.split("::").map(str::trim).filter(|p| !p.is_empty()).map(String::from))
+                .chain(
+                    name.split("::")
+                        .map(str::trim)
+                        .filter(|p| !p.is_empty())
+                        .map(String::from),
+                )
                 .collect(),
         );
     }
@@ -125,7 +133,12 @@ fn references(m: &[String], src: &str) -> Vec<Module> {
                 .unwrap_or(after.len());
             if !before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':') {
                 let path = after[..len].trim_end_matches(':');
-                out.push(base.iter().cloned().chain(path.split("::").map(String::from)).collect());
+                out.push(
+                    base.iter()
+                        .cloned()
+                        .chain(path.split("::").map(String::from))
+                        .collect(),
+                );
             }
             rest = &after[len..];
         }
@@ -140,7 +153,10 @@ fn graph(dir: &Path) -> BTreeMap<Module, BTreeSet<Module>> {
     let mut g: BTreeMap<Module, BTreeSet<Module>> = BTreeMap::new();
     for (m, src) in &mods {
         for r in references(m, src) {
-            let Some(target) = (1..=r.len()).rev().map(|k| r[..k].to_vec()).find(|p| mods.contains_key(p))
+            let Some(target) = (1..=r.len())
+                .rev()
+                .map(|k| r[..k].to_vec())
+                .find(|p| mods.contains_key(p))
             else {
                 continue;
             };
@@ -148,7 +164,9 @@ fn graph(dir: &Path) -> BTreeMap<Module, BTreeSet<Module>> {
             if common == m.len() || common == target.len() {
                 continue; // an ancestor's or a descendant's: not between siblings
             }
-            g.entry(m[..=common].to_vec()).or_default().insert(target[..=common].to_vec());
+            g.entry(m[..=common].to_vec())
+                .or_default()
+                .insert(target[..=common].to_vec());
         }
     }
     g
@@ -182,7 +200,11 @@ fn circles(g: &BTreeMap<Module, BTreeSet<Module>>) -> Vec<Vec<Module>> {
                 }
             }
             if self.low[v] == self.index[v] {
-                let at = self.stack.iter().rposition(|x| x == v).expect("on the stack");
+                let at = self
+                    .stack
+                    .iter()
+                    .rposition(|x| x == v)
+                    .expect("on the stack");
                 let comp = self.stack.split_off(at);
                 if comp.len() > 1 {
                     self.out.push(comp);
@@ -190,7 +212,13 @@ fn circles(g: &BTreeMap<Module, BTreeSet<Module>>) -> Vec<Vec<Module>> {
             }
         }
     }
-    let mut t = Tarjan { g, index: BTreeMap::new(), low: BTreeMap::new(), stack: Vec::new(), out: Vec::new() };
+    let mut t = Tarjan {
+        g,
+        index: BTreeMap::new(),
+        low: BTreeMap::new(),
+        stack: Vec::new(),
+        out: Vec::new(),
+    };
     let nodes: BTreeSet<Module> = g.keys().chain(g.values().flatten()).cloned().collect();
     for v in &nodes {
         if !t.index.contains_key(v) {
@@ -215,14 +243,23 @@ fn no_two_modules_of_a_crate_import_each_other() {
     for dir in source_dirs() {
         let g = graph(&dir);
         for (a, bs) in &g {
-            println!("{}: {} -> {:?}", dir.display(), a.join("::"), bs.iter().map(|b| b.join("::")).collect::<Vec<_>>());
+            println!(
+                "{}: {} -> {:?}",
+                dir.display(),
+                a.join("::"),
+                bs.iter().map(|b| b.join("::")).collect::<Vec<_>>()
+            );
         }
         for c in circles(&g) {
             let names: Vec<String> = c.iter().map(|m| m.join("::")).collect();
             found.push(format!("{}: {}", dir.display(), names.join(" <-> ")));
         }
     }
-    assert!(found.is_empty(), "modules that import each other:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "modules that import each other:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]
@@ -230,7 +267,9 @@ fn the_check_sees_a_circle_and_its_absence() {
     let g = |edges: &[(&str, &str)]| {
         let mut g: BTreeMap<Module, BTreeSet<Module>> = BTreeMap::new();
         for (a, b) in edges {
-            g.entry(vec![a.to_string()]).or_default().insert(vec![b.to_string()]);
+            g.entry(vec![a.to_string()])
+                .or_default()
+                .insert(vec![b.to_string()]);
         }
         g
     };
@@ -238,9 +277,18 @@ fn the_check_sees_a_circle_and_its_absence() {
     assert!(circles(&g(&[("a", "b"), ("b", "c"), ("a", "c")])).is_empty());
     let mut refs = Vec::new();
     expand(&[], "a::{b, c::{d, e as f}}", &mut refs);
-    assert_eq!(refs, vec![vec!["a", "b"], vec!["a", "c", "d"], vec!["a", "c", "e"]]);
-    let from_leaf = references(&["x".into(), "y".into()], "use super::z::W;\nfn f() { crate::q::r(); }");
-    assert_eq!(from_leaf, vec![vec!["x", "z", "W"], vec!["q", "r"], vec!["x", "z", "W"]]);
+    assert_eq!(
+        refs,
+        vec![vec!["a", "b"], vec!["a", "c", "d"], vec!["a", "c", "e"]]
+    );
+    let from_leaf = references(
+        &["x".into(), "y".into()],
+        "use super::z::W;\nfn f() { crate::q::r(); }",
+    );
+    assert_eq!(
+        from_leaf,
+        vec![vec!["x", "z", "W"], vec!["q", "r"], vec!["x", "z", "W"]]
+    );
 }
 
 /// Functions longer than this need a reason: a line `/// Long: why` in their doc comment.
@@ -254,14 +302,20 @@ fn long_functions(src: &str) -> Vec<(usize, String, usize)> {
     let mut out = Vec::new();
     for (k, l) in lines.iter().enumerate() {
         let t = l.trim_start();
-        let t = t.strip_prefix("pub(crate) ").or_else(|| t.strip_prefix("pub(super) ")).unwrap_or(t);
+        let t = t
+            .strip_prefix("pub(crate) ")
+            .or_else(|| t.strip_prefix("pub(super) "))
+            .unwrap_or(t);
         let t = t.strip_prefix("pub ").unwrap_or(t);
         let t = t.strip_prefix("const ").unwrap_or(t);
         let t = t.strip_prefix("async ").unwrap_or(t);
         let Some(rest) = t.strip_prefix("fn ") else {
             continue;
         };
-        let name: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
         let (mut depth, mut started, mut end) = (0i64, false, None);
         for (j, line) in lines.iter().enumerate().skip(k) {
             let code = strip_literals(line);
@@ -351,19 +405,28 @@ fn no_file_over_a_thousand_lines_and_no_long_function_without_its_reason() {
                         found.push(format!("{}: {n} lines", path.display()));
                     }
                     for (line, name, len) in long_functions(&src) {
-                        found.push(format!("{}:{line}: fn {name} is {len} lines", path.display()));
+                        found.push(format!(
+                            "{}:{line}: fn {name} is {len} lines",
+                            path.display()
+                        ));
                     }
                 }
             }
         }
     }
     found.sort();
-    assert!(found.is_empty(), "over the limits (a reason: `/// Long: why`):\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "over the limits (a reason: `/// Long: why`):\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]
 fn the_length_check_counts_braces_outside_literals() {
-    let body: String = (0..130).map(|_| "    let c = '{'; let s = \"}}\";\n").collect();
+    let body: String = (0..130)
+        .map(|_| "    let c = '{'; let s = \"}}\";\n")
+        .collect();
     let src = format!("fn long() {{\n{body}}}\n\n/// Long: a table.\nfn excused() {{\n{body}}}\n");
     assert_eq!(long_functions(&src), vec![(1, "long".to_string(), 132)]);
 }

@@ -3,8 +3,8 @@
 
 use std::process::ExitCode;
 
-use recovol_inverse::adequacy::{adequacy_test, AdequacyReport};
-use recovol_inverse::measurements::Measurements;
+use recovol_inverse::calibration::adequacy::{adequacy_test, AdequacyReport};
+use recovol_inverse::calibration::measurements::Measurements;
 use recovol_model::units::STANDARD_ATMOSPHERE_PA;
 
 use crate::flags::{load_data, AdequacyArgs};

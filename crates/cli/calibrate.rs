@@ -1,7 +1,7 @@
 //! `recovol calibrate`: fit config keys to measured stop coordinates; print the values, their
 //! errors and correlations, the residuals and the adequacy test; optionally write the
 //! calibrated config. `--cross-validate` adds the leave-one-out cross-validation and the
-//! information criteria (`recovol_inverse::selection`); `--compare` is `compare.rs`.
+//! information criteria (`recovol_inverse::selection::assess`); `--compare` is `compare.rs`.
 //!
 //! `--write-config` edits the original config text in place of re-serialising it: only the
 //! values of the fitted (and `--set`) keys change, each in the unit the config wrote it in,
@@ -18,10 +18,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::calibrate::{
+use recovol_inverse::calibration::{
     apply_fitted, calibrate, Calibration, CalibrationOptions, KeyMap,
 };
-use recovol_inverse::selection::{assess, Assessment};
+use recovol_inverse::selection::assess::{assess, Assessment};
 use recovol_model::config::{self, key_dim, CalibrationNote, Edit, NewValue};
 use recovol_model::params::Fit;
 use recovol_model::units::{self, readable, Dim};

@@ -1,5 +1,5 @@
 //! `recovol calibrate CONFIG --data FILE --compare CANDIDATES.toml`: every candidate reading of
-//! the machine calibrated and assessed (`recovol_inverse::compare`), printed as one table
+//! the machine calibrated and assessed (`recovol_inverse::selection::compare`), printed as one table
 //! sorted by leave-one-out RMS, with the leave-one-out errors per row and the intervals of the
 //! poorly determined keys. A bad candidates file, a candidate's override the config refuses or
 //! a key it cannot fit is an error naming the candidate and the key (exit 2) before anything
@@ -9,9 +9,11 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::compare::{check_candidates, compare, parse_candidates, Comparison, Entry};
-use recovol_inverse::measurements::Measurements;
-use recovol_inverse::profile::Interval;
+use recovol_inverse::calibration::measurements::Measurements;
+use recovol_inverse::selection::compare::{
+    check_candidates, compare, parse_candidates, Comparison, Entry,
+};
+use recovol_inverse::selection::profile::Interval;
 use recovol_model::config;
 
 use crate::calibrate::{options, with_unit};

@@ -1,6 +1,6 @@
 //! `recovol cycle`: cycles from the configured state to the periodic steady state; the steady
 //! cycle beside the first, as a two-column table or JSON; for a calibrated config with the
-//! steady x_stop's interval (`recovol_inverse::interval`).
+//! steady x_stop's interval (`recovol_inverse::uncertainty::interval`).
 
 use std::process::ExitCode;
 
@@ -13,7 +13,7 @@ use recovol_model::{config, Params, SimOptions};
 
 use crate::flags::{pairs, CycleArgs};
 use crate::interval::{lines, range};
-use recovol_inverse::interval::{self, StopInterval};
+use recovol_inverse::uncertainty::interval::{self, StopInterval};
 use recovol_report::json::CycleReport;
 
 use crate::output::{to_csv, to_json, write_atomic};

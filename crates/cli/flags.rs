@@ -641,11 +641,11 @@ pub fn init_tracing(verbose: u8, quiet: bool) {
 pub fn load_data(
     path: &std::path::Path,
     ambient_pa: f64,
-) -> anyhow::Result<recovol_inverse::measurements::Measurements> {
-    use recovol_inverse::measurements;
+) -> anyhow::Result<recovol_inverse::calibration::measurements::Measurements> {
+    use recovol_inverse::calibration::measurements;
     measurements::load(path, ambient_pa).map_err(|e| {
         let msg = match &e {
-            measurements::MeasurementError::Io { .. } => e.to_string(),
+            recovol_inverse::error::MeasurementError::Io { .. } => e.to_string(),
             _ => format!("{}: {e}", path.display()),
         };
         crate::InputError(anyhow::anyhow!(msg)).into()

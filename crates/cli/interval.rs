@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::InputError;
-use recovol_inverse::interval::{CalibrationData, IntervalOptions, StopInterval};
+use recovol_inverse::uncertainty::interval::{CalibrationData, IntervalOptions, StopInterval};
 use recovol_model::units::{display_unit, sig, Dim};
 use recovol_model::Params;
 

@@ -1,10 +1,10 @@
 //! `recovol simulate`: one stroke, as a short table or JSON; for a calibrated config with
-//! x_stop's interval (`recovol_inverse::interval`).
+//! x_stop's interval (`recovol_inverse::uncertainty::interval`).
 
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::interval::{self, StopInterval};
+use recovol_inverse::uncertainty::interval::{self, StopInterval};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{config, simulate, SimOptions, SimResult};
 use recovol_report::json::SimulateReport;

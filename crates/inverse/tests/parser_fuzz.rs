@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use proptest::prelude::*;
-use recovol_inverse::measurements::parse_measurements;
+use recovol_inverse::calibration::measurements::parse_measurements;
 use recovol_model::units::{parse_quantity, ALL_DIMS};
 use recovol_model::{config, simulate, SimOptions};
 

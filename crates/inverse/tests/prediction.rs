@@ -1,4 +1,4 @@
-//! x_stop's profile likelihood (`recovol_inverse::prediction`) against its closed form.
+//! x_stop's profile likelihood (`recovol_inverse::uncertainty::prediction`) against its closed form.
 //!
 //! With one key θ and x_stop and the rows' stops straight in it over the interval, the data's
 //! SSR is SSR_min + B (θ - θ̂)², B = Σ b_i², b_i = ∂x_i/∂θ, and the prediction x̂ + g (θ - θ̂):
@@ -9,10 +9,10 @@
 
 use std::path::PathBuf;
 
-use recovol_inverse::calibrate::{apply_fitted, calibrate, CalibrationOptions};
-use recovol_inverse::interval::stroke_stop;
-use recovol_inverse::measurements::{self, Measurements};
-use recovol_inverse::prediction::Prediction;
+use recovol_inverse::calibration::measurements::{self, Measurements};
+use recovol_inverse::calibration::{apply_fitted, calibrate, CalibrationOptions};
+use recovol_inverse::uncertainty::interval::stroke_stop;
+use recovol_inverse::uncertainty::prediction::Prediction;
 use recovol_model::{config, simulate, Params, SimOptions};
 
 /// F(1, 12) at 0.95 (tables: 4.7472).

@@ -1,14 +1,14 @@
-//! Model selection (`recovol_inverse::selection`, `profile`) on synthetic data made by the model
+//! Model selection (`recovol_inverse::selection::assess`, `profile`) on synthetic data made by the model
 //! itself: known parameters, Gaussian replicate noise from a seeded generator.
 
-use recovol_inverse::adequacy::f_upper_quantile;
-use recovol_inverse::calibrate::{
-    apply_fitted, calibrate, plant_of, predict_row, CalibrationError, CalibrationOptions,
+use recovol_inverse::calibration::adequacy::f_upper_quantile;
+use recovol_inverse::calibration::measurements::{Measurements, Row};
+use recovol_inverse::calibration::{
+    apply_fitted, calibrate, plant_of, predict_row, CalibrationOptions,
 };
-use recovol_inverse::measurements::{Measurements, Row};
-use recovol_inverse::profile::Profile;
-use recovol_inverse::selection::{assess, cross_validate, information, without_row};
-use recovol_inverse::InverseError;
+use recovol_inverse::error::{CalibrationError, InverseError};
+use recovol_inverse::selection::assess::{assess, cross_validate, information, without_row};
+use recovol_inverse::selection::profile::Profile;
 use recovol_model::params::{Bounds, Calibration as CalibrationBounds, Params};
 use recovol_model::testing::reference_params;
 use recovol_model::{simulate, SimOptions};

@@ -2044,7 +2044,7 @@ fn interval_bands(d: &DesignResult, t_stop: Option<f64>) -> Vec<plots::YBand> {
 }
 
 /// How x_stop's reported interval was computed, in words.
-fn method_words(i: &recovol_inverse::interval::StopInterval) -> &'static str {
+fn method_words(i: &recovol_inverse::uncertainty::interval::StopInterval) -> &'static str {
     match i.profile {
         Some(_) => "profile likelihood",
         None => "linearised",

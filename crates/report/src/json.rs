@@ -8,14 +8,14 @@
 //! committed as `docs/schema/KIND.json`; the CLI's schema test keeps the files equal to
 //! [`schemas`] and validates every command's output against them.
 
-use recovol_inverse::adequacy::AdequacyReport;
-use recovol_inverse::calibrate::Calibration;
-use recovol_inverse::compare::Comparison;
+use recovol_inverse::calibration::adequacy::AdequacyReport;
+use recovol_inverse::calibration::Calibration;
 use recovol_inverse::design::DesignResult;
-use recovol_inverse::interval::StopInterval;
-use recovol_inverse::selection::Assessment;
+use recovol_inverse::selection::assess::Assessment;
+use recovol_inverse::selection::compare::Comparison;
 use recovol_inverse::studies::map::DesignMap;
 use recovol_inverse::studies::regress::{Baseline, Run};
+use recovol_inverse::uncertainty::interval::StopInterval;
 use recovol_model::cycle::{Carried, CycleResult, Steady};
 use recovol_model::units::csv_number;
 use recovol_model::SimResult;

@@ -19,7 +19,7 @@
 //! * robustness: x_stop over the payload range and under +/-20 % dry (and viscous) friction and
 //!   +/-10 % flow coefficients (under the cycle, each perturbed plant's steady cycle); for a
 //!   calibrated config, x_stop's 95 % interval from the calibration (the design result's own,
-//!   `recovol_inverse::interval`), its Monte Carlo check and the probability of stopping within
+//!   `recovol_inverse::uncertainty::interval`), its Monte Carlo check and the probability of stopping within
 //!   the tolerance, as rows of the tornado and bands of the displacement plot;
 //! * air: under the cycle, the air per steady cycle part by part (forward supply, return
 //!   supply, regulator top-up) against the conventional cycle's, and the paper's single-stroke
@@ -37,11 +37,11 @@ use schemars::JsonSchema;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use recovol_inverse::adequacy::AdequacyReport;
-use recovol_inverse::calibrate;
+use recovol_inverse::calibration as calibrate;
+use recovol_inverse::calibration::adequacy::AdequacyReport;
+use recovol_inverse::calibration::measurements::{self, Measurements};
 use recovol_inverse::design::{DesignProblem, DesignResult, Optimizer, Payload};
 use recovol_inverse::judge::Judge;
-use recovol_inverse::measurements::{self, Measurements};
 use recovol_inverse::studies::map::{MapPoint as StudyPoint, MapStudy};
 use recovol_inverse::studies::robustness::RobustnessStudy;
 use recovol_inverse::studies::traces::TracesStudy;
@@ -397,7 +397,7 @@ pub struct CalibrationCheck {
     pub error: Option<String>,
 }
 
-pub use recovol_inverse::calibrate::RecheckRow as CalibrationRow;
+pub use recovol_inverse::calibration::RecheckRow as CalibrationRow;
 
 #[derive(Clone, Debug, Default, Serialize, JsonSchema)]
 pub struct Timing {

@@ -6,12 +6,12 @@
 //! the `set` overrides applied, exactly as the CLI loads a file. Whatever the CLI refuses with
 //! exit 2 is refused here with `400` and the same words, the key named.
 
+use recovol_inverse::calibration::measurements::{parse_measurements, Measurements};
 use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
-use recovol_inverse::interval::{CalibrationData, IntervalOptions};
 use recovol_inverse::judge::Judge;
-use recovol_inverse::measurements::{parse_measurements, Measurements};
 use recovol_inverse::studies::map::MapStudy;
 use recovol_inverse::studies::GridAxis;
+use recovol_inverse::uncertainty::interval::{CalibrationData, IntervalOptions};
 use recovol_model::config::{self, param_keys};
 use recovol_model::Params;
 use serde_json::{Map, Value};

@@ -2,11 +2,11 @@
 //! CLI's encoding (`recovol_report::json`), so a job's result is the CLI's `--json` for the same
 //! inputs, its trajectory the CLI's `--trajectory` CSV and its report the CLI's HTML.
 
-use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
+use recovol_inverse::calibration::{calibrate, CalibrationOptions};
 use recovol_inverse::design::DesignProblem;
-use recovol_inverse::interval;
-use recovol_inverse::selection::assess;
+use recovol_inverse::selection::assess::assess;
 use recovol_inverse::studies::map::MapStudy;
+use recovol_inverse::uncertainty::interval;
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{simulate, SimOptions};
 use recovol_report::json::{to_csv, to_json, CycleReport, SimulateReport};

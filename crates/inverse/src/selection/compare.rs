@@ -1,8 +1,8 @@
 //! Comparing calibrated models (`recovol calibrate --compare CANDIDATES.toml`): each candidate
 //! is a reading of the machine (`--set` overrides) with the keys fitted to the data (`--fit`);
-//! each is calibrated, assessed ([`crate::selection`]: leave-one-out cross-validation, AICc and
+//! each is calibrated, assessed ([`crate::selection::assess`]: leave-one-out cross-validation, AICc and
 //! BIC on the replicates' likelihood, Cochran and Fisher with D = its fitted keys) and given the
-//! 95 % intervals of its poorly determined keys ([`crate::profile`]).
+//! 95 % intervals of its poorly determined keys ([`crate::selection::profile`]).
 //!
 //! # The candidates file
 //!
@@ -46,40 +46,13 @@ use serde::{Deserialize, Serialize};
 use recovol_model::config::parse_override;
 use recovol_model::Params;
 
-use crate::adequacy::AdequacyReport;
-use crate::calibrate::{check_request, CalibrationOptions, KeyMap};
+use crate::calibration::adequacy::AdequacyReport;
+use crate::calibration::measurements::Measurements;
+use crate::calibration::{check_request, CalibrationOptions, KeyMap};
+use crate::error::CandidateError;
 use crate::error::InverseError;
-use crate::measurements::Measurements;
-use crate::profile::{Interval, Profile};
-use crate::selection::{assess, Assessment, CrossValidation, Information};
-
-/// What the candidates file is wrong about. Every message names the candidate and the key.
-#[derive(Debug, thiserror::Error)]
-pub enum CandidateError {
-    #[error("the candidates file is not valid: {0}")]
-    Syntax(String),
-    #[error(
-        "the candidates file has no [[candidate]] tables: give at least one, with name and fit"
-    )]
-    Empty,
-    #[error("candidate {index}: `name` is empty; give every candidate a name")]
-    EmptyName { index: usize },
-    #[error("candidate `{name}` is defined twice: names must be unique")]
-    Duplicate { name: String },
-    #[error("candidate `{name}`: `fit` is empty; list the keys to fit, e.g. fit = [\"machine.dry_friction\"]")]
-    NoFit { name: String },
-    #[error("candidate `{name}`: `set` entry `{entry}`: {reason}")]
-    BadSet {
-        name: String,
-        entry: String,
-        reason: String,
-    },
-    #[error("candidate `{name}`: {error}")]
-    Rejected {
-        name: String,
-        error: Box<InverseError>,
-    },
-}
+use crate::selection::assess::{assess, Assessment, CrossValidation, Information};
+use crate::selection::profile::{Interval, Profile};
 
 /// How a candidate's intervals are computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize, Default, JsonSchema)]
@@ -418,7 +391,7 @@ fn intervals(
 }
 
 /// The pair of distinct fitted keys with the largest |correlation| (None with one key).
-fn max_correlation(cal: &crate::calibrate::Calibration) -> Option<Correlation> {
+fn max_correlation(cal: &crate::calibration::Calibration) -> Option<Correlation> {
     let mut best: Option<Correlation> = None;
     for (i, (a, row)) in cal.correlation.0.iter().enumerate() {
         for (b, r) in row.0.iter().skip(i + 1) {

@@ -12,7 +12,7 @@
 //!
 //! # Solver
 //!
-//! [`crate::lsq`]'s bounded trust-region Gauss-Newton method (clarabel solves the step
+//! [`crate::numerics::lsq`]'s bounded trust-region Gauss-Newton method (clarabel solves the step
 //! subproblem; see that module for why the step is trustworthy), with forward-difference
 //! Jacobian columns in parallel. The surface has several local minima when friction, switching
 //! point and geometry are fitted together (docs/model.md), so the solver runs from several starting
@@ -41,11 +41,14 @@
 //!
 //! # Statistics
 //!
-//! Standard errors and correlations are the linearised ones of [`crate::lsq::covariance`]
+//! Standard errors and correlations are the linearised ones of [`crate::numerics::lsq::covariance`]
 //! (`s² (JᵀJ)⁺` with `s²` the residual variance of the means, `N - D` degrees of freedom);
 //! a near-singular `JᵀJ` gives a warning that names the keys the data cannot separate. The
-//! adequacy block is [`crate::adequacy::adequacy_test`] on the replicates and the calibrated
+//! adequacy block is [`adequacy::adequacy_test`] on the replicates and the calibrated
 //! model with `D` = number of fitted keys.
+
+pub mod adequacy;
+pub mod measurements;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -59,10 +62,11 @@ use recovol_model::params::{Bounds, Fit, Params};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{simulate, ModelError, Outcome, SimOptions};
 
-use crate::adequacy::{adequacy_test, AdequacyReport, DEFAULT_ALPHA};
-use crate::error::InverseError;
-use crate::lsq::{self, FdScheme, LeastSquares, LsqError, Termination, TrustRegionSolver};
-use crate::measurements::{Measurements, Row};
+use crate::calibration::adequacy::{adequacy_test, AdequacyReport, DEFAULT_ALPHA};
+use crate::calibration::measurements::{Measurements, Row};
+use crate::error::LsqError;
+use crate::error::{CalibrationError, InverseError};
+use crate::numerics::lsq::{self, FdScheme, LeastSquares, Termination, TrustRegionSolver};
 
 /// The jump added to the residual of a row that does not stop, m: far above any fitted
 /// residual (the stops are a few hundred mm), so the solver always prefers a stopping point.
@@ -75,63 +79,6 @@ const COORDINATE_KEYS: [&str; 3] = [
     "cylinder.stroke",
     "recovery.switch_at",
 ];
-
-/// Why a calibration could not be done (beyond the errors of the layers below).
-#[derive(Debug, thiserror::Error)]
-pub enum CalibrationError {
-    #[error("nothing to fit: give --fit KEY[,KEY...], e.g. --fit machine.dry_friction,recovery.switch_at")]
-    NoKeys,
-    #[error("`{key}` is listed twice in --fit: list each key once")]
-    DuplicateKey { key: String },
-    #[error("`{key}` is not a parameter key that can be fitted: {advice}")]
-    UnknownKey { key: String, advice: String },
-    #[error(
-        "`{key}` is both fitted and set by the data (column `{key} [...]`): a key the \
-         measurements vary cannot also be fitted; drop it from --fit"
-    )]
-    KeyInData { key: String },
-    #[error(
-        "{keys} fitted keys for {rows} measurement rows: the adequacy test needs fewer fitted \
-         keys than rows (fit fewer keys, or measure more settings)"
-    )]
-    TooManyKeys { keys: usize, rows: usize },
-    #[error("no default bounds for `{key}`: {advice}; add bounds to the config, e.g. [calibration] \"{key}\" = [lo, hi]")]
-    NoDefaultBounds { key: String, advice: String },
-    #[error(
-        "the bounds of `{key}` are empty after taking the other fitted keys into account \
-         ([{lo}, {hi}]): widen the [calibration] bounds of `{key}` or of the keys it depends on"
-    )]
-    EmptyBounds { key: String, lo: String, hi: String },
-    #[error(
-        "row on line {line} ({settings}): at the best fit found {what}, so the model cannot \
-         give its stop coordinate; {advice}"
-    )]
-    RowNotStopped {
-        line: usize,
-        settings: String,
-        what: String,
-        advice: String,
-    },
-    #[error("row on line {line}, column `{key}`: the config refuses this setting: {error}")]
-    BadRowSetting {
-        line: usize,
-        key: String,
-        error: String,
-    },
-    #[error(
-        "no starting point gave a calibration: {first}; widen or move the [calibration] bounds"
-    )]
-    NoStartSucceeded { first: String },
-    #[error("calibration setting: {0}")]
-    BadOption(String),
-}
-
-impl CalibrationError {
-    /// Whether the user's input (config, flags, data) is at fault: the CLI exits 2.
-    pub fn is_input_error(&self) -> bool {
-        !matches!(self, CalibrationError::BadOption(_))
-    }
-}
 
 /// How hard the calibration works.
 #[derive(Clone, Debug)]

@@ -5,14 +5,14 @@
 //! # Leave-one-out cross-validation
 //!
 //! For each row j of the N rows the keys are fitted to the other N - 1 rows by the calibration
-//! of [`crate::calibrate`] (the same bounds rule, starts, solver and options), starting from the
+//! of [`crate::calibration`] (the same bounds rule, starts, solver and options), starting from the
 //! full fit's values: fold j is `recovol calibrate` of the calibrated config on the file without
 //! row j. Row j is then predicted by one stroke at that fit, and its error is
 //! e_j = x_pred,j - x̄_j; the leave-one-out RMS is sqrt(Σ_j e_j² / N). A fit that has seen the
 //! row cannot miss it by much; a fold that has not shows what a design far from the fitted
 //! settings may expect. With D = N - 1 keys each fold fits its N - 1 rows exactly, which
-//! [`crate::calibrate::calibrate`] refuses (no degrees of freedom for its statistics); the fold
-//! then uses the same fit without them ([`crate::calibrate::fit_point`], bit for bit the same
+//! [`crate::calibration::calibrate`] refuses (no degrees of freedom for its statistics); the fold
+//! then uses the same fit without them ([`crate::calibration::fit_point`], bit for bit the same
 //! values where both apply). A fold whose fit fails, or whose row does not stop at its fit, is
 //! reported as such and leaves the leave-one-out RMS undefined. The folds run in parallel
 //! (rayon); their results come in the file's row order whatever the thread count.
@@ -52,12 +52,12 @@ use serde::Serialize;
 
 use recovol_model::Params;
 
-use crate::calibrate::{
+use crate::calibration::measurements::Measurements;
+use crate::calibration::{
     apply_fitted, calibrate, fit_point, plant_of, predict_row, Calibration, CalibrationOptions,
     KeyMap,
 };
 use crate::error::InverseError;
-use crate::measurements::Measurements;
 
 /// What the likelihood is, as the JSON names it.
 pub const LIKELIHOOD: &str =

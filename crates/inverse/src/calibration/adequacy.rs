@@ -41,92 +41,10 @@ use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 use statrs::function::beta::checked_beta_reg;
 
+use crate::error::AdequacyError;
+
 /// The significance level used by the paper (and by default).
 pub const DEFAULT_ALPHA: f64 = 0.05;
-
-/// Why an adequacy test could not be carried out.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum AdequacyError {
-    /// Fewer than two rows.
-    #[error(
-        "the adequacy test needs at least 2 rows (experimental conditions), got {0}: add rows"
-    )]
-    TooFewRows(usize),
-    /// Fewer than two replicates in the first row.
-    #[error(
-        "row 0 has {0} replicate(s): every row needs at least 2 replicates to estimate its variance"
-    )]
-    TooFewReplicates(usize),
-    /// Rows with different numbers of replicates.
-    #[error(
-        "row {row} has {found} replicates but row 0 has {expected}: Cochran's test needs the same \
-         number of replicates in every row (drop the extra replicates or use a test for unequal \
-         replication such as Bartlett's)"
-    )]
-    RaggedReplicates {
-        /// Index of the first offending row.
-        row: usize,
-        /// Replicates in row 0.
-        expected: usize,
-        /// Replicates in the offending row.
-        found: usize,
-    },
-    /// The model vector does not have one value per row.
-    #[error("{found} model values for {rows} rows: give exactly one model value per row")]
-    ModelLength {
-        /// Number of rows.
-        rows: usize,
-        /// Number of model values.
-        found: usize,
-    },
-    /// `D >= N`: no degrees of freedom left for the adequacy variance.
-    #[error(
-        "{fitted} fitted parameters for {rows} rows: the adequacy variance needs D < N \
-         (fit fewer parameters, or test on more rows)"
-    )]
-    TooManyParameters {
-        /// `D`.
-        fitted: usize,
-        /// `N`.
-        rows: usize,
-    },
-    /// A NaN or infinite replicate.
-    #[error("replicate {replicate} of row {row} is {value}: every measurement must be finite")]
-    NonFiniteReplicate {
-        /// Row index.
-        row: usize,
-        /// Replicate index within the row.
-        replicate: usize,
-        /// The offending value.
-        value: f64,
-    },
-    /// A NaN or infinite model value.
-    #[error("the model value of row {row} is {value}: every model value must be finite")]
-    NonFiniteModel {
-        /// Row index.
-        row: usize,
-        /// The offending value.
-        value: f64,
-    },
-    /// `alpha` outside (0, 1).
-    #[error("significance level alpha = {0} must lie strictly between 0 and 1 (e.g. 0.05)")]
-    BadAlpha(f64),
-    /// Degrees of freedom not positive and finite.
-    #[error("degrees of freedom ({d1}, {d2}) must both be positive and finite")]
-    BadDegreesOfFreedom {
-        /// Numerator degrees of freedom.
-        d1: f64,
-        /// Denominator degrees of freedom.
-        d2: f64,
-    },
-    /// All replicates are identical within every row.
-    #[error(
-        "every row has zero scatter between its replicates: the reproducibility variance is 0, \
-         so neither Cochran's G nor Fisher's F is defined (check the data were not rounded or \
-         copied)"
-    )]
-    NoReplicateScatter,
-}
 
 /// The outcome of the adequacy test. Field names are part of the serialised
 /// format.

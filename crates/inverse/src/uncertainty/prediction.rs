@@ -4,7 +4,7 @@
 //!
 //! # The criterion
 //!
-//! The same as a fitted key's profile ([`crate::profile`]): on the replicates' likelihood
+//! The same as a fitted key's profile ([`crate::selection::profile`]): on the replicates' likelihood
 //! (Gaussian, the pooled replicate variance s_y² taken as known) the profile deviance of a
 //! value c of x_stop is n (SSR(c) - SSR_min) / s_y², SSR(c) the least sum of squared mean
 //! residuals of the data over the keys whose prediction is c, and the interval is where it
@@ -45,14 +45,14 @@ use serde::Serialize;
 
 use recovol_model::params::{Fit, Params};
 
-use crate::adequacy::f_upper_quantile;
-use crate::calibrate::{
+use crate::calibration::adequacy::f_upper_quantile;
+use crate::calibration::measurements::Measurements;
+use crate::calibration::{
     apply_values, bounds_of, plant_of, row_residuals, CalibrationOptions, PENALTY_M,
 };
 use crate::error::InverseError;
-use crate::interval::Stop;
-use crate::lsq::{FdScheme, LeastSquares, TrustRegionSolver};
-use crate::measurements::Measurements;
+use crate::numerics::lsq::{FdScheme, LeastSquares, TrustRegionSolver};
+use crate::uncertainty::interval::Stop;
 
 /// The weight of the prediction's residual against the data's (module doc).
 pub const WEIGHT: f64 = 10.0;

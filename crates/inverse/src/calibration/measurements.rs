@@ -16,10 +16,12 @@
 //!
 //! Every error names the file line and the column.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use recovol_model::config::key_dim;
-use recovol_model::units::{self, Dim, Unit, UnitError};
+use recovol_model::units::{self, Dim, Unit};
+
+use crate::error::MeasurementError;
 
 /// The parsed file: which settings vary, what else was carried along, and the rows.
 #[derive(Clone, Debug, PartialEq)]
@@ -85,63 +87,6 @@ impl Measurements {
         let i = self.extra_columns.iter().position(|c| c == name)?;
         row.extra.get(i).copied()
     }
-}
-
-/// Why a measurement file was refused.
-#[derive(Debug, thiserror::Error)]
-pub enum MeasurementError {
-    #[error("cannot read measurement file `{}`: {error}", path.display())]
-    Io {
-        path: PathBuf,
-        error: std::io::Error,
-    },
-    #[error("the measurement file is empty: it needs a header such as `recovery.volume [cm3],recovery.precharge [Pa],x_stop_1 [m],x_stop_2 [m]` and one row per setting")]
-    Empty,
-    #[error("the measurement file has a header (line {header_line}) but no data rows")]
-    NoRows { header_line: usize },
-    #[error("line {line}: not readable as CSV: {message}")]
-    Csv { line: usize, message: String },
-    #[error("line {line}, column `{column}`: {advice}")]
-    BadHeader {
-        line: usize,
-        column: String,
-        advice: String,
-    },
-    #[error("line {line}, column `{column}`: `{key}` is not a parameter key; {advice}")]
-    UnknownKey {
-        line: usize,
-        column: String,
-        key: String,
-        advice: String,
-    },
-    #[error("line {line}, column `{column}`: `{key}` is a {dim}, and {error}")]
-    UnitMismatch {
-        line: usize,
-        column: String,
-        key: String,
-        dim: Dim,
-        error: UnitError,
-    },
-    #[error("line {line}: need at least two replicate columns `x_stop_1 [m]`, `x_stop_2 [m]`, ...; found {}", if columns.is_empty() { "none".to_string() } else { columns.join(", ") })]
-    TooFewReplicates { line: usize, columns: Vec<String> },
-    #[error("line {line}, column `{column}`: the column appears twice")]
-    DuplicateColumn { line: usize, column: String },
-    #[error(
-        "line {line}: {found} cells, but the header (line {header_line}) has {expected} columns"
-    )]
-    Ragged {
-        line: usize,
-        header_line: usize,
-        expected: usize,
-        found: usize,
-    },
-    #[error("line {line}, column `{column}`: `{cell}` {reason}")]
-    BadCell {
-        line: usize,
-        column: String,
-        cell: String,
-        reason: String,
-    },
 }
 
 enum Kind {

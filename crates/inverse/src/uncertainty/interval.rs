@@ -61,7 +61,7 @@
 //!
 //! Where the linearisation is poor and the calibration's data are given
 //! ([`IntervalOptions::with_data`], `--data`: the file `[calibration.fit]` records, checked by
-//! its SHA-256), the interval is x_stop's profile likelihood on them ([`crate::prediction`]):
+//! its SHA-256), the interval is x_stop's profile likelihood on them ([`crate::uncertainty::prediction`]):
 //! the keys refitted to the data at each x_stop tried, no linearisation and no covariance.
 //! `interval_m` is then the profile's, `method` is `profile`, and `linearised_m` keeps
 //! x̂ ± t σ.
@@ -88,10 +88,10 @@ use recovol_model::params::{Fit, Params};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{simulate, Outcome, SimOptions, SimResult};
 
-use crate::calibrate::{apply_values, KeyMap};
+use crate::calibration::measurements::{parse_measurements, Measurements};
+use crate::calibration::{apply_values, KeyMap};
 use crate::error::InverseError;
-use crate::measurements::{parse_measurements, Measurements};
-use crate::prediction::{Prediction, PredictionProfile};
+use crate::uncertainty::prediction::{Prediction, PredictionProfile};
 
 /// The confidence level of the intervals.
 pub const LEVEL: f64 = 0.95;
@@ -127,7 +127,7 @@ pub struct IntervalOptions {
     data: Option<Arc<CalibrationData>>,
 }
 
-/// The data a config was calibrated on, for the profile likelihood ([`crate::prediction`]).
+/// The data a config was calibrated on, for the profile likelihood ([`crate::uncertainty::prediction`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationData {
     /// The SHA-256 of the file's bytes, as `[calibration.fit]` records it.

@@ -16,7 +16,7 @@
 //! * Global: Nelder-Mead is local, so it starts from the best points of a coarse grid over the
 //!   bounds (evaluated in parallel with rayon), several starts in parallel.
 //! * How sure (a config with `[calibration.fit]`): the answer carries x_stop's 95 % interval at
-//!   each payload ([`crate::interval`]: linearised, with its Monte Carlo check at the nominal
+//!   each payload ([`crate::uncertainty::interval`]: linearised, with its Monte Carlo check at the nominal
 //!   payload) and the probability P that the table stops within target +- tolerance by the
 //!   linearised distribution x̂ + σ T (T Student's t with the fit's ν degrees of freedom; the
 //!   worst payload's). The design's own variables ([`DESIGN_KEYS`]) are held, not propagated:
@@ -55,12 +55,12 @@ use recovol_model::units::{readable, readable_as, Dim};
 use recovol_model::{ModelError, Outcome, SimResult};
 
 use crate::error::InverseError;
-use crate::interval::{
+pub use crate::judge::LimitReport;
+use crate::judge::{judge, judge_with, limit_values, Judge, Point, SteadyCycle};
+use crate::uncertainty::interval::{
     draw_steady, linearise, probability_within, stop_interval, IntervalOptions, Stop, StopInterval,
     Uncertain,
 };
-pub use crate::judge::LimitReport;
-use crate::judge::{judge, judge_with, limit_values, Judge, Point, SteadyCycle};
 
 /// The moving mass: one value, or a range the design must hold over.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -3,7 +3,7 @@
 //!
 //! # The criterion
 //!
-//! On the replicates' likelihood of [`crate::selection`] (Gaussian, the pooled replicate
+//! On the replicates' likelihood of [`crate::selection::assess`] (Gaussian, the pooled replicate
 //! variance s_y² taken as known) a key's profile deviance at θ is n (SSR(θ) - SSR_min) / s_y²,
 //! SSR(θ) the least sum of squared mean residuals with the key held at θ and the other keys
 //! refitted. The interval is where it stays below F(1, N (n - 1)) at 1 - α, the quantile that
@@ -39,13 +39,12 @@ use serde::Serialize;
 use recovol_model::params::{Bounds, Calibration as CalibrationBounds};
 use recovol_model::Params;
 
-use crate::adequacy::f_upper_quantile;
-use crate::calibrate::{
-    apply_fitted, fit_point, plant_of, recheck, Calibration, CalibrationError, CalibrationOptions,
-    KeyMap,
+use crate::calibration::adequacy::f_upper_quantile;
+use crate::calibration::measurements::Measurements;
+use crate::calibration::{
+    apply_fitted, fit_point, plant_of, recheck, Calibration, CalibrationOptions, KeyMap,
 };
-use crate::error::InverseError;
-use crate::measurements::Measurements;
+use crate::error::{CalibrationError, InverseError};
 
 /// Steps outwards on each side, each twice the last, before the search gives up.
 pub const EXPAND: usize = 6;

@@ -1,0 +1,3 @@
+//! Numerics that know nothing of the plant: the bounded least-squares solver.
+
+pub mod lsq;
