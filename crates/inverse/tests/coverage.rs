@@ -13,9 +13,9 @@ use rayon::prelude::*;
 
 use recovol_inverse::calibration::measurements::{Measurements, Row};
 use recovol_inverse::calibration::{apply_fitted, calibrate, CalibrationOptions};
-use recovol_inverse::uncertainty::interval::{
-    stroke_interval, stroke_stop, IntervalOptions, SplitMix64,
-};
+use recovol_inverse::numerics::rng::SplitMix64;
+use recovol_inverse::uncertainty::interval::{stroke_interval, IntervalOptions};
+use recovol_inverse::uncertainty::stop::stroke_stop;
 use recovol_model::params::{Calibration, Params};
 use recovol_model::testing::reference_params;
 

@@ -11,8 +11,8 @@ use std::path::PathBuf;
 
 use recovol_inverse::calibration::measurements::{self, Measurements};
 use recovol_inverse::calibration::{apply_fitted, calibrate, CalibrationOptions};
-use recovol_inverse::uncertainty::interval::stroke_stop;
 use recovol_inverse::uncertainty::prediction::Prediction;
+use recovol_inverse::uncertainty::stop::stroke_stop;
 use recovol_model::{config, simulate, Params, SimOptions};
 
 /// F(1, 12) at 0.95 (tables: 4.7472).

@@ -38,10 +38,9 @@
 
 use schemars::JsonSchema;
 use serde::Serialize;
-use statrs::distribution::{ContinuousCDF, FisherSnedecor};
-use statrs::function::beta::checked_beta_reg;
 
 use crate::error::AdequacyError;
+use crate::numerics::stats::{check_alpha, f_upper_quantile, f_upper_tail};
 
 /// The significance level used by the paper (and by default).
 pub const DEFAULT_ALPHA: f64 = 0.05;
@@ -80,87 +79,6 @@ pub struct AdequacyReport {
     pub df_reproducibility: usize,
     /// `P[F(df_adequacy, df_reproducibility) > fisher_f]`.
     pub p_value: f64,
-}
-
-fn check_alpha(alpha: f64) -> Result<(), AdequacyError> {
-    if alpha.is_finite() && alpha > 0.0 && alpha < 1.0 {
-        Ok(())
-    } else {
-        Err(AdequacyError::BadAlpha(alpha))
-    }
-}
-
-fn check_dof(d1: f64, d2: f64) -> Result<(), AdequacyError> {
-    if d1.is_finite() && d1 > 0.0 && d2.is_finite() && d2 > 0.0 {
-        Ok(())
-    } else {
-        Err(AdequacyError::BadDegreesOfFreedom { d1, d2 })
-    }
-}
-
-/// Upper tail `P[F(d1, d2) > x]` of the F distribution.
-///
-/// Computed as `I_{d2/(d2 + d1 x)}(d2/2, d1/2)`, which keeps relative
-/// precision for small tail areas. Returns 1 for `x <= 0` and 0 for
-/// `x = +inf`.
-pub fn f_upper_tail(x: f64, d1: f64, d2: f64) -> Result<f64, AdequacyError> {
-    check_dof(d1, d2)?;
-    if x.is_nan() {
-        return Ok(f64::NAN);
-    }
-    if x <= 0.0 {
-        return Ok(1.0);
-    }
-    if x.is_infinite() {
-        return Ok(0.0);
-    }
-    let z = d2 / (d2 + d1 * x);
-    // The arguments are valid by construction (a, b > 0, 0 <= z <= 1).
-    Ok(checked_beta_reg(d2 / 2.0, d1 / 2.0, z).unwrap_or(f64::NAN))
-}
-
-/// Upper `alpha` quantile of `F(d1, d2)`: the `x` with `P[F > x] = alpha`
-/// (e.g. `f_upper_quantile(0.05, 2.0, 10.0) ≈ 4.103`).
-///
-/// Bisection on [`f_upper_tail`] to a relative width of 1e-14, seeded by
-/// statrs' `FisherSnedecor::inverse_cdf(1 - alpha)`.
-pub fn f_upper_quantile(alpha: f64, d1: f64, d2: f64) -> Result<f64, AdequacyError> {
-    check_alpha(alpha)?;
-    check_dof(d1, d2)?;
-    let tail = |x: f64| f_upper_tail(x, d1, d2).unwrap_or(f64::NAN);
-    let seed = FisherSnedecor::new(d1, d2)
-        .map(|dist| dist.inverse_cdf(1.0 - alpha))
-        .ok()
-        .filter(|x| x.is_finite() && *x > 0.0)
-        .unwrap_or(1.0);
-    // Bracket: tail(lo) >= alpha >= tail(hi). The tail decreases in x.
-    let mut lo = seed;
-    let mut hi = seed;
-    let mut guard = 0;
-    while tail(lo) < alpha && guard < 2000 {
-        lo *= 0.5;
-        guard += 1;
-    }
-    guard = 0;
-    while tail(hi) > alpha && guard < 2000 {
-        hi *= 2.0;
-        guard += 1;
-    }
-    if lo == hi {
-        return Ok(lo);
-    }
-    for _ in 0..400 {
-        let mid = 0.5 * (lo + hi);
-        if tail(mid) > alpha {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-        if hi - lo <= 1e-14 * hi {
-            break;
-        }
-    }
-    Ok(0.5 * (lo + hi))
 }
 
 /// Critical value of Cochran's G for `rows` rows of `replicates` replicates

@@ -57,10 +57,11 @@ use recovol_model::{ModelError, Outcome, SimResult};
 use crate::error::InverseError;
 pub use crate::judge::LimitReport;
 use crate::judge::{judge, judge_with, limit_values, Judge, Point, SteadyCycle};
+use crate::numerics::stats::probability_within;
 use crate::uncertainty::interval::{
-    draw_steady, linearise, probability_within, stop_interval, IntervalOptions, Stop, StopInterval,
-    Uncertain,
+    linearise, stop_interval, IntervalOptions, StopInterval, Uncertain,
 };
+use crate::uncertainty::stop::{draw_steady, Stop};
 
 /// The moving mass: one value, or a range the design must hold over.
 #[derive(Clone, Copy, Debug, PartialEq)]

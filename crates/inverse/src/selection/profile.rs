@@ -39,12 +39,12 @@ use serde::Serialize;
 use recovol_model::params::{Bounds, Calibration as CalibrationBounds};
 use recovol_model::Params;
 
-use crate::calibration::adequacy::f_upper_quantile;
 use crate::calibration::measurements::Measurements;
 use crate::calibration::{
     apply_fitted, fit_point, plant_of, recheck, Calibration, CalibrationOptions, KeyMap,
 };
 use crate::error::{CalibrationError, InverseError};
+use crate::numerics::stats::f_upper_quantile;
 
 /// Steps outwards on each side, each twice the last, before the search gives up.
 pub const EXPAND: usize = 6;

@@ -40,6 +40,7 @@ use recovol_model::{Outcome, Params};
 
 use crate::error::InverseError;
 use crate::judge::{judge, Judge, Point};
+use crate::numerics::rng::SplitMix64;
 
 /// The most machines one catalogue holds.
 pub const MAX_COUNT: usize = 100_000;
@@ -50,63 +51,6 @@ pub const INDEX_FILE: &str = "catalogue.json";
 /// Draws of one machine before the generator gives up (a bug: the ranges are meant to give a
 /// usable machine nearly every time).
 const MAX_DRAWS: u64 = 50;
-
-/// SplitMix64: a 64-bit state advanced by the golden gamma and a finaliser (Steele, Lea and
-/// Flood 2014; the seeder of the xoshiro generators). Small, fast, and enough for drawing
-/// machine parameters; not for cryptography.
-#[derive(Clone, Debug)]
-pub struct SplitMix64 {
-    state: u64,
-}
-
-const GOLDEN_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
-
-/// SplitMix64's finaliser (Stafford's Mix13): a bijection of u64 that mixes every bit.
-fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        SplitMix64 { state: seed }
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(GOLDEN_GAMMA);
-        mix64(self.state)
-    }
-
-    /// Uniform in [0, 1), 53 bits.
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// Uniform over 0..n (n >= 1; Lemire's multiply-shift, bias below 2^-50 for small n).
-    pub fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
-    }
-
-    /// One of `items` (not empty), uniformly.
-    pub fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
-        &items[self.below(items.len())]
-    }
-
-    /// The stream of machine `index` (1-based), draw `draw` (0 first) of catalogue `seed`:
-    /// independent of the catalogue's size.
-    pub fn machine_stream(seed: u64, index: u64, draw: u64) -> Self {
-        let base = SplitMix64::new(seed).next_u64();
-        SplitMix64::new(mix64(
-            base ^ mix64(index.wrapping_mul(GOLDEN_GAMMA) ^ mix64(draw.wrapping_add(1))),
-        ))
-    }
-}
 
 /// A port thread and what it takes: the tube, the line's ISO 6358 sonic conductance.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1239,16 +1183,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn splitmix_matches_the_reference_sequence() {
-        // The first outputs for seed 0 of the reference implementation (Vigna's
-        // splitmix64.c; also Java's SplittableRandom).
-        let mut r = SplitMix64::new(0);
-        assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
-        assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
-        assert_eq!(r.next_u64(), 0x06C4_5D18_8009_454F);
-    }
-
-    #[test]
     fn rounding_is_decimal() {
         assert_eq!(round_sig(1276.4, 2), 1300.0);
         assert_eq!(num(round_sig(0.1 + 0.2, 2)), "0.3");
@@ -1256,16 +1190,6 @@ mod tests {
         assert_eq!(ceil_sig(0.51, 2), 0.51);
         assert_eq!(ceil_sig(9.96, 2), 10.0);
         assert_eq!(round_to(0.287, 0.01), 0.29);
-    }
-
-    #[test]
-    fn draws_stay_in_their_ranges() {
-        let mut r = SplitMix64::new(7);
-        for _ in 0..10_000 {
-            let u = r.unit();
-            assert!((0.0..1.0).contains(&u));
-            assert!(r.below(3) < 3);
-        }
     }
 
     #[test]

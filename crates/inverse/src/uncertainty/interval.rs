@@ -80,18 +80,21 @@ use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
-use statrs::distribution::{ContinuousCDF, StudentsT};
+use statrs::distribution::ContinuousCDF;
 
 use recovol_model::config;
-use recovol_model::cycle::{steady_state, Carried, Steady, SteadyOptions};
+use recovol_model::cycle::{Carried, Steady};
 use recovol_model::params::{Fit, Params};
 use recovol_model::units::{readable, Dim};
-use recovol_model::{simulate, Outcome, SimOptions, SimResult};
+use recovol_model::{Outcome, SimResult};
 
 use crate::calibration::measurements::{parse_measurements, Measurements};
 use crate::calibration::{apply_values, KeyMap};
 use crate::error::InverseError;
+use crate::numerics::rng::SplitMix64;
+use crate::numerics::stats::{probability_within, quantile, student};
 use crate::uncertainty::prediction::{Prediction, PredictionProfile};
+use crate::uncertainty::stop::{cycle_draw, cycle_stop, stroke_stop, Stop};
 
 /// The confidence level of the intervals.
 pub const LEVEL: f64 = 0.95;
@@ -105,12 +108,6 @@ pub const AGREEMENT: f64 = 0.10;
 pub const MIN_ACCEPTED: f64 = 0.9;
 /// Draws usable below which the Monte Carlo interval is not given.
 const MIN_SAMPLES: usize = 20;
-/// The steady-state tolerance of a Monte Carlo draw judged by its cycle (the run's own and the
-/// sensitivities' stay at 1e-8: a central difference needs it). A carried state within 1e-5
-/// relative moves x_stop by micrometres, far below the Monte Carlo error of a quantile (0.2 mm
-/// and more on the reference), and the draws settle in about half the cycles
-/// (docs/performance.md).
-pub const DRAW_TOLERANCE: f64 = 1e-5;
 
 fn bad(msg: String) -> InverseError {
     InverseError::BadInput(msg)
@@ -233,42 +230,6 @@ impl IntervalOptions {
     }
 }
 
-/// Where one evaluation left the table, machine coordinates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Stop {
-    Stopped(f64),
-    /// It reached the end of the stroke: the end's coordinate.
-    EndOfStroke(f64),
-    /// It never moved: the start's coordinate.
-    NoMotion(f64),
-}
-
-impl Stop {
-    /// A stroke's stop (the end or the start when it did not stop).
-    pub fn of(params: &Params, r: &SimResult) -> Stop {
-        let x0 = params.machine.coordinate_offset_m;
-        match (r.outcome, r.x_stop_m) {
-            (Outcome::Stopped, Some(x)) => Stop::Stopped(x),
-            (Outcome::NoMotion, _) => Stop::NoMotion(x0),
-            _ => Stop::EndOfStroke(x0 + params.cylinder.stroke_m),
-        }
-    }
-
-    /// The coordinate the Monte Carlo quantiles count.
-    pub fn x(self) -> f64 {
-        match self {
-            Stop::Stopped(x) | Stop::EndOfStroke(x) | Stop::NoMotion(x) => x,
-        }
-    }
-
-    fn stopped(self) -> Option<f64> {
-        match self {
-            Stop::Stopped(x) => Some(x),
-            _ => None,
-        }
-    }
-}
-
 /// The uncertain part of a calibrated run: the fitted keys not held, at their values, with
 /// their marginal covariance.
 #[derive(Clone, Debug, PartialEq)]
@@ -335,12 +296,6 @@ impl Uncertain {
     pub fn quantile(&self, level: f64) -> Result<f64, InverseError> {
         Ok(student(self.dof)?.inverse_cdf(0.5 * (1.0 + level)))
     }
-}
-
-/// Student's t distribution with `dof` degrees of freedom.
-fn student(dof: usize) -> Result<StudentsT, InverseError> {
-    StudentsT::new(0.0, 1.0, dof as f64)
-        .map_err(|e| bad(format!("Student's t with {dof} degrees of freedom: {e}")))
 }
 
 /// The linearised part: x_stop's sensitivities and standard deviation.
@@ -415,54 +370,8 @@ fn short(v: f64, key: &str) -> String {
 }
 
 // ------------------------------------------------------------------------------------------
-// Random numbers
+// Monte Carlo
 // ------------------------------------------------------------------------------------------
-
-/// SplitMix64 (Steele, Lea, Flood 2014): a 64-bit state, each output a bijective mix of it.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// The stream of draw `index` of `seed`: its state is the mix of both, so streams of
-    /// neighbouring indices are unrelated.
-    pub fn stream(seed: u64, index: u64) -> Self {
-        let mut s = SplitMix64(seed ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03));
-        s.next_u64();
-        s
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in (0, 1]: 53 random bits, never 0 (Box-Muller takes its logarithm).
-    pub fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) + 1) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Two independent standard normals (Box-Muller).
-    pub fn normal_pair(&mut self) -> (f64, f64) {
-        let r = (-2.0 * self.uniform().ln()).sqrt();
-        let a = std::f64::consts::TAU * self.uniform();
-        (r * a.cos(), r * a.sin())
-    }
-
-    /// `n` standard normals.
-    pub fn normals(&mut self, n: usize) -> Vec<f64> {
-        let mut out = Vec::with_capacity(n + 1);
-        while out.len() < n {
-            let (a, b) = self.normal_pair();
-            out.push(a);
-            out.push(b);
-        }
-        out.truncate(n);
-        out
-    }
-}
 
 /// A factor L with L Lᵀ = C (C's eigen-decomposition, negative rounding clipped to 0).
 fn factor(c: &[Vec<f64>]) -> DMatrix<f64> {
@@ -529,16 +438,6 @@ impl MonteCarlo {
             .filter(|x| (lo..=hi).contains(*x))
             .count();
         Some(n as f64 / self.sorted_m.len() as f64)
-    }
-}
-
-/// The `p` quantile of sorted values (linear interpolation between order statistics).
-fn quantile(sorted: &[f64], p: f64) -> f64 {
-    let h = (sorted.len() - 1) as f64 * p.clamp(0.0, 1.0);
-    let (i, f) = (h.floor() as usize, h - h.floor());
-    match sorted.get(i + 1) {
-        Some(next) => sorted[i] + f * (next - sorted[i]),
-        None => sorted[i],
     }
 }
 
@@ -722,20 +621,9 @@ impl StopInterval {
     }
 }
 
-/// P(lo <= x̂ + σ T <= hi), T Student's t with `dof` degrees of freedom.
-pub fn probability_within(x: f64, sigma: f64, dof: usize, lo: f64, hi: f64) -> f64 {
-    if sigma <= 0.0 {
-        return if (lo..=hi).contains(&x) { 1.0 } else { 0.0 };
-    }
-    match student(dof) {
-        Ok(t) => (t.cdf((hi - x) / sigma) - t.cdf((lo - x) / sigma)).max(0.0),
-        Err(_) => f64::NAN,
-    }
-}
-
 /// x_stop's interval for a run of `params` that stopped at `x_stop_m`; `eval` judges a
 /// parameter set as the run was judged, `draw` a Monte Carlo draw (the same, or a steady
-/// state to [`DRAW_TOLERANCE`]); `settings` are keys the run sets (held whatever their value).
+/// state to [`DRAW_TOLERANCE`](crate::uncertainty::stop::DRAW_TOLERANCE)); `settings` are keys the run sets (held whatever their value).
 /// None when the config has no `[calibration.fit]`.
 pub fn stop_interval<F, G>(
     params: &Params,
@@ -957,42 +845,6 @@ fn notes(
 // ------------------------------------------------------------------------------------------
 // The runs
 // ------------------------------------------------------------------------------------------
-
-/// A stroke's stop (`recovol simulate`).
-pub fn stroke_stop(p: &Params) -> Result<Stop, InverseError> {
-    let r = simulate(p, &SimOptions::default())?.result;
-    Ok(Stop::of(p, &r))
-}
-
-/// The steady cycle's stop, warm-started from `warm` (`recovol cycle`): the forward stroke of
-/// the steady cycle.
-pub fn cycle_stop(warm: Carried) -> impl Fn(&Params) -> Result<Stop, InverseError> + Sync {
-    move |p: &Params| {
-        let s = steady_state(
-            p,
-            &SimOptions::default(),
-            &SteadyOptions::default(),
-            Some(&warm),
-        )?;
-        Ok(Stop::of(p, &s.steady.result.forward))
-    }
-}
-
-/// A Monte Carlo draw's steady stop: as [`cycle_stop`], to [`DRAW_TOLERANCE`].
-pub fn cycle_draw(warm: Carried) -> impl Fn(&Params) -> Result<Stop, InverseError> + Sync {
-    move |p: &Params| {
-        let s = steady_state(p, &SimOptions::default(), &draw_steady(), Some(&warm))?;
-        Ok(Stop::of(p, &s.steady.result.forward))
-    }
-}
-
-/// The steady-state options of a Monte Carlo draw ([`DRAW_TOLERANCE`]).
-pub fn draw_steady() -> SteadyOptions {
-    SteadyOptions {
-        tolerance: DRAW_TOLERANCE,
-        ..SteadyOptions::default()
-    }
-}
 
 /// `recovol simulate`'s interval of a stroke of `params` (None: uncalibrated, or no stop).
 pub fn of_stroke(

@@ -45,14 +45,14 @@ use serde::Serialize;
 
 use recovol_model::params::{Fit, Params};
 
-use crate::calibration::adequacy::f_upper_quantile;
 use crate::calibration::measurements::Measurements;
 use crate::calibration::{
     apply_values, bounds_of, plant_of, row_residuals, CalibrationOptions, PENALTY_M,
 };
 use crate::error::InverseError;
 use crate::numerics::lsq::{FdScheme, LeastSquares, TrustRegionSolver};
-use crate::uncertainty::interval::Stop;
+use crate::numerics::stats::f_upper_quantile;
+use crate::uncertainty::stop::Stop;
 
 /// The weight of the prediction's residual against the data's (module doc).
 pub const WEIGHT: f64 = 10.0;
