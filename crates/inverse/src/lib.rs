@@ -6,7 +6,8 @@
 //! * [`uncertainty`]: how far the stop can be from its prediction (intervals, profiles);
 //! * [`studies`]: maps, trade-offs, robustness, traces, regression and the catalogue;
 //! * [`numerics`]: the least-squares solver and the random stream, free of the plant;
-//! * [`judge`], [`document`], [`error`]: what every job shares.
+//! * [`judge`], [`document`], [`error`]: what every job shares;
+//! * `testing`: the fixtures of the crate's tests (hidden).
 // No panic reachable from user input: library code neither unwraps nor expects (tests may).
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 pub mod calibration;
@@ -17,6 +18,8 @@ pub mod judge;
 pub mod numerics;
 pub mod selection;
 pub mod studies;
+#[doc(hidden)]
+pub mod testing;
 pub mod uncertainty;
 
 pub use error::InverseError;

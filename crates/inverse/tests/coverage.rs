@@ -14,31 +14,16 @@ use rayon::prelude::*;
 use recovol_inverse::calibration::measurements::{Measurements, Row};
 use recovol_inverse::calibration::{apply_fitted, calibrate, CalibrationOptions};
 use recovol_inverse::numerics::rng::SplitMix64;
+use recovol_inverse::testing::{at, truth};
 use recovol_inverse::uncertainty::interval::{stroke_interval, IntervalOptions};
 use recovol_inverse::uncertainty::stop::stroke_stop;
 use recovol_model::params::{Calibration, Params};
-use recovol_model::testing::reference_params;
 
 const VOLUMES: [f64; 2] = [42e-6, 84e-6];
 const PRECHARGES: [f64; 2] = [700e3, 100e3];
 const SCATTER_M: f64 = 2e-3;
 const REPLICATES: usize = 3;
 const KEYS: [&str; 2] = ["machine.dry_friction", "recovery.switch_at"];
-
-fn truth() -> Params {
-    let mut p = reference_params();
-    p.machine.viscous_friction_n_s_m = 150.0;
-    p.machine.dry_friction_n = 110.0;
-    p.recovery.switch_at_m = 0.12;
-    p
-}
-
-fn at(p: &Params, volume: f64, precharge: f64) -> Params {
-    let mut q = p.clone();
-    q.set_si("recovery.volume", volume).unwrap();
-    q.set_si("recovery.precharge", precharge).unwrap();
-    q
-}
 
 /// The truth's stop at each setting of the data.
 fn stops(t: &Params) -> Vec<(f64, f64, f64)> {

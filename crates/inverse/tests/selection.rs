@@ -1,32 +1,23 @@
 //! Model selection (`recovol_inverse::selection::assess`, `profile`) on synthetic data made by the model
 //! itself: known parameters, Gaussian replicate noise from a seeded generator.
 
-use recovol_inverse::calibration::adequacy::f_upper_quantile;
-use recovol_inverse::calibration::measurements::{Measurements, Row};
+use recovol_inverse::calibration::measurements::Measurements;
 use recovol_inverse::calibration::{
     apply_fitted, calibrate, plant_of, predict_row, CalibrationOptions,
 };
 use recovol_inverse::error::{CalibrationError, InverseError};
+use recovol_inverse::numerics::rng::SplitMix64;
+use recovol_inverse::numerics::stats::f_upper_quantile;
 use recovol_inverse::selection::assess::{assess, cross_validate, information, without_row};
 use recovol_inverse::selection::profile::Profile;
+use recovol_inverse::testing::{self, truth, TABLE2_PRECHARGES, TABLE2_VOLUMES};
 use recovol_model::params::{Bounds, Calibration as CalibrationBounds, Params};
-use recovol_model::testing::reference_params;
-use recovol_model::{simulate, SimOptions};
+use recovol_model::SimOptions;
 
 const KEYS: [&str; 2] = ["machine.dry_friction", "recovery.switch_at"];
 
 fn keys() -> Vec<String> {
     KEYS.iter().map(|k| k.to_string()).collect()
-}
-
-/// The machine that makes the data: the reference machine with 150 N s/m of viscous friction,
-/// 110 N of dry friction and the switch at 120 mm.
-fn truth() -> Params {
-    let mut p = reference_params();
-    p.machine.viscous_friction_n_s_m = 150.0;
-    p.machine.dry_friction_n = 110.0;
-    p.recovery.switch_at_m = 0.12;
-    p
 }
 
 /// Where the fits start: the truth with the reference's 60 N and 35 mm.
@@ -37,61 +28,20 @@ fn base() -> Params {
     p
 }
 
-/// Standard normal numbers from a seeded SplitMix64 (Box-Muller).
-struct Gauss(u64);
-
-impl Gauss {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform(), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
-
 /// Rows at every (volume, precharge), each with `n` replicates: the truth's stop plus noise of
 /// standard deviation `sigma`.
 fn synthetic(volumes: &[f64], precharges: &[f64], n: usize, sigma: f64, seed: u64) -> Measurements {
-    let mut g = Gauss(seed);
-    let mut rows = Vec::new();
-    for &v in volumes {
-        for &pb in precharges {
-            let mut p = truth();
-            p.recovery.volume_m3 = v;
-            p.recovery.precharge_pa = pb;
-            let x = simulate(&p, &SimOptions::default())
-                .unwrap()
-                .result
-                .x_stop_m
-                .expect("the truth stops");
-            rows.push(Row {
-                line: rows.len() + 2,
-                settings: vec![
-                    ("recovery.volume".to_string(), v),
-                    ("recovery.precharge".to_string(), pb),
-                ],
-                replicates_m: (0..n).map(|_| x + sigma * g.normal()).collect(),
-                extra: vec![],
-            });
-        }
-    }
-    Measurements {
-        settings_keys: vec!["recovery.volume".into(), "recovery.precharge".into()],
-        extra_columns: vec![],
-        rows,
-    }
+    let mut g = SplitMix64::new(seed);
+    testing::synthetic(&truth(), volumes, precharges, |_, x| {
+        (0..n)
+            .map(|_| x + sigma * testing::normal(&mut g))
+            .collect()
+    })
 }
 
 /// Table 2's design: 42 and 84 cm3 at 700, 400 and 100 kPa.
 fn six_rows(sigma: f64, seed: u64) -> Measurements {
-    synthetic(&[42e-6, 84e-6], &[700e3, 400e3, 100e3], 3, sigma, seed)
+    synthetic(&TABLE2_VOLUMES, &TABLE2_PRECHARGES, 3, sigma, seed)
 }
 
 fn cheap() -> CalibrationOptions {

@@ -45,10 +45,9 @@ use serde::Serialize;
 
 use recovol_model::params::{Fit, Params};
 
+use crate::calibration::keys::{apply_values, bounds_of, plant_of};
 use crate::calibration::measurements::Measurements;
-use crate::calibration::{
-    apply_values, bounds_of, plant_of, row_residuals, CalibrationOptions, PENALTY_M,
-};
+use crate::calibration::{row_residuals, CalibrationOptions, PENALTY_M};
 use crate::error::InverseError;
 use crate::numerics::lsq::{FdScheme, LeastSquares, TrustRegionSolver};
 use crate::numerics::stats::f_upper_quantile;
