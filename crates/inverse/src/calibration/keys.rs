@@ -184,48 +184,52 @@ pub fn default_bounds(
                 }
             }
         }
-        _ => {
-            let v = base.get_si(key)?;
-            if v.is_nan() || v <= 0.0 {
-                return Err(CalibrationError::NoDefaultBounds {
-                    key: key.to_string(),
-                    advice: format!(
-                        "its value {} is not positive, so no relative range applies",
-                        readable(v, key_dim(key).unwrap_or(Dim::Dimensionless))
-                    ),
-                }
-                .into());
-            }
-            // A flow coefficient is a fraction of the area: at most 1.
-            let cap = if key.ends_with(".flow_coefficient") {
-                1.0
-            } else {
-                f64::INFINITY
-            };
-            let b = Bounds {
-                lo: v / 4.0,
-                hi: (4.0 * v).min(cap),
-            };
-            for end in [b.lo, b.hi] {
-                let mut p = base.clone();
-                p.design = None;
-                p.economics = None;
-                p.calibration = None;
-                if let Err(e) = p.set_si(key, end) {
-                    return Err(CalibrationError::NoDefaultBounds {
-                        key: key.to_string(),
-                        advice: format!(
-                            "the default range [v/4, 4 v] = [{}, {}] is not allowed ({e})",
-                            readable(b.lo, key_dim(key).unwrap_or(Dim::Dimensionless)),
-                            readable(b.hi, key_dim(key).unwrap_or(Dim::Dimensionless))
-                        ),
-                    }
-                    .into());
-                }
-            }
-            b
-        }
+        _ => relative_bounds(base, key)?,
     };
+    Ok(b)
+}
+
+/// The default box of any other key with a positive value v: [v / 4, 4 v] (a flow
+/// coefficient at most 1), if the config accepts both ends.
+fn relative_bounds(base: &Params, key: &str) -> Result<Bounds, InverseError> {
+    let v = base.get_si(key)?;
+    if v.is_nan() || v <= 0.0 {
+        return Err(CalibrationError::NoDefaultBounds {
+            key: key.to_string(),
+            advice: format!(
+                "its value {} is not positive, so no relative range applies",
+                readable(v, key_dim(key).unwrap_or(Dim::Dimensionless))
+            ),
+        }
+        .into());
+    }
+    // A flow coefficient is a fraction of the area: at most 1.
+    let cap = if key.ends_with(".flow_coefficient") {
+        1.0
+    } else {
+        f64::INFINITY
+    };
+    let b = Bounds {
+        lo: v / 4.0,
+        hi: (4.0 * v).min(cap),
+    };
+    for end in [b.lo, b.hi] {
+        let mut p = base.clone();
+        p.design = None;
+        p.economics = None;
+        p.calibration = None;
+        if let Err(e) = p.set_si(key, end) {
+            return Err(CalibrationError::NoDefaultBounds {
+                key: key.to_string(),
+                advice: format!(
+                    "the default range [v/4, 4 v] = [{}, {}] is not allowed ({e})",
+                    readable(b.lo, key_dim(key).unwrap_or(Dim::Dimensionless)),
+                    readable(b.hi, key_dim(key).unwrap_or(Dim::Dimensionless))
+                ),
+            }
+            .into());
+        }
+    }
     Ok(b)
 }
 

@@ -219,6 +219,66 @@ fn original_line(starts: &[(usize, usize)], byte: u64) -> usize {
     }
 }
 
+/// One data row: a value for every column (an extra column may be empty), in SI units.
+fn parse_row(
+    rec: &csv::StringRecord,
+    line: usize,
+    header_line: usize,
+    columns: &[Column],
+    ambient_pa: f64,
+) -> Result<Row, MeasurementError> {
+    if rec.len() != columns.len() {
+        return Err(MeasurementError::Ragged {
+            line,
+            header_line,
+            expected: columns.len(),
+            found: rec.len(),
+        });
+    }
+    let mut row = Row {
+        line,
+        settings: Vec::new(),
+        replicates_m: Vec::new(),
+        extra: Vec::new(),
+    };
+    for (cell, col) in rec.iter().zip(columns) {
+        let bad = |reason: &str| MeasurementError::BadCell {
+            line,
+            column: col.header.clone(),
+            cell: cell.to_string(),
+            reason: reason.to_string(),
+        };
+        let value = if cell.is_empty() {
+            if matches!(col.kind, Kind::Extra { .. }) {
+                row.extra.push(f64::NAN);
+                continue;
+            }
+            return Err(bad(
+                "is empty: settings and replicates need a value in every row",
+            ));
+        } else {
+            let v: f64 = cell.parse().map_err(|_| {
+                bad("is not a number (write it in the column's unit, without the unit)")
+            })?;
+            if !v.is_finite() {
+                return Err(bad("is not a finite number"));
+            }
+            v
+        };
+        match &col.kind {
+            Kind::Setting { key, unit } => row
+                .settings
+                .push((key.clone(), unit.to_si(value, ambient_pa))),
+            Kind::Replicate { unit } => row.replicates_m.push(unit.to_si(value, ambient_pa)),
+            Kind::Extra { unit } => row.extra.push(match unit {
+                Some(u) => u.to_si(value, ambient_pa),
+                None => value,
+            }),
+        }
+    }
+    Ok(row)
+}
+
 /// Parse a measurement CSV. `ambient_pa` is the ambient pressure that gauge units add.
 pub fn parse_measurements(text: &str, ambient_pa: f64) -> Result<Measurements, MeasurementError> {
     let (kept, starts) = strip(text);
@@ -290,56 +350,7 @@ pub fn parse_measurements(text: &str, ambient_pa: f64) -> Result<Measurements, M
     for rec in records {
         let rec = rec.map_err(csv_err)?;
         let line = line_of(&rec);
-        if rec.len() != columns.len() {
-            return Err(MeasurementError::Ragged {
-                line,
-                header_line,
-                expected: columns.len(),
-                found: rec.len(),
-            });
-        }
-        let mut row = Row {
-            line,
-            settings: Vec::new(),
-            replicates_m: Vec::new(),
-            extra: Vec::new(),
-        };
-        for (cell, col) in rec.iter().zip(&columns) {
-            let bad = |reason: &str| MeasurementError::BadCell {
-                line,
-                column: col.header.clone(),
-                cell: cell.to_string(),
-                reason: reason.to_string(),
-            };
-            let value = if cell.is_empty() {
-                if matches!(col.kind, Kind::Extra { .. }) {
-                    row.extra.push(f64::NAN);
-                    continue;
-                }
-                return Err(bad(
-                    "is empty: settings and replicates need a value in every row",
-                ));
-            } else {
-                let v: f64 = cell.parse().map_err(|_| {
-                    bad("is not a number (write it in the column's unit, without the unit)")
-                })?;
-                if !v.is_finite() {
-                    return Err(bad("is not a finite number"));
-                }
-                v
-            };
-            match &col.kind {
-                Kind::Setting { key, unit } => row
-                    .settings
-                    .push((key.clone(), unit.to_si(value, ambient_pa))),
-                Kind::Replicate { unit } => row.replicates_m.push(unit.to_si(value, ambient_pa)),
-                Kind::Extra { unit } => row.extra.push(match unit {
-                    Some(u) => u.to_si(value, ambient_pa),
-                    None => value,
-                }),
-            }
-        }
-        rows.push(row);
+        rows.push(parse_row(&rec, line, header_line, &columns, ambient_pa)?);
     }
     if rows.is_empty() {
         return Err(MeasurementError::NoRows { header_line });

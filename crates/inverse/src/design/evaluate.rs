@@ -349,11 +349,7 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    pub(super) fn try_evaluate(
-        &self,
-        x: &Coords,
-        hint: Option<Hint>,
-    ) -> Result<Candidate, InverseError> {
+    fn try_evaluate(&self, x: &Coords, hint: Option<Hint>) -> Result<Candidate, InverseError> {
         let v_a = x[1];
         let Bounds { lo: s_lo, hi: s_hi } = self.design.switch_at_m;
         let tol = self.root_tol;
@@ -413,16 +409,7 @@ impl<'a> Evaluator<'a> {
                 ))
             }
         };
-        // Local slope for the next warm start.
-        let slope = {
-            let x = memo[index].x_sp;
-            memo.iter()
-                .filter(|q| q.x_sp != x)
-                .min_by(|a, b| (a.x_sp - x).abs().total_cmp(&(b.x_sp - x).abs()))
-                .map(|q| (q.g - memo[index].g) / (q.x_sp - x))
-                .filter(|k| k.is_finite() && *k > 0.0)
-                .unwrap_or(f64::NAN)
-        };
+        let slope = local_slope(&memo, index);
         let probe = memo.swap_remove(index);
         let mut cand = Candidate {
             precharge_pa: x[0],
@@ -663,6 +650,18 @@ impl<'a> Evaluator<'a> {
         }
         v
     }
+}
+
+/// The local slope of the miss at probe `index`, from its nearest other probe: for the next
+/// warm start (NaN when there is none, or it is not positive).
+fn local_slope(memo: &[Probe], index: usize) -> f64 {
+    let x = memo[index].x_sp;
+    memo.iter()
+        .filter(|q| q.x_sp != x)
+        .min_by(|a, b| (a.x_sp - x).abs().total_cmp(&(b.x_sp - x).abs()))
+        .map(|q| (q.g - memo[index].g) / (q.x_sp - x))
+        .filter(|k| k.is_finite() && *k > 0.0)
+        .unwrap_or(f64::NAN)
 }
 
 /// The probe whose switching point lies closest to `x` (the warm start for a probe at `x`).
