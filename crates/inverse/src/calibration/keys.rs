@@ -2,15 +2,17 @@
 //! the checks of a `--fit` request, the physical default bounds of a key, and a fit's values
 //! applied to a config. Every module that reads a fit imports these, not the solver.
 
-use crate::calibration::measurements::{Measurements, Row};
-use crate::error::{CalibrationError, InverseError};
+use schemars::JsonSchema;
+use serde::ser::{SerializeMap, Serializer};
+use serde::Serialize;
+
 use recovol_model::config::{key_dim, ConfigError};
 use recovol_model::params::{Bounds, Params};
 use recovol_model::units::{readable, Dim};
 use recovol_model::SimOptions;
-use schemars::JsonSchema;
-use serde::ser::{SerializeMap, Serializer};
-use serde::Serialize;
+
+use crate::calibration::measurements::{Measurements, Row};
+use crate::error::{CalibrationError, InverseError};
 
 use super::*;
 

@@ -52,15 +52,14 @@ pub mod keys;
 pub mod measurements;
 mod problem;
 
+use std::sync::atomic::Ordering;
+
 use keys::*;
 pub use keys::{
     apply_fitted, apply_values, check_request, default_bounds, describe_settings, plant_of, KeyMap,
 };
 pub use problem::row_residuals;
 use problem::*;
-
-use std::sync::atomic::Ordering;
-
 use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::Serialize;
@@ -72,7 +71,7 @@ use crate::calibration::adequacy::{adequacy_test, AdequacyReport, DEFAULT_ALPHA}
 use crate::calibration::measurements::{Measurements, Row};
 use crate::error::LsqError;
 use crate::error::{CalibrationError, InverseError};
-use crate::numerics::lsq::{self};
+use crate::numerics::lsq;
 
 /// The jump added to the residual of a row that does not stop, m: far above any fitted
 /// residual (the stops are a few hundred mm), so the solver always prefers a stopping point.

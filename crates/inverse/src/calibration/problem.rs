@@ -2,16 +2,19 @@
 //! row's residual (penalised where a row does not stop), the starting points, the solves, and
 //! the statistics and warnings of the best one.
 
-use crate::calibration::measurements::{Measurements, Row};
-use crate::error::LsqError;
-use crate::error::{CalibrationError, InverseError};
-use crate::numerics::lsq::{self, FdScheme, LeastSquares, Termination, TrustRegionSolver};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
+
 use recovol_model::config::key_dim;
 use recovol_model::params::{Bounds, Params};
 use recovol_model::units::{readable, Dim};
 use recovol_model::{simulate, ModelError, Outcome, SimOptions};
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::calibration::measurements::{Measurements, Row};
+use crate::error::LsqError;
+use crate::error::{CalibrationError, InverseError};
+use crate::numerics::lsq::{self, FdScheme, LeastSquares, Termination, TrustRegionSolver};
 
 use super::keys::*;
 use super::*;

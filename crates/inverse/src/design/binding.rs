@@ -1,11 +1,14 @@
 //! Which limits and bounds bind at the answer, and what relaxing each would gain (a short
 //! Nelder-Mead run from the answer with that limit or bound relaxed).
 
+use std::sync::atomic::AtomicUsize;
+
+use rayon::prelude::*;
+
+use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
+
 use crate::judge::LimitReport;
 use crate::judge::{limit_values, Point};
-use rayon::prelude::*;
-use recovol_model::params::{Bounds, Design, Params, PrechargeSource};
-use std::sync::atomic::AtomicUsize;
 
 use super::evaluate::*;
 use super::*;

@@ -2,19 +2,22 @@
 //! target, found by bracketing and Brent's method at each payload ([`Evaluator`]), scored by
 //! its air and its limits; and the Nelder-Mead search over (p_PB, V_A, x_R) that calls it.
 
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::brent::BrentRoot;
+use argmin::solver::neldermead::NelderMead;
+
+use recovol_model::cycle::{baseline_cycle_air, Carried};
+use recovol_model::params::{Bounds, Design, Params};
+use recovol_model::{ModelError, Outcome, SimResult};
+
 use crate::error::InverseError;
 use crate::judge::{judge, limit_values, Judge, Point};
 use crate::numerics::stats::probability_within;
 use crate::uncertainty::interval::{linearise, IntervalOptions, Uncertain};
 use crate::uncertainty::stop::Stop;
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::brent::BrentRoot;
-use argmin::solver::neldermead::NelderMead;
-use recovol_model::cycle::{baseline_cycle_air, Carried};
-use recovol_model::params::{Bounds, Design, Params};
-use recovol_model::{ModelError, Outcome, SimResult};
-use std::cell::RefCell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::*;
 

@@ -2,17 +2,20 @@
 //! check of the answer on every payload, its binding limits and its x_stop interval; and the
 //! messages when no design works.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use recovol_model::params::{Design, Params};
+use recovol_model::units::{readable, readable_as, Dim};
+use recovol_model::Outcome;
+
 use crate::error::InverseError;
 use crate::judge::{judge, judge_with, limit_values, Point};
 use crate::uncertainty::interval::{stop_interval, StopInterval, Uncertain};
 use crate::uncertainty::stop::{draw_steady, Stop};
-use rayon::prelude::*;
-use recovol_model::params::{Design, Params};
-use recovol_model::units::{readable, readable_as, Dim};
-use recovol_model::Outcome;
-use serde::Serialize;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
 
 use super::evaluate::*;
 use super::*;

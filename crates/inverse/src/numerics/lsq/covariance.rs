@@ -1,9 +1,10 @@
 //! The linearised covariance of a least-squares solution, `s² (JᵀJ)⁺`, from the SVD of the
 //! Jacobian, with the rank and condition checks that say when it is not to be trusted.
 
-use crate::error::LsqError;
 use nalgebra::DMatrix;
 use serde::Serialize;
+
+use crate::error::LsqError;
 
 /// Linearised parameter statistics from [`covariance`].
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -2,12 +2,14 @@
 //! (Gauss-Newton, Cauchy, or the conic subproblem solved by clarabel), the ratio test and the
 //! termination tests.
 
-use crate::error::{BoxedError, LsqError};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::error::{BoxedError, LsqError};
 
 use super::*;
 
