@@ -3,8 +3,9 @@
 //!
 //! The config file is read once: the bytes hashed for the header are the bytes parsed. The
 //! design is one `Optimizer::optimize` on the problem `recovol optimize` builds from the same
-//! flags; everything else is computed around it (`recovol_report::signoff`). Nothing is
-//! written until the whole report is ready; then each file is written atomically.
+//! flags; everything else is computed around it (`recovol_inverse::studies::signoff`) and
+//! formatted by `recovol_report`. Nothing is written until the whole report is ready; then each
+//! file is written atomically.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -12,8 +13,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use recovol_inverse::judge::Judge;
+use recovol_inverse::studies::signoff::{ProvenanceData, SignoffOptions, SignoffStudy};
 use recovol_model::config;
-use recovol_report::signoff::{self, Header, Inputs, ProvenanceData, ReportOptions};
+use recovol_report::signoff::{self, Header, SignOff};
 
 use crate::flags::{pairs, ReportArgs};
 use crate::output::to_json;
@@ -60,7 +62,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         command_line: command_line(),
         overrides: d.set.iter().map(|o| o.text.clone()).collect(),
     };
-    let inputs = Inputs {
+    let study = SignoffStudy {
         params: &params,
         payload,
         target_x_m,
@@ -69,11 +71,10 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             config_dir: args.config.parent().map(Path::to_path_buf),
         },
         override_keys: overrides.iter().map(|(k, _)| k.clone()).collect(),
-        header,
         optimizer,
         judge: d.judge(),
     };
-    let report = signoff::build(&inputs, &ReportOptions::default()).map_err(|e| {
+    let study = study.run(&SignoffOptions::default()).map_err(|e| {
         let input = e.is_input_error();
         let err = anyhow::Error::new(e).context(format!("reporting on {}", args.config.display()));
         if input {
@@ -82,6 +83,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
             err
         }
     })?;
+    let report = SignOff::new(header, study);
     if recovol_model::cancel::requested() {
         anyhow::bail!("interrupted");
     }

@@ -7,10 +7,11 @@ use recovol_inverse::design::DesignProblem;
 use recovol_inverse::interval;
 use recovol_inverse::selection::assess;
 use recovol_inverse::studies::map::MapStudy;
+use recovol_inverse::studies::signoff::{ProvenanceData, SignoffOptions, SignoffStudy};
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{simulate, SimOptions};
 use recovol_report::json::{to_csv, to_json, CycleReport, SimulateReport};
-use recovol_report::signoff::{self, Header, Inputs, ProvenanceData, ReportOptions};
+use recovol_report::signoff::{self, Header, SignOff};
 
 use crate::request::{Command, DesignInputs, Job};
 
@@ -141,18 +142,20 @@ fn report(job: &Job, d: &DesignInputs) -> Result<Outputs, String> {
         command_line: command_line(job),
         overrides: job.overrides.iter().map(|o| o.text.clone()).collect(),
     };
-    let inputs = Inputs {
+    let study = SignoffStudy {
         params: &job.params,
         payload: d.payload,
         target_x_m: d.target_x.map(|x| x.m),
         config_text: text,
         data: ProvenanceData::Given(job.request.data.clone()),
         override_keys: overrides.iter().map(|(k, _)| k.clone()).collect(),
-        header,
         optimizer: d.optimizer.clone(),
         judge: d.judge,
     };
-    let report = signoff::build(&inputs, &ReportOptions::default()).map_err(|e| e.to_string())?;
+    let study = study
+        .run(&SignoffOptions::default())
+        .map_err(|e| e.to_string())?;
+    let report = SignOff::new(header, study);
     let html = recovol_report::html::render(&report).map_err(|e| e.to_string())?;
     Ok(Outputs {
         result: to_json(&report.json()).map_err(|e| e.to_string())?,

@@ -13,6 +13,7 @@ pub mod grid;
 pub mod map;
 pub mod regress;
 pub mod robustness;
+pub mod signoff;
 pub mod traces;
 pub mod tradeoff;
 
