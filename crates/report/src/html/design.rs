@@ -55,9 +55,6 @@ fn unit_view(unit: &str) -> (f64, usize, &'static str) {
 
 pub(super) fn design_section(o: &mut String, s: &SignOff) {
     let d = &s.design;
-    let st = &d.settings;
-    let g = &s.extras.geometry;
-    let sim = &d.simulate;
     let cycle = steady_of(d);
     o.push_str("<section id=\"design\">\n<h2>1. The design</h2>\n");
     let _ = writeln!(
@@ -69,6 +66,37 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
             "one stroke from the configured state (--stroke-only, the paper's single-stroke view)"
         }
     );
+    settings_rows(o, s);
+    cycle_rows(o, s);
+
+    stop_table(o, s);
+
+    stroke_table(o, s);
+
+    limits_table(o, s);
+    binding_table(o, s);
+    let _ = writeln!(
+        o,
+        "<p class=\"note\">The optimiser's stated tolerance on the air: {} g per {}; {} \
+         {}.</p>\n</section>",
+        num("/air_tolerance_kg", d.air_tolerance_kg, 1e3, 5),
+        per(d),
+        num("/simulations", d.simulations as f64, 1.0, 0),
+        if cycle.is_some() {
+            "evaluations (each a steady cycle)"
+        } else {
+            "simulations"
+        }
+    );
+}
+
+/// The settings table's first rows: the precharge, the volume and the switching point.
+fn settings_rows(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let st = &d.settings;
+    let g = &s.extras.geometry;
+    let sim = &d.simulate;
+    let cycle = steady_of(d);
     o.push_str("<table class=\"kv\">\n");
     match (cycle, g.precharge_source.as_str()) {
         (Some(_), "recovered") => tr(
@@ -151,6 +179,14 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
             )
         )],
     );
+}
+
+/// The settings table's last rows: the cycle's return switch and dwells, the payload and the design box.
+fn cycle_rows(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let st = &d.settings;
+    let g = &s.extras.geometry;
+    let cycle = steady_of(d);
     if cycle.is_some() {
         let home = g.return_switch_at_m == g.coordinate_offset_m;
         let x_r = match st.return_switch_at_m {
@@ -209,7 +245,11 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
         )],
     );
     o.push_str("</table>\n");
+}
 
+/// x_stop at each payload against the target.
+fn stop_table(o: &mut String, s: &SignOff) {
+    let d = &s.design;
     o.push_str("<h3>Stop coordinate at each payload</h3>\n<table>\n<tr><th>payload [kg]</th><th>x_stop [m]</th><th>x_stop - target [mm]</th></tr>\n");
     let xs: Vec<(String, f64)> = match &d.x_stop_m {
         StopCoordinates::One(x) => vec![("/x_stop_m".to_string(), *x)],
@@ -230,7 +270,13 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
         );
     }
     o.push_str("</table>\n");
+}
 
+/// The stroke at the nominal payload (under the cycle, the steady cycle and its forward stroke).
+fn stroke_table(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let sim = &d.simulate;
+    let cycle = steady_of(d);
     if let Some(c) = cycle {
         steady_table(o, s, c);
         o.push_str(
@@ -313,7 +359,12 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
         )],
     );
     o.push_str("</table>\n");
+}
 
+/// The limits, worst over the payloads, and their margins.
+fn limits_table(o: &mut String, s: &SignOff) {
+    let d = &s.design;
+    let cycle = steady_of(d);
     o.push_str("<h3>Limits (worst over the payloads) and their margins</h3>\n");
     if d.limits.is_empty() {
         o.push_str("<p>The config sets no limits in [design.limits].</p>\n");
@@ -335,6 +386,11 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
         }
         o.push_str("</table>\n");
     }
+}
+
+/// The binding constraints and the air a relaxed one would save.
+fn binding_table(o: &mut String, s: &SignOff) {
+    let d = &s.design;
     o.push_str("<h3>Binding constraints</h3>\n");
     if d.binding.is_empty() {
         o.push_str("<p>None: no limit or bound is active at the answer.</p>\n");
@@ -370,25 +426,11 @@ pub(super) fn design_section(o: &mut String, s: &SignOff) {
                     limit or bound relaxed by the amount shown finds (0: nothing gained).</p>\n",
         );
     }
-    let _ = writeln!(
-        o,
-        "<p class=\"note\">The optimiser's stated tolerance on the air: {} g per {}; {} \
-         {}.</p>\n</section>",
-        num("/air_tolerance_kg", d.air_tolerance_kg, 1e3, 5),
-        per(d),
-        num("/simulations", d.simulations as f64, 1.0, 0),
-        if cycle.is_some() {
-            "evaluations (each a steady cycle)"
-        } else {
-            "simulations"
-        }
-    );
 }
 
 /// The steady cycle at the nominal payload: how it was found and its events against the
 /// cycle's limits.
 fn steady_table(o: &mut String, s: &SignOff, c: &SteadyCycle) {
-    let d = &s.design;
     let r = &c.result;
     o.push_str("<h3 id=\"steady-cycle\">The steady cycle at the nominal payload</h3>\n<table class=\"kv\">\n");
     tr(o, "Outcome", &[esc(cycle_outcome_text(r.outcome))]);
@@ -455,6 +497,14 @@ fn steady_table(o: &mut String, s: &SignOff, c: &SteadyCycle) {
             num("/steady/t_stop_s", r.t_stop_s.unwrap_or(f64::NAN), 1.0, 4),
         )],
     );
+    steady_event_rows(o, s, c);
+    o.push_str("</table>\n");
+}
+
+/// The steady cycle's return switch and its events against the cycle's limits.
+fn steady_event_rows(o: &mut String, s: &SignOff, c: &SteadyCycle) {
+    let d = &s.design;
+    let r = &c.result;
     if let Some(rs) = &r.return_switch {
         tr(
             o,
@@ -530,5 +580,4 @@ fn steady_table(o: &mut String, s: &SignOff, c: &SteadyCycle) {
             ),
         )],
     );
-    o.push_str("</table>\n");
 }

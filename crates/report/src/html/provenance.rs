@@ -62,6 +62,40 @@ pub(super) fn provenance_section(o: &mut String, s: &SignOff) {
                 .join("<br>")
         );
     }
+    calibration_check(o, s);
+    if !p.calibration_bounds.is_empty() {
+        o.push_str("<h3>[calibration] bounds in the config</h3>\n<table>\n<tr><th>key</th><th class=\"r\">lower</th><th class=\"r\">upper</th></tr>\n");
+        for (k, b) in &p.calibration_bounds {
+            let _ = writeln!(
+                o,
+                "<tr><td><code>{}</code></td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
+                esc(k),
+                esc(&readable(k, b[0])),
+                esc(&readable(k, b[1]))
+            );
+        }
+        o.push_str("</table>\n");
+    }
+    o.push_str("<h3>Where each plant value comes from (the config's comments)</h3>\n<p class=\"note\">recovery.precharge, \
+                recovery.volume and recovery.switch_at are the config's own settings; the report's design \
+                (section 1) replaces them.</p>\n<table class=\"wide\">\n<tr><th>key</th><th>value</th><th>source</th><th>comment</th></tr>\n");
+    for e in &p.entries {
+        let _ = writeln!(
+            o,
+            "<tr><td class=\"nowrap\"><code>{}</code></td><td class=\"mono nowrap\">{}</td><td><span class=\"tag tag-{}\">{}</span></td><td class=\"note\">{}</td></tr>",
+            esc(&e.key),
+            esc(&e.text),
+            esc(&e.source),
+            esc(&e.source),
+            esc(&e.comment)
+        );
+    }
+    o.push_str("</table>\n</section>\n");
+}
+
+/// The calibration the config names, re-checked: its data, fit and adequacy test.
+fn calibration_check(o: &mut String, s: &SignOff) {
+    let p = &s.extras.provenance;
     if let Some(c) = &p.calibration {
         o.push_str("<h3>Calibration</h3>\n<table class=\"kv\">\n");
         tr(
@@ -148,32 +182,4 @@ pub(super) fn provenance_section(o: &mut String, s: &SignOff) {
             o.push_str("</table>\n");
         }
     }
-    if !p.calibration_bounds.is_empty() {
-        o.push_str("<h3>[calibration] bounds in the config</h3>\n<table>\n<tr><th>key</th><th class=\"r\">lower</th><th class=\"r\">upper</th></tr>\n");
-        for (k, b) in &p.calibration_bounds {
-            let _ = writeln!(
-                o,
-                "<tr><td><code>{}</code></td><td class=\"r\">{}</td><td class=\"r\">{}</td></tr>",
-                esc(k),
-                esc(&readable(k, b[0])),
-                esc(&readable(k, b[1]))
-            );
-        }
-        o.push_str("</table>\n");
-    }
-    o.push_str("<h3>Where each plant value comes from (the config's comments)</h3>\n<p class=\"note\">recovery.precharge, \
-                recovery.volume and recovery.switch_at are the config's own settings; the report's design \
-                (section 1) replaces them.</p>\n<table class=\"wide\">\n<tr><th>key</th><th>value</th><th>source</th><th>comment</th></tr>\n");
-    for e in &p.entries {
-        let _ = writeln!(
-            o,
-            "<tr><td class=\"nowrap\"><code>{}</code></td><td class=\"mono nowrap\">{}</td><td><span class=\"tag tag-{}\">{}</span></td><td class=\"note\">{}</td></tr>",
-            esc(&e.key),
-            esc(&e.text),
-            esc(&e.source),
-            esc(&e.source),
-            esc(&e.comment)
-        );
-    }
-    o.push_str("</table>\n</section>\n");
 }

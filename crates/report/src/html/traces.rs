@@ -38,52 +38,8 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
         .chain(t.cycle_time_s)
         .fold(0.0, f64::max);
     let t_max = t_end * if cycle { 1.02 } else { 1.03 };
-    let mut events = Vec::new();
-    if let Some(ts) = t.t_switch_s {
-        events.push(Event {
-            t: ts,
-            label: format!("switch x_SP = {:.3} m", t.x_switch_m),
-        });
-    }
-    if let (Some(ts), Some(xs)) = (t.t_stop_s, t.x_stop_m) {
-        events.push(Event {
-            t: ts,
-            label: format!("stop x = {xs:.3} m"),
-        });
-    }
-    if let Some(rs) = &t.return_switch {
-        events.push(Event {
-            t: rs.t_s,
-            label: format!(
-                "return switch x = {:.3} m ({})",
-                rs.x_m,
-                switch_reason_short(rs.reason)
-            ),
-        });
-    }
-    if let Some(th) = t.home_time_s {
-        let v = steady_of(d).and_then(|c| c.result.return_impact_velocity_m_s);
-        events.push(Event {
-            t: th,
-            label: match v {
-                Some(v) => format!("home, impact {v:.2} m/s"),
-                None => "home".to_string(),
-            },
-        });
-    }
-    let bands: Vec<Band> = t
-        .legs
-        .iter()
-        .map(|l| {
-            let (label, color) = leg_name(l.leg);
-            Band {
-                t0: l.t_start_s,
-                t1: l.t_end_s,
-                label: label.to_string(),
-                color,
-            }
-        })
-        .collect();
+    let events = trace_events(s);
+    let bands = leg_bands(s);
     let pts = |v: &[recovol_model::Sample], f: &dyn Fn(&recovol_model::Sample) -> f64| {
         v.iter().map(|p| (p.t_s, f(p))).collect::<Vec<_>>()
     };
@@ -182,6 +138,79 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
         ],
         None,
     )?;
+    trace_figures(
+        o,
+        s,
+        &bands,
+        base_label,
+        [&x_panel, &v_panel, &w_panel, &e_panel],
+    );
+    trace_notes(o, s);
+    Ok(())
+}
+
+/// The panels' events: the switch and the stop, under the cycle the return switch and home.
+fn trace_events(s: &SignOff) -> Vec<Event> {
+    let t = &s.extras.traces;
+    let d = &s.design;
+    let mut events = Vec::new();
+    if let Some(ts) = t.t_switch_s {
+        events.push(Event {
+            t: ts,
+            label: format!("switch x_SP = {:.3} m", t.x_switch_m),
+        });
+    }
+    if let (Some(ts), Some(xs)) = (t.t_stop_s, t.x_stop_m) {
+        events.push(Event {
+            t: ts,
+            label: format!("stop x = {xs:.3} m"),
+        });
+    }
+    if let Some(rs) = &t.return_switch {
+        events.push(Event {
+            t: rs.t_s,
+            label: format!(
+                "return switch x = {:.3} m ({})",
+                rs.x_m,
+                switch_reason_short(rs.reason)
+            ),
+        });
+    }
+    if let Some(th) = t.home_time_s {
+        let v = steady_of(d).and_then(|c| c.result.return_impact_velocity_m_s);
+        events.push(Event {
+            t: th,
+            label: match v {
+                Some(v) => format!("home, impact {v:.2} m/s"),
+                None => "home".to_string(),
+            },
+        });
+    }
+    events
+}
+
+/// The legs of the cycle as the panels' shaded spans.
+fn leg_bands(s: &SignOff) -> Vec<Band> {
+    let t = &s.extras.traces;
+    t.legs
+        .iter()
+        .map(|l| {
+            let (label, color) = leg_name(l.leg);
+            Band {
+                t0: l.t_start_s,
+                t1: l.t_end_s,
+                label: label.to_string(),
+                color,
+            }
+        })
+        .collect()
+}
+
+/// The four panels with their legend (under the cycle, the legs' colours too).
+fn trace_figures(o: &mut String, s: &SignOff, bands: &[Band], base_label: &str, panels: [&str; 4]) {
+    let t = &s.extras.traces;
+    let cycle = t.judged_by == Judge::Cycle && !t.legs.is_empty();
+    let [x_panel, v_panel, w_panel, e_panel] = panels;
     let legend_curves = format!(
         "<span class=\"sw\" style=\"border-color:#1f4eb4\"></span>design (p_W in c, p_E in d)\
          <span class=\"sw\" style=\"border-color:#2a9d3c\"></span>design p_A (d)\
@@ -201,7 +230,7 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
         );
         let mut legs = String::new();
         let mut seen = Vec::new();
-        for b in &bands {
+        for b in bands {
             if seen.contains(&b.label) {
                 continue;
             }
@@ -232,6 +261,12 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
              <figure>{w_panel}</figure>\n<figure>{e_panel}</figure>\n</div></div>"
         );
     }
+}
+
+/// The note under the panels: what they show and the plain cylinder's stroke beside it.
+fn trace_notes(o: &mut String, s: &SignOff) {
+    let t = &s.extras.traces;
+    let cycle = t.judged_by == Judge::Cycle && !t.legs.is_empty();
     let baseline_text = match (t.baseline_t_at_x_stop_s, t.baseline_v_at_x_stop_m_s) {
         (Some(tb), Some(vb)) => format!(
             "The dashed grey curves are the same cylinder without recovery (the switch moved beyond \
@@ -299,5 +334,4 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
             fmt(Some(t.mass_kg), 1.0, 2)
         );
     }
-    Ok(())
 }

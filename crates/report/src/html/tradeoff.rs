@@ -93,6 +93,30 @@ pub(super) fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), Report
              the configured precharge, not the steady cycle's."
         }
     );
+    pareto_table(o, s);
+    let tol_nl = d.air_tolerance_kg / rho * 1e3;
+    if let Some(&(t_fast, a_fast)) = achieved.first() {
+        let a_min = achieved.iter().map(|q| q.1).fold(f64::INFINITY, f64::min);
+        let t_min_air = achieved
+            .iter()
+            .find(|q| q.1 <= a_min + tol_nl)
+            .map_or(t_fast, |q| q.0);
+        let _ = writeln!(
+            o,
+            "<p class=\"note\">The fastest design found stops in {t_fast:.4} s on {a_fast:.4} NL; \
+             no faster one within the bounds stops at the target within the other limits. The \
+             least air, {a_min:.4} NL, is reached from {t_min_air:.4} s on.</p>"
+        );
+    }
+    faster_alternative(o, s, chosen_t, chosen_nl);
+    o.push_str("</section>\n");
+    Ok(())
+}
+
+/// The trade-off's points as a table: each stroke-time limit and the design it gives.
+fn pareto_table(o: &mut String, s: &SignOff) {
+    let p = &s.extras.pareto;
+    let d = &s.design;
     let cyc = steady_of(d).is_some();
     let _ = writeln!(
         o,
@@ -166,20 +190,15 @@ pub(super) fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), Report
         );
     }
     o.push_str("</table>\n");
+}
+
+/// A design as cheap as the chosen one (within the optimiser's air tolerance) but faster.
+fn faster_alternative(o: &mut String, s: &SignOff, chosen_t: f64, chosen_nl: f64) {
+    let p = &s.extras.pareto;
+    let d = &s.design;
+    let rho = s.extras.air.anr_density_kg_m3;
+    let cyc = steady_of(d).is_some();
     let tol_nl = d.air_tolerance_kg / rho * 1e3;
-    if let Some(&(t_fast, a_fast)) = achieved.first() {
-        let a_min = achieved.iter().map(|q| q.1).fold(f64::INFINITY, f64::min);
-        let t_min_air = achieved
-            .iter()
-            .find(|q| q.1 <= a_min + tol_nl)
-            .map_or(t_fast, |q| q.0);
-        let _ = writeln!(
-            o,
-            "<p class=\"note\">The fastest design found stops in {t_fast:.4} s on {a_fast:.4} NL; \
-             no faster one within the bounds stops at the target within the other limits. The \
-             least air, {a_min:.4} NL, is reached from {t_min_air:.4} s on.</p>"
-        );
-    }
     // An equally cheap design (within the optimiser's air tolerance) that is faster: the
     // optimiser minimises air only and is indifferent between them.
     let faster = p
@@ -217,6 +236,4 @@ pub(super) fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), Report
             fmt(q.stroke_time_limit_s, 1.0, 4),
         );
     }
-    o.push_str("</section>\n");
-    Ok(())
 }
