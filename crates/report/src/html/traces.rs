@@ -8,7 +8,7 @@ use recovol_model::cycle::Leg;
 use super::common::{esc, fmt, num, outcome_text, steady_of, switch_reason_short};
 use super::interval::interval_bands;
 use crate::plots::{self, Band, Curve, Event, Panel};
-use crate::signoff::{ReportError, SignOff};
+use crate::signoff::{ReportError, SignOff, Traces};
 
 fn leg_name(l: Leg) -> (&'static str, plots::RGBColor) {
     match l {
@@ -31,12 +31,7 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
     let des = &t.design;
     let base = &t.baseline;
     let cycle = t.judged_by == Judge::Cycle && !t.legs.is_empty();
-    let t_end = des
-        .iter()
-        .chain(base.iter())
-        .map(|p| p.t_s)
-        .chain(t.cycle_time_s)
-        .fold(0.0, f64::max);
+    let t_end = trace_end(t);
     let t_max = t_end * if cycle { 1.02 } else { 1.03 };
     let events = trace_events(s);
     let bands = leg_bands(s);
@@ -147,6 +142,16 @@ pub(super) fn traces_section(o: &mut String, s: &SignOff) -> Result<(), ReportEr
     );
     trace_notes(o, s);
     Ok(())
+}
+
+/// The last time of the traces (the design's, the plain cylinder's, the cycle's), s.
+fn trace_end(t: &Traces) -> f64 {
+    t.design
+        .iter()
+        .chain(t.baseline.iter())
+        .map(|p| p.t_s)
+        .chain(t.cycle_time_s)
+        .fold(0.0, f64::max)
 }
 
 /// The panels' events: the switch and the stop, under the cycle the return switch and home.
