@@ -7,7 +7,7 @@ use plotters::style::RGBColor;
 
 use crate::signoff::ReportError;
 
-use super::style::{e2s, padded, svg, tick_decimals, DESC, FAMILY, MARK, TICK, TITLE};
+use super::style::{e2s, padded, svg, tick_decimals, Area, Chart, DESC, FAMILY, MARK, TICK, TITLE};
 
 /// Viridis (matplotlib's), by interpolation between nine of its colours.
 pub fn viridis(f: f64) -> RGBColor {
@@ -162,27 +162,7 @@ pub(super) fn room_for_marks(
 pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
     svg(h.title, (560, 470), |root| {
         let (main, bar) = root.split_horizontally(446);
-        let values: Vec<f64> = h
-            .cells
-            .iter()
-            .flatten()
-            .filter_map(|c| match c {
-                Cell::Value(v) | Cell::Infeasible(v) => Some(*v),
-                Cell::Missing => None,
-            })
-            .chain(h.include.iter().copied())
-            .filter(|v| v.is_finite())
-            .collect();
-        let (vmin, vmax) = values
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
-        let (vmin, vmax) = if vmin.is_finite() {
-            padded(vmin, vmax, 0.0)
-        } else {
-            (0.0, 1.0)
-        };
+        let (vmin, vmax) = value_range(h);
         let norm = |v: f64| (v - vmin) / (vmax - vmin);
         let (ex, ey) = (edges(h.xs), edges(h.ys));
         let (xd, yd) = (
@@ -191,8 +171,6 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
         );
         let xf = move |v: &f64| format!("{v:.xd$}");
         let yf = move |v: &f64| format!("{v:.yd$}");
-        let bd = tick_decimals(vmax - vmin);
-        let bf = move |v: &f64| format!("{v:.bd$}");
         let mut chart = ChartBuilder::on(&main)
             .caption(h.title, (FAMILY, TITLE))
             .margin(8)
@@ -265,47 +243,7 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
                     )
                 });
         }
-        let grid: Vec<Vec<Option<f64>>> = h
-            .cells
-            .iter()
-            .map(|row| {
-                row.iter()
-                    .map(|c| match c {
-                        Cell::Value(v) | Cell::Infeasible(v) => Some(*v),
-                        Cell::Missing => None,
-                    })
-                    .collect()
-            })
-            .collect();
-        for lv in h.levels {
-            let segs = contour(h.xs, h.ys, &grid, lv.value);
-            // Black on a white halo: visible on every colour of the scale.
-            let (halo, line) = if lv.dashed { (3, 1) } else { (6, 3) };
-            for s in &segs {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        s.to_vec(),
-                        WHITE.stroke_width(halo),
-                    )))
-                    .map_err(e2s)?;
-            }
-            let mut first = true;
-            for s in segs {
-                let style = BLACK.stroke_width(line);
-                let series = if lv.dashed {
-                    chart.draw_series(DashedLineSeries::new(s.to_vec(), 4, 3, style))
-                } else {
-                    chart.draw_series(LineSeries::new(s.to_vec(), style))
-                }
-                .map_err(e2s)?;
-                if first && !lv.label.is_empty() {
-                    series.label(lv.label.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 22, y)], BLACK.stroke_width(line))
-                    });
-                    first = false;
-                }
-            }
-        }
+        draw_levels(&mut chart, h)?;
         for (k, (x, y, label)) in h.marks.iter().enumerate() {
             let series = chart
                 .draw_series([
@@ -328,32 +266,111 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
             .draw()
             .map_err(e2s)?;
 
-        // The colour bar, with its own axis.
-        let mut cb = ChartBuilder::on(&bar)
-            .margin_top(38)
-            .margin_bottom(58)
-            .margin_right(4)
-            .y_label_area_size(0)
-            .right_y_label_area_size(78)
-            .build_cartesian_2d(0.0..1.0, vmin..vmax)
-            .map_err(e2s)?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_desc(h.bar_desc)
-            .label_style((FAMILY, TICK))
-            .axis_desc_style((FAMILY, DESC))
-            .y_labels(6)
-            .y_label_formatter(&bf)
-            .draw()
-            .map_err(e2s)?;
-        let n = 80;
-        cb.draw_series((0..n).map(|k| {
-            let a = vmin + (vmax - vmin) * k as f64 / n as f64;
-            let b = vmin + (vmax - vmin) * (k + 1) as f64 / n as f64;
-            Rectangle::new([(0.0, a), (1.0, b)], viridis(norm(0.5 * (a + b))).filled())
-        }))
-        .map_err(e2s)?;
+        colour_bar(&bar, h, (vmin, vmax))?;
         Ok(())
     })
+}
+
+/// The range of the colour scale: every finite value and `include`, padded.
+fn value_range(h: &HeatMap) -> (f64, f64) {
+    let values: Vec<f64> = h
+        .cells
+        .iter()
+        .flatten()
+        .filter_map(|c| match c {
+            Cell::Value(v) | Cell::Infeasible(v) => Some(*v),
+            Cell::Missing => None,
+        })
+        .chain(h.include.iter().copied())
+        .filter(|v| v.is_finite())
+        .collect();
+    let (vmin, vmax) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if vmin.is_finite() {
+        padded(vmin, vmax, 0.0)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// The contour levels over the cells and the marked points, with their legend entries.
+fn draw_levels(chart: &mut Chart, h: &HeatMap) -> Result<(), String> {
+    let grid: Vec<Vec<Option<f64>>> = h
+        .cells
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|c| match c {
+                    Cell::Value(v) | Cell::Infeasible(v) => Some(*v),
+                    Cell::Missing => None,
+                })
+                .collect()
+        })
+        .collect();
+    for lv in h.levels {
+        let segs = contour(h.xs, h.ys, &grid, lv.value);
+        // Black on a white halo: visible on every colour of the scale.
+        let (halo, line) = if lv.dashed { (3, 1) } else { (6, 3) };
+        for s in &segs {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    s.to_vec(),
+                    WHITE.stroke_width(halo),
+                )))
+                .map_err(e2s)?;
+        }
+        let mut first = true;
+        for s in segs {
+            let style = BLACK.stroke_width(line);
+            let series = if lv.dashed {
+                chart.draw_series(DashedLineSeries::new(s.to_vec(), 4, 3, style))
+            } else {
+                chart.draw_series(LineSeries::new(s.to_vec(), style))
+            }
+            .map_err(e2s)?;
+            if first && !lv.label.is_empty() {
+                series.label(lv.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], BLACK.stroke_width(line))
+                });
+                first = false;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The colour bar, with its own axis.
+fn colour_bar(bar: &Area, h: &HeatMap, (vmin, vmax): (f64, f64)) -> Result<(), String> {
+    let norm = |v: f64| (v - vmin) / (vmax - vmin);
+    let bd = tick_decimals(vmax - vmin);
+    let bf = move |v: &f64| format!("{v:.bd$}");
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(38)
+        .margin_bottom(58)
+        .margin_right(4)
+        .y_label_area_size(0)
+        .right_y_label_area_size(78)
+        .build_cartesian_2d(0.0..1.0, vmin..vmax)
+        .map_err(e2s)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(h.bar_desc)
+        .label_style((FAMILY, TICK))
+        .axis_desc_style((FAMILY, DESC))
+        .y_labels(6)
+        .y_label_formatter(&bf)
+        .draw()
+        .map_err(e2s)?;
+    let n = 80;
+    cb.draw_series((0..n).map(|k| {
+        let a = vmin + (vmax - vmin) * k as f64 / n as f64;
+        let b = vmin + (vmax - vmin) * (k + 1) as f64 / n as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], viridis(norm(0.5 * (a + b))).filled())
+    }))
+    .map_err(e2s)?;
+    Ok(())
 }

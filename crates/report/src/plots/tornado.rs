@@ -5,7 +5,9 @@ use plotters::style::RGBColor;
 
 use crate::signoff::ReportError;
 
-use super::style::{e2s, svg, tick_decimals, DESC, FAMILY, HIGH, LOW, MARK, TICK, TITLE};
+use super::style::{
+    e2s, svg, tick_decimals, Area, Chart, DESC, FAMILY, HIGH, LOW, MARK, TICK, TITLE,
+};
 
 /// One bar pair of the tornado: the change of x_stop at the low and the high value, mm
 /// (None: the stroke did not stop).
@@ -97,40 +99,8 @@ pub fn tornado(
                     RGBColor(0xc8, 0xe4, 0xc8).filled(),
                 )
             });
+        draw_bars(&mut chart, bars, n, m)?;
         let row_y = |k: usize| n as f64 - k as f64 - 0.5;
-        let mut lows = Vec::new();
-        let mut highs = Vec::new();
-        let mut missing = Vec::new();
-        for (k, b) in bars.iter().enumerate() {
-            let y = row_y(k);
-            match b.low {
-                Some(d) => lows.push(Rectangle::new([(0.0, y), (d, y + 0.32)], LOW.filled())),
-                None => missing.push((y + 0.16, "low: no stop")),
-            }
-            match b.high {
-                Some(d) => highs.push(Rectangle::new([(0.0, y - 0.32), (d, y)], HIGH.filled())),
-                None => missing.push((y - 0.16, "high: no stop")),
-            }
-        }
-        chart
-            .draw_series(lows)
-            .map_err(e2s)?
-            .label("low value")
-            .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 22, y + 6)], LOW.filled()));
-        chart
-            .draw_series(highs)
-            .map_err(e2s)?
-            .label("high value")
-            .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 22, y + 6)], HIGH.filled()));
-        for (y, text) in missing {
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    text,
-                    (-0.95 * m, y),
-                    (FAMILY, TICK).into_font().color(&MARK),
-                )))
-                .map_err(e2s)?;
-        }
         for (k, i) in intervals.iter().enumerate() {
             let y = row_y(bars.len() + k);
             let (lo, hi) = (i.lo.max(-m), i.hi.min(m));
@@ -169,28 +139,78 @@ pub fn tornado(
             .border_style(BLACK.mix(0.4))
             .draw()
             .map_err(e2s)?;
-        // Names, aligned with the bars' rows.
-        let (_, plot_h) = plot.dim_in_pixel();
-        let usable = plot_h as f64 - 4.0 - 50.0;
-        let labels = bars
-            .iter()
-            .map(|b| &b.label)
-            .chain(intervals.iter().map(|i| &i.label));
-        for (k, label) in labels.enumerate() {
-            let y = 4.0 + usable * (k as f64 + 0.5) / n as f64;
-            names
-                .draw(&Text::new(
-                    label.clone(),
-                    (322, y as i32),
-                    (FAMILY, TICK).into_font().color(&BLACK).pos(
-                        plotters::style::text_anchor::Pos::new(
-                            plotters::style::text_anchor::HPos::Right,
-                            plotters::style::text_anchor::VPos::Center,
-                        ),
-                    ),
-                ))
-                .map_err(e2s)?;
-        }
+        draw_names(&names, &plot, bars, intervals)?;
         Ok(())
     })
+}
+
+/// The bars of the perturbed plants, low and high, with a note where a plant does not stop.
+fn draw_bars(chart: &mut Chart, bars: &[Bar], n: usize, m: f64) -> Result<(), String> {
+    let row_y = |k: usize| n as f64 - k as f64 - 0.5;
+    let mut lows = Vec::new();
+    let mut highs = Vec::new();
+    let mut missing = Vec::new();
+    for (k, b) in bars.iter().enumerate() {
+        let y = row_y(k);
+        match b.low {
+            Some(d) => lows.push(Rectangle::new([(0.0, y), (d, y + 0.32)], LOW.filled())),
+            None => missing.push((y + 0.16, "low: no stop")),
+        }
+        match b.high {
+            Some(d) => highs.push(Rectangle::new([(0.0, y - 0.32), (d, y)], HIGH.filled())),
+            None => missing.push((y - 0.16, "high: no stop")),
+        }
+    }
+    chart
+        .draw_series(lows)
+        .map_err(e2s)?
+        .label("low value")
+        .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 22, y + 6)], LOW.filled()));
+    chart
+        .draw_series(highs)
+        .map_err(e2s)?
+        .label("high value")
+        .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 22, y + 6)], HIGH.filled()));
+    for (y, text) in missing {
+        chart
+            .draw_series(std::iter::once(Text::new(
+                text,
+                (-0.95 * m, y),
+                (FAMILY, TICK).into_font().color(&MARK),
+            )))
+            .map_err(e2s)?;
+    }
+    Ok(())
+}
+
+/// The factor names, aligned with the rows of the bars and intervals.
+fn draw_names(
+    names: &Area,
+    plot: &Area,
+    bars: &[Bar],
+    intervals: &[IntervalBar],
+) -> Result<(), String> {
+    let n = bars.len() + intervals.len();
+    let (_, plot_h) = plot.dim_in_pixel();
+    let usable = plot_h as f64 - 4.0 - 50.0;
+    let labels = bars
+        .iter()
+        .map(|b| &b.label)
+        .chain(intervals.iter().map(|i| &i.label));
+    for (k, label) in labels.enumerate() {
+        let y = 4.0 + usable * (k as f64 + 0.5) / n as f64;
+        names
+            .draw(&Text::new(
+                label.clone(),
+                (322, y as i32),
+                (FAMILY, TICK).into_font().color(&BLACK).pos(
+                    plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Right,
+                        plotters::style::text_anchor::VPos::Center,
+                    ),
+                ),
+            ))
+            .map_err(e2s)?;
+    }
+    Ok(())
 }
