@@ -347,7 +347,7 @@ fn colour_bar(bar: &Area, h: &HeatMap, (vmin, vmax): (f64, f64)) -> Result<(), S
     let norm = |v: f64| (v - vmin) / (vmax - vmin);
     let bd = tick_decimals(vmax - vmin);
     let bf = move |v: &f64| format!("{v:.bd$}");
-    let mut cb = ChartBuilder::on(&bar)
+    let mut cb = ChartBuilder::on(bar)
         .margin_top(38)
         .margin_bottom(58)
         .margin_right(4)
