@@ -6,13 +6,15 @@
 //! * [`robustness`]: x_stop when the plant differs from the config;
 //! * [`traces`]: the design's stroke and the plain cylinder's, sampled for plotting;
 //! * [`regress`]: every config of a folder optimised and compared with a baseline;
-//! * [`catalogue`]: a seeded catalogue of plausible machines to run the regression on.
+//! * [`catalogue`]: a seeded catalogue of plausible machines to run the regression on;
+//! * [`signoff`]: the sign-off report's design and every study around it, and its provenance re-check.
 
 pub mod catalogue;
 pub mod grid;
 pub mod map;
 pub mod regress;
 pub mod robustness;
+pub mod signoff;
 pub mod traces;
 pub mod tradeoff;
 
