@@ -5,9 +5,8 @@
 
 use std::path::Path;
 
-use assert_cmd::Command;
+use crate::support::{recovol, REFERENCE};
 
-const REFERENCE: &str = "configs/alur-1500.toml";
 const DATA: &str = "tests/bad-inputs/good.csv";
 
 /// (file, expected word) for every line of the manifest. A line that is not a comment, blank
@@ -34,11 +33,7 @@ fn manifest() -> Vec<(String, String)> {
 /// Runs `args`, expects a bad-input failure whose message (with every path in `paths` removed)
 /// names `expect`; returns the message.
 fn check(args: &[&str], paths: &[&str], expect: &str, what: &str) -> String {
-    let out = Command::cargo_bin("recovol")
-        .unwrap()
-        .args(args)
-        .output()
-        .unwrap();
+    let out = recovol().args(args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert_eq!(
         out.status.code(),
@@ -221,8 +216,7 @@ fn bad_measurements_exit_2_naming_the_row_or_column() {
 fn a_failed_run_exits_1_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("trajectory.csv");
-    let out = Command::cargo_bin("recovol")
-        .unwrap()
+    let out = recovol()
         .args([
             "simulate",
             REFERENCE,

@@ -3,36 +3,18 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
 use serde_json::Value;
 use sha2::Digest;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
+use crate::support::{f, json_of, run, REFERENCE};
+
 const TABLE2: &str = "data/table2-calibration.csv";
 const REFERENCE_FIT: &str =
     "machine.dry_friction,machine.viscous_friction,recovery.switch_at,cylinder.stroke";
 
-fn recovol(args: &[&str]) -> std::process::Output {
-    Command::cargo_bin("recovol")
-        .unwrap()
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn json_of(args: &[&str]) -> Value {
-    let out = recovol(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
-
 /// Exit 2, an error naming every fragment, nothing on stdout.
 fn fails_naming(args: &[&str], fragments: &[&str]) -> String {
-    let out = recovol(args);
+    let out = run(args);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
     assert!(out.stdout.is_empty(), "stdout: {:?}", out.stdout);
@@ -67,12 +49,6 @@ fn table2_rows() -> Vec<([f64; 3], f64)> {
             ([v[2], v[3], v[4]], v[5])
         })
         .collect()
-}
-
-fn f(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("`{key}` missing in {v}"))
 }
 
 fn close(a: f64, b: f64, tol: f64) {

@@ -6,11 +6,7 @@
 use std::fs;
 use std::path::Path;
 
-use assert_cmd::Command;
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{recovol, text};
 
 fn generate(count: &str, seed: &str, out: &Path, extra: &[&str]) -> std::process::Output {
     recovol()
@@ -27,10 +23,6 @@ fn generate(count: &str, seed: &str, out: &Path, extra: &[&str]) -> std::process
         .args(extra)
         .output()
         .unwrap()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
 }
 
 /// Every file of a folder, sorted by name, with its bytes.

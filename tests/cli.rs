@@ -19,5 +19,6 @@ mod report;
 mod schema;
 mod serve;
 mod simulate;
+mod support;
 mod terminal;
 mod version;

@@ -4,29 +4,16 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
 use serde_json::Value;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
+use crate::support::{f, json, run, stdout, REFERENCE};
+
 const TABLE2: &str = "data/table2-calibration.csv";
 
-fn recovol(args: &[&str]) -> std::process::Output {
-    Command::cargo_bin("recovol")
-        .unwrap()
-        .args(args)
-        .output()
-        .unwrap()
-}
-
 fn json_of(args: &[&str]) -> Value {
-    let out = recovol(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    crate::schema::validate(kind_of(args), &out.stdout);
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+    let out = stdout(args);
+    crate::schema::validate(kind_of(args), &out);
+    json(&out)
 }
 
 /// The kind of document a command line writes with `--json` (docs/schema/).
@@ -38,12 +25,6 @@ fn kind_of(args: &[&str]) -> &'static str {
         "simulate" => "simulate",
         other => panic!("no document kind for {other}"),
     }
-}
-
-fn f(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("`{key}` missing in {v}"))
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -139,7 +120,7 @@ fn folds_are_calibrations_of_the_reduced_files() {
     }
     assert!((f(cv, "rms_m") - (ss / 6.0).sqrt()).abs() <= 1e-15);
 
-    let out = recovol(&[&args[..], &["--cross-validate"]].concat());
+    let out = run(&[&args[..], &["--cross-validate"]].concat());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     let rms = format!(
@@ -248,7 +229,7 @@ intervals = "linearised"
         assert_eq!(i["method"], "linearised");
     }
 
-    let out = recovol(&args);
+    let out = run(&args);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     let table: Vec<&str> = text
@@ -355,7 +336,7 @@ fn bad_candidate_files_exit_2_naming_the_key() {
     for (name, text, fragments) in cases {
         let file = write(dir.path(), &format!("{name}.toml"), &text);
         let path = file.to_str().unwrap();
-        let out = recovol(&["calibrate", REFERENCE, "--data", TABLE2, "--compare", path]);
+        let out = run(&["calibrate", REFERENCE, "--data", TABLE2, "--compare", path]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(out.stdout.is_empty(), "{name}: stdout {:?}", out.stdout);
@@ -386,7 +367,7 @@ fn bad_candidate_files_exit_2_naming_the_key() {
     for (extra, fragment) in flags {
         let mut a = vec!["calibrate", REFERENCE, "--data", TABLE2];
         a.extend(extra.iter());
-        let out = recovol(&a);
+        let out = run(&a);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{a:?}: {err}");
         assert!(err.contains(fragment), "{a:?}: `{fragment}` not in: {err}");

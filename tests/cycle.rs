@@ -2,11 +2,11 @@
 
 use std::sync::OnceLock;
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use serde_json::Value;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
+use crate::support::{f as num, recovol, REFERENCE};
+
 /// Enough dry friction that the supply drives the table forward on the piston area but cannot
 /// push it back on the smaller rod-side area: the return never gets home.
 const NO_RETURN: &str = "machine.dry_friction=400N";
@@ -18,10 +18,6 @@ const PHASES: [&str; 6] = [
     "supplied_return",
     "dwell_home",
 ];
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
 
 /// The reference config's `cycle --json --trajectory`: the JSON and the CSV, run once.
 fn reference() -> &'static (Value, String) {
@@ -42,12 +38,6 @@ fn reference() -> &'static (Value, String) {
         let json = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
         (json, std::fs::read_to_string(&csv).unwrap())
     })
-}
-
-fn num(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} is not a number: {}", v[key]))
 }
 
 /// The fields every cycle (`first`, `steady`) carries, with their types.

@@ -8,32 +8,14 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
 use serde_json::Value;
 
 use crate::schema::validate;
-
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::support::{recovol, root, stdout_of, REFERENCE};
 
 /// Runs recovol from the repository root, so that every path in the output is relative.
 fn run(args: &[&str]) -> Vec<u8> {
-    let out = Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(root())
-        .env("RAYON_NUM_THREADS", "2")
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out.stdout
+    stdout_of(recovol().env("RAYON_NUM_THREADS", "2").args(args))
 }
 
 /// Replaces the values that differ from run to run by a fixed marker.
@@ -236,9 +218,7 @@ fn calibrate_and_adequacy() {
 #[test]
 fn regress_against_the_committed_baseline() {
     let (_dir, out) = tmp("regress.json");
-    let status = Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(root())
+    let status = recovol()
         .args(["regress", "configs", "--baseline", "configs/baseline.json"])
         .args(["--out", out.to_str().unwrap()])
         .output()

@@ -4,8 +4,10 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::support::process;
+
 fn spawn(args: &[&str]) -> Child {
-    Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+    process()
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -69,7 +71,7 @@ fn ctrl_c_stops_a_long_optimize() {
 fn ctrl_c_during_map(args: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("map.csv");
-    let child = Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+    let child = process()
         .arg("map")
         .args(args)
         .arg("--csv")
@@ -120,7 +122,7 @@ fn ctrl_c_during_regress_update_writes_no_baseline() {
         std::fs::write(dir.path().join(format!("machine-{i:02}.toml")), &text).unwrap();
     }
     let baseline = dir.path().join("baseline.json");
-    let child = Command::new(assert_cmd::cargo::cargo_bin("recovol"))
+    let child = process()
         .arg("regress")
         .arg(dir.path())
         .arg("--baseline")

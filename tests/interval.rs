@@ -3,34 +3,9 @@
 //! dry friction alone, well determined), `--confidence`, and the Monte Carlo check against the
 //! linearised interval within the stated tolerance.
 
-use assert_cmd::Command;
 use serde_json::Value;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
-
-fn run(args: &[&str]) -> std::process::Output {
-    recovol().args(args).output().unwrap()
-}
-
-fn json(args: &[&str]) -> Value {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
-}
-
-fn f(v: &Value, key: &str) -> f64 {
-    v[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
-}
+use crate::support::{f, json_of, recovol, run, REFERENCE};
 
 /// The reference config's text without its `[calibration.fit]` (and the comment above it).
 fn uncalibrated_text() -> String {
@@ -74,7 +49,7 @@ fn check_interval(interval_m: &Value, detail: &Value, x: f64) -> (f64, f64) {
 
 #[test]
 fn a_calibrated_config_gives_each_result_its_interval() {
-    let s = json(&["simulate", REFERENCE, "--json"]);
+    let s = json_of(&["simulate", REFERENCE, "--json"]);
     let x = f(&s, "x_stop_m");
     check_interval(&s["x_stop_interval_m"], &s["x_stop_interval"], x);
     let d = &s["x_stop_interval"];
@@ -82,7 +57,7 @@ fn a_calibrated_config_gives_each_result_its_interval() {
     assert_eq!(d["dof"], 2);
     // Student's t with 2 degrees of freedom.
     assert!((f(d, "t") - 4.302653).abs() < 1e-5);
-    let c = json(&["cycle", REFERENCE, "--json"]);
+    let c = json_of(&["cycle", REFERENCE, "--json"]);
     let steady = &c["steady"];
     check_interval(
         &steady["x_stop_interval_m"],
@@ -108,14 +83,14 @@ fn a_calibrated_config_gives_each_result_its_interval() {
 fn an_uncalibrated_config_gives_null() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write(&dir, "plain.toml", &uncalibrated_text());
-    let s = json(&["simulate", &cfg, "--json"]);
+    let s = json_of(&["simulate", &cfg, "--json"]);
     assert!(
         s["x_stop_interval_m"].is_null() && s["x_stop_interval"].is_null(),
         "{s}"
     );
-    let c = json(&["cycle", &cfg, "--json"]);
+    let c = json_of(&["cycle", &cfg, "--json"]);
     assert!(c["steady"]["x_stop_interval_m"].is_null(), "{c}");
-    let o = json(&["optimize", &cfg, "--json"]);
+    let o = json_of(&["optimize", &cfg, "--json"]);
     for k in [
         "x_stop_interval_m",
         "x_stop_interval",
@@ -144,7 +119,7 @@ fn the_interval_does_not_depend_on_the_thread_count() {
 /// A fitted key the run sets elsewhere is held; the others keep their marginal covariance.
 #[test]
 fn a_fitted_key_set_elsewhere_is_held() {
-    let s = json(&[
+    let s = json_of(&[
         "simulate",
         REFERENCE,
         "--json",
@@ -167,7 +142,7 @@ fn linear_and_monte_carlo_compared_within_the_stated_tolerance() {
     let dir = tempfile::tempdir().unwrap();
     let well = write(&dir, "friction.toml", &friction_fit_text());
     for (cfg, must_agree) in [(well.as_str(), true), (REFERENCE, false)] {
-        let s = json(&["simulate", cfg, "--json"]);
+        let s = json_of(&["simulate", cfg, "--json"]);
         let d = &s["x_stop_interval"];
         let lin = &d["interval_m"];
         let mc = &d["monte_carlo"];
@@ -196,7 +171,7 @@ fn linear_and_monte_carlo_compared_within_the_stated_tolerance() {
 fn design(cfg: &str, extra: &[&str]) -> Value {
     let mut args = vec!["optimize", cfg, "--json", "--set", "design.tolerance=3.5mm"];
     args.extend_from_slice(extra);
-    json(&args)
+    json_of(&args)
 }
 
 /// With the dry friction known to +- 1 N, the least-air design (400 cm3, volume.hi) stops
@@ -246,7 +221,7 @@ fn confidence_changes_the_design_when_it_binds() {
 fn a_payload_range_has_an_interval_per_payload() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write(&dir, "friction.toml", &friction_fit_text());
-    let v = json(&["optimize", &cfg, "--json", "--payload", "32kg..36kg"]);
+    let v = json_of(&["optimize", &cfg, "--json", "--payload", "32kg..36kg"]);
     let xs = v["x_stop_m"].as_array().unwrap();
     let intervals = v["x_stop_interval_m"].as_array().unwrap();
     assert_eq!(xs.len(), intervals.len());
@@ -318,8 +293,8 @@ const TABLE2: &str = "data/table2-calibration.csv";
 /// The profile's own numbers are checked against its closed form in the inverse crate's tests.
 #[test]
 fn with_the_data_a_poor_linearisation_gives_the_profile() {
-    let plain = json(&["simulate", REFERENCE, "--json"]);
-    let s = json(&["simulate", REFERENCE, "--json", "--data", TABLE2]);
+    let plain = json_of(&["simulate", REFERENCE, "--json"]);
+    let s = json_of(&["simulate", REFERENCE, "--json", "--data", TABLE2]);
     let d = &s["x_stop_interval"];
     assert_eq!(d["method"], "profile", "{d}");
     assert_eq!(d["linearisation_poor"], true);

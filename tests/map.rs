@@ -5,7 +5,6 @@
 
 use std::path::Path;
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use serde_json::Value;
 
@@ -13,8 +12,9 @@ use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::params::Limits;
 use recovol_model::{config, Params, SimOptions};
 
+use crate::support::{assert_success, json, recovol, REFERENCE};
+
 /// The reference machine: a "recovered" precharge (under the cycle, one precharge value).
-const REFERENCE: &str = "configs/alur-1500.toml";
 /// A precharge filled from the supply: a precharge axis under the cycle too.
 const SUPPLY: &str = "configs/pick-place-25.toml";
 
@@ -75,10 +75,6 @@ const STROKE_FIELDS: [(&str, &str); 12] = [
     ("peak_deceleration_m_s2", "peak_deceleration_m_s2"),
 ];
 
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
-
 fn map(args: &[&str], threads: Option<&str>) -> std::process::Output {
     let mut cmd = recovol();
     cmd.arg("map").args(args);
@@ -89,18 +85,14 @@ fn map(args: &[&str], threads: Option<&str>) -> std::process::Output {
 }
 
 fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(out, &"map");
 }
 
 /// `recovol map ARGS --json`, parsed.
 fn map_json(args: &[&str]) -> Value {
     let out = map(&[args, &["--json"]].concat(), None);
     ok(&out);
-    serde_json::from_slice(&out.stdout).unwrap()
+    json(&out.stdout)
 }
 
 fn points(v: &Value) -> &Vec<Value> {

@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
 
+use crate::support::{code, recovol, text};
+
 const CONFIGS: [&str; 3] = [
     "alur-1500.toml",
     "door-actuator-40.toml",
@@ -21,18 +23,6 @@ fn script(name: &str) -> Command {
     let mut c = Command::new(Path::new(".ci").join(name));
     c.env("RECOVOL", env!("CARGO_BIN_EXE_recovol"));
     c
-}
-
-fn recovol() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_recovol"))
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn code(out: &std::process::Output) -> i32 {
-    out.status.code().expect("exited")
 }
 
 /// A temp folder with `catalogue/` (copies of the configs) and `baseline.json` made from them

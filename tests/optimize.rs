@@ -1,13 +1,8 @@
 //! `recovol optimize` as a user runs it.
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{json, recovol, stdout_of, REFERENCE};
 
 fn optimize(args: &[&str], threads: Option<&str>) -> (serde_json::Value, Vec<u8>) {
     let mut cmd = recovol();
@@ -15,16 +10,8 @@ fn optimize(args: &[&str], threads: Option<&str>) -> (serde_json::Value, Vec<u8>
     if let Some(n) = threads {
         cmd.env("RAYON_NUM_THREADS", n);
     }
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (
-        serde_json::from_slice(&out.stdout).expect("stdout is JSON"),
-        out.stdout,
-    )
+    let stdout = stdout_of(&mut cmd);
+    (json(&stdout), stdout)
 }
 
 /// The design's settings as `--set` arguments (x_R only where it was a design variable).
@@ -45,17 +32,9 @@ fn settings_args(v: &serde_json::Value, mass: &str) -> Vec<String> {
 }
 
 fn run_json(command: &str, args: &[String]) -> serde_json::Value {
-    let out = recovol()
-        .args([command, REFERENCE, "--json"])
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    json(&stdout_of(
+        recovol().args([command, REFERENCE, "--json"]).args(args),
+    ))
 }
 
 /// The design's steady cycle, re-run independently through `recovol cycle` from the configured

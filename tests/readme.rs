@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use assert_cmd::Command;
+use crate::support::recovol;
 
 const MARKER: &str = "<!-- output of: recovol ";
 
@@ -72,12 +72,7 @@ fn every_quoted_output_is_what_the_command_prints() {
     let bless = std::env::var_os("RECOVOL_BLESS").is_some();
     let mut blessed = readme.clone();
     for q in blocks {
-        let out = Command::cargo_bin("recovol")
-            .unwrap()
-            .current_dir(&root)
-            .args(&q.args)
-            .output()
-            .unwrap();
+        let out = recovol().current_dir(&root).args(&q.args).output().unwrap();
         let stdout = String::from_utf8_lossy(&out.stdout);
         let stderr = String::from_utf8_lossy(&out.stderr);
         let actual: Vec<&str> = stdout.lines().chain(stderr.lines()).collect();

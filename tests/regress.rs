@@ -9,14 +9,11 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 
 use crate::schema::validate;
 
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{code, recovol, text};
 
 /// A temp folder `configs/` with copies of the named configs of the repository.
 fn configs(names: &[&str]) -> (tempfile::TempDir, PathBuf) {
@@ -38,14 +35,6 @@ fn regress(dir: &Path, baseline: &Path, extra: &[&str]) -> std::process::Output 
         .args(extra)
         .output()
         .unwrap()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn code(out: &std::process::Output) -> i32 {
-    out.status.code().unwrap()
 }
 
 /// Replace one line of a config (the line must be there).

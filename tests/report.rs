@@ -5,16 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use assert_cmd::Command;
 use scraper::{Html, Selector};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{recovol, REFERENCE};
 
 fn optimize_json(config: &str, args: &[&str]) -> Value {
     let out = recovol()

@@ -11,7 +11,7 @@
 
 use std::path::PathBuf;
 
-use assert_cmd::Command;
+use crate::support::stdout;
 use serde_json::{json, Value};
 
 const REGENERATE: &str = "RECOVOL_BLESS=1 cargo test --release --test cli schema::";
@@ -211,26 +211,11 @@ fn changed_schemas_raise_schema_version() {
     }
 }
 
-fn run(args: &[&str]) -> Vec<u8> {
-    let out = Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out.stdout
-}
-
 /// A field the schema does not have fails, wherever it is; so does a renamed one, a missing
 /// one, a wrong type and another schema version. The outputs themselves validate.
 #[test]
 fn a_changed_output_fails_its_schema() {
-    let out = run(&["cycle", "configs/alur-1500.toml", "--json"]);
+    let out = stdout(&["cycle", "configs/alur-1500.toml", "--json"]);
     validate("cycle", &out);
     let doc: Value = serde_json::from_slice(&out).unwrap();
     let fails = |what: &str, change: &dyn Fn(&mut Value)| {
@@ -274,7 +259,7 @@ fn a_changed_output_fails_its_schema() {
     d["residual"] = Value::Null;
     assert_eq!(errors("cycle", &d), Vec::<String>::new());
 
-    let out = run(&["simulate", "configs/alur-1500.toml", "--json"]);
+    let out = stdout(&["simulate", "configs/alur-1500.toml", "--json"]);
     validate("simulate", &out);
     let mut d: Value = serde_json::from_slice(&out).unwrap();
     d["x_stop_mm"] = d["x_stop_m"].take();

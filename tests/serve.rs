@@ -7,19 +7,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use assert_cmd::cargo::CommandCargoExt;
 use recovol_service::client::{self, Response};
 use recovol_service::{Running, ServeOptions, Server};
 use serde_json::{json, Value};
 
 use crate::golden::masked_json;
 use crate::schema::{kind_of_golden, validate};
-
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::support::{process, root, text_of, REFERENCE};
 
 fn read(path: &str) -> String {
     std::fs::read_to_string(root().join(path)).unwrap_or_else(|e| panic!("{path}: {e}"))
@@ -102,22 +96,6 @@ fn succeeded_result(addr: SocketAddr, id: &str) -> String {
     let v = wait(addr, id, Duration::from_secs(60));
     assert_eq!(v["status"], "succeeded", "{v}");
     result_of(addr, id)
-}
-
-/// What `recovol ARGS` prints on stdout, run from the repository root; it must succeed.
-fn cli_stdout(args: &[&str]) -> String {
-    let out = std::process::Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "recovol {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
 }
 
 /// A job that keeps a worker busy for seconds (~7 s of CPU): a map of 800 points, each
@@ -228,7 +206,7 @@ fn optimize_equals_a_live_cli_run_byte_for_byte() {
             json!({"target_x": "380mm", "payload": "30kg", "set": ["design.tolerance=1mm"]}),
         ),
     );
-    let cli = cli_stdout(&[&["optimize", REFERENCE, "--json"][..], &args].concat());
+    let cli = text_of(&[&["optimize", REFERENCE, "--json"][..], &args].concat());
     let wall = |t: &str| -> String {
         t.lines()
             .filter(|l| !l.contains("\"wall_time_s\""))
@@ -249,7 +227,7 @@ fn optimize_with_confidence_equals_the_cli() {
     let body = json!({"command": "optimize", "config": text,
                       "args": {"confidence": 0.95, "set": ["design.tolerance=3.5mm"]}});
     let id = submit(s.addr, &body);
-    let cli = cli_stdout(&[
+    let cli = text_of(&[
         "optimize",
         cfg.to_str().unwrap(),
         "--json",
@@ -277,7 +255,7 @@ fn simulate_with_the_calibrations_data_equals_the_cli() {
     let table2 = read("data/table2-calibration.csv");
     let body = json!({"command": "simulate", "config": reference(), "data": table2});
     let id = submit(s.addr, &body);
-    let cli = cli_stdout(&[
+    let cli = text_of(&[
         "simulate",
         REFERENCE,
         "--json",
@@ -401,9 +379,7 @@ fn bad_requests_get_a_clear_4xx_and_leave_the_store_empty() {
         assert_eq!(e["key"].as_str(), *key, "{shown}: {e}");
     }
     // The CLI's own words for the same payload (the message after clap's prefix).
-    let cli = std::process::Command::cargo_bin("recovol")
-        .unwrap()
-        .current_dir(root())
+    let cli = process()
         .args(["optimize", REFERENCE, "--payload=-34kg"])
         .output()
         .unwrap();
@@ -648,8 +624,7 @@ fn with_a_token_every_v1_route_needs_it() {
 
 #[test]
 fn a_non_loopback_address_needs_a_token_or_insecure() {
-    let out = std::process::Command::cargo_bin("recovol")
-        .unwrap()
+    let out = process()
         .args(["serve", "--listen", "0.0.0.0:0", "--db"])
         .arg(tempfile::tempdir().unwrap().path().join("x.sqlite"))
         .output()
@@ -780,8 +755,7 @@ impl Drop for Process {
 /// `recovol serve` as a process; the address it printed.
 fn spawn_binary(db: &Path, extra: &[&str]) -> (Process, SocketAddr) {
     use std::io::{BufRead, BufReader};
-    let mut child = std::process::Command::cargo_bin("recovol")
-        .unwrap()
+    let mut child = process()
         .args(["serve", "--listen", "127.0.0.1:0", "--workers", "1", "--db"])
         .arg(db)
         .args(extra)

@@ -1,13 +1,8 @@
 //! `recovol simulate` as a user runs it.
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{recovol, REFERENCE};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = recovol().args(args).output().unwrap();

@@ -1,13 +1,7 @@
 //! The command line as a newcomer meets it: what reaches a pipe, how numbers read, what a
 //! mistyped flag says, the help text and the exit codes.
 
-use assert_cmd::Command;
-
-const REFERENCE: &str = "configs/alur-1500.toml";
-
-fn recovol() -> Command {
-    Command::cargo_bin("recovol").expect("binary built")
-}
+use crate::support::{recovol, REFERENCE};
 
 /// stdout and stderr of a run that must succeed.
 fn ok(args: &[&str]) -> (String, String) {

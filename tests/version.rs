@@ -3,6 +3,8 @@
 
 use std::process::Command;
 
+use crate::support::process;
+
 /// A git command's output in this checkout, trimmed; None without git or a checkout.
 fn git(args: &[&str]) -> Option<String> {
     let out = Command::new("git")
@@ -25,10 +27,7 @@ fn in_checkout() -> bool {
 #[test]
 fn version_names_the_commit_it_was_built_from() {
     for flag in ["--version", "-V"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_recovol"))
-            .arg(flag)
-            .output()
-            .unwrap();
+        let out = process().arg(flag).output().unwrap();
         assert!(out.status.success());
         let text = String::from_utf8(out.stdout).unwrap();
         let prefix = format!("recovol {} (commit ", env!("CARGO_PKG_VERSION"));

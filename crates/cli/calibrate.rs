@@ -1,7 +1,8 @@
 //! `recovol calibrate`: fit config keys to measured stop coordinates; print the values, their
 //! errors and correlations, the residuals and the adequacy test; optionally write the
 //! calibrated config. `--cross-validate` adds the leave-one-out cross-validation and the
-//! information criteria (`recovol_inverse::selection`); `--compare` is `compare.rs`.
+//! information criteria (`recovol_inverse::selection`); `--compare` is `compare.rs` (`main.rs`
+//! chooses).
 //!
 //! `--write-config` edits the original config text in place of re-serialising it: only the
 //! values of the fitted (and `--set`) keys change, each in the unit the config wrote it in,
@@ -18,9 +19,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use recovol_inverse::calibrate::{
-    apply_fitted, calibrate, Calibration, CalibrationOptions, KeyMap,
-};
+use recovol_inverse::calibrate::{apply_fitted, calibrate, Calibration, KeyMap};
 use recovol_inverse::selection::{assess, Assessment};
 use recovol_model::config::{self, key_dim, CalibrationNote, Edit, NewValue};
 use recovol_model::params::Fit;
@@ -29,17 +28,15 @@ use recovol_model::Params;
 use recovol_report::signoff::sha256_hex;
 
 use crate::flags::{load_data, pairs, CalibrateArgs};
+use crate::keys::{dim_of, with_unit};
 use crate::output::{to_json, write_atomic};
 
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
-    if let Some(candidates) = &args.compare {
-        return crate::compare::run(args, candidates);
-    }
     let overrides = pairs(&args.set);
     let params = config::load(&args.config, &overrides)?;
     let data = load_data(&args.data, params.ambient.pressure_pa)?;
     let keys: Vec<String> = args.fit.iter().map(|k| k.trim().to_string()).collect();
-    let opts = options(args);
+    let opts = args.request().options();
     let context = || {
         format!(
             "calibrating {} on {}",
@@ -77,19 +74,6 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The calibration options of the flags.
-pub fn options(args: &CalibrateArgs) -> CalibrationOptions {
-    CalibrationOptions {
-        starts: args.starts,
-        alpha: args.alpha,
-        ..Default::default()
-    }
-}
-
-fn dim_of(key: &str) -> Dim {
-    key_dim(key).unwrap_or(Dim::Dimensionless)
-}
-
 /// A row's settings for a person: `recovery.volume = 42.00 cm3, ...`.
 pub fn settings_text(settings: &KeyMap<f64>) -> String {
     settings
@@ -98,11 +82,6 @@ pub fn settings_text(settings: &KeyMap<f64>) -> String {
         .map(|(k, v)| format!("{} = {}", k, readable(*v, dim_of(k))))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-/// `x` (SI) of `key` for a person: `digits` significant digits in a readable unit.
-pub fn with_unit(x: f64, key: &str, digits: i32) -> String {
-    units::readable_as(x, x, dim_of(key), digits.max(1) as usize)
 }
 
 /// `[lo, hi]` of `key` in the unit of the larger end.

@@ -14,8 +14,8 @@ use recovol_inverse::measurements::Measurements;
 use recovol_inverse::profile::Interval;
 use recovol_model::config;
 
-use crate::calibrate::{options, with_unit};
 use crate::flags::{load_data, pairs, CalibrateArgs};
+use crate::keys::with_unit;
 use crate::output::to_json;
 use crate::InputError;
 
@@ -25,7 +25,7 @@ pub fn run(args: &CalibrateArgs, file: &Path) -> anyhow::Result<ExitCode> {
     let data = load_data(&args.data, base.ambient.pressure_pa)?;
     let entries = entries(args, file, &global)?;
     check_candidates(&entries, &data).with_context(|| format!("{}", file.display()))?;
-    let cmp = compare(&entries, &data, &options(args)).with_context(|| {
+    let cmp = compare(&entries, &data, &args.request().options()).with_context(|| {
         format!(
             "comparing the candidates of {} on {}",
             file.display(),

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use recovol_inverse::design::{Optimizer, Payload};
+use recovol_inverse::request::{self, CalibrateRequest, DesignRequest, MapRequest};
 use recovol_inverse::studies::GridAxis;
 pub use recovol_service::values::{
     pairs, parse_alpha, parse_at_least_one, parse_confidence, parse_grid, parse_payload,
@@ -204,10 +205,10 @@ pub struct DesignArgs {
     pub set: Vec<Override>,
     /// Points per axis of the coarse grid over (precharge, volume) that seeds Nelder-Mead
     /// (2 to 100).
-    #[arg(long, default_value_t = 6, value_name = "N", value_parser = parse_grid)]
+    #[arg(long, default_value_t = DesignRequest::DEFAULT_GRID, value_name = "N", value_parser = parse_grid)]
     pub grid: usize,
     /// Nelder-Mead starts from the best grid points (1 to 64).
-    #[arg(long, default_value_t = 3, value_name = "N", value_parser = parse_starts)]
+    #[arg(long, default_value_t = DesignRequest::DEFAULT_STARTS, value_name = "N", value_parser = parse_starts)]
     pub starts: usize,
     /// Judge designs by one stroke from the configured state (the paper's view: the precharge
     /// is an input and the return stroke is not counted) instead of by the periodic steady
@@ -306,10 +307,10 @@ pub struct CalibrateArgs {
     pub set: Vec<Override>,
     /// Starting points of the least-squares solver: the config's values, then the best of 32
     /// Halton points over the bounds (at least 1).
-    #[arg(long, default_value_t = 4, value_name = "N", value_parser = parse_at_least_one)]
+    #[arg(long, default_value_t = CalibrateRequest::DEFAULT_STARTS, value_name = "N", value_parser = parse_at_least_one)]
     pub starts: usize,
     /// Significance level of the adequacy test, between 0 and 1.
-    #[arg(long, default_value_t = 0.05, allow_hyphen_values = true, value_parser = parse_alpha)]
+    #[arg(long, default_value_t = CalibrateRequest::DEFAULT_ALPHA, allow_hyphen_values = true, value_parser = parse_alpha)]
     pub alpha: f64,
     /// Print the result as one JSON object (SI units).
     #[arg(long)]
@@ -481,11 +482,7 @@ impl RegressArgs {
 
     /// What designs are judged by: the steady cycle, or one stroke with `--stroke-only`.
     pub fn judge(&self) -> recovol_inverse::judge::Judge {
-        if self.stroke_only {
-            recovol_inverse::judge::Judge::Stroke
-        } else {
-            recovol_inverse::judge::Judge::Cycle
-        }
+        request::judge(self.stroke_only)
     }
 }
 
@@ -653,60 +650,47 @@ pub fn load_data(
 }
 
 impl MapArgs {
-    /// What the points are judged by: the steady cycle, or one stroke with `--stroke-only`.
-    pub fn judge(&self) -> recovol_inverse::judge::Judge {
-        if self.stroke_only {
-            recovol_inverse::judge::Judge::Stroke
-        } else {
-            recovol_inverse::judge::Judge::Cycle
+    /// The map request of these flags (validated by their value parsers).
+    pub fn request(&self) -> MapRequest {
+        MapRequest {
+            precharge: self.precharge,
+            volume: self.volume,
+            solve_switch: self.solve_switch,
+            target_x_m: self.target_x.map(|x| x.m),
+            stroke_only: self.stroke_only,
+        }
+    }
+}
+
+impl CalibrateArgs {
+    /// The solver settings of these flags.
+    pub fn request(&self) -> CalibrateRequest {
+        CalibrateRequest {
+            starts: self.starts,
+            alpha: self.alpha,
         }
     }
 }
 
 impl DesignArgs {
-    /// `--payload`, or the config's machine.mass.
-    pub fn payload(&self, params: &recovol_model::Params) -> Payload {
-        self.payload
-            .unwrap_or(Payload::Single(params.machine.mass_kg))
-    }
-
-    /// What designs are judged by: the steady cycle, or one stroke with `--stroke-only`.
-    pub fn judge(&self) -> recovol_inverse::judge::Judge {
-        if self.stroke_only {
-            recovol_inverse::judge::Judge::Stroke
-        } else {
-            recovol_inverse::judge::Judge::Cycle
+    /// The design request of these flags (validated by their value parsers).
+    pub fn request(&self) -> DesignRequest {
+        DesignRequest {
+            target_x: self.target_x.map(Into::into),
+            payload: self.payload,
+            grid: self.grid,
+            starts: self.starts,
+            stroke_only: self.stroke_only,
+            confidence: self.confidence,
         }
     }
 
-    /// `--target-x` in metres, when given.
-    pub fn target_x_m(&self) -> Option<f64> {
-        self.target_x.map(|x| x.m)
-    }
-
-    /// A bare `--target-x` beyond the stroke that reads as millimetres within it: the hint.
-    pub fn millimetre_hint(
-        &self,
-        problem: &recovol_inverse::design::DesignProblem,
-    ) -> Option<String> {
-        let x = self.target_x.filter(|x| x.bare)?;
-        problem.millimetre_hint(x.m)
-    }
-
-    /// The optimiser with `--grid`, `--starts`, `--confidence` (validated by their value
-    /// parsers) and `--data` (checked against the config's [calibration.fit]).
+    /// The request's optimiser, with `--data` (checked against the config's
+    /// [calibration.fit]) for x_stop's interval.
     pub fn optimizer(&self, params: &recovol_model::Params) -> anyhow::Result<Optimizer> {
-        let input = |e: recovol_inverse::InverseError| crate::InputError(e.into());
         let interval = crate::interval::options(self.calibration_data.as_deref(), params)?;
-        let o = Optimizer::default()
-            .with_grid(self.grid)
-            .map_err(input)?
-            .with_starts(self.starts)
-            .map_err(input)?
-            .with_interval(Some(interval));
-        match self.confidence {
-            Some(p) => Ok(o.with_confidence(p).map_err(input)?),
-            None => Ok(o),
-        }
+        self.request()
+            .optimizer(interval)
+            .map_err(|e| crate::InputError(e.into()).into())
     }
 }

@@ -10,6 +10,7 @@ mod compare;
 mod cycle;
 mod flags;
 mod interval;
+mod keys;
 mod map;
 mod optimize;
 mod output;
@@ -64,7 +65,10 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Cycle(args) => cycle::run(args),
         Command::Optimize(args) => optimize::run(args),
-        Command::Calibrate(args) => calibrate::run(args),
+        Command::Calibrate(args) => match &args.compare {
+            Some(candidates) => compare::run(args, candidates),
+            None => calibrate::run(args),
+        },
         Command::Adequacy(args) => adequacy::run(args),
         Command::Map(args) => map::run(args),
         Command::Regress(args) => regress::run(args),

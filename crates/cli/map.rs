@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use recovol_inverse::judge::Judge;
-use recovol_inverse::studies::map::{self, DesignMap, MapStudy};
+use recovol_inverse::studies::map::{self, DesignMap};
 use recovol_model::config;
 use recovol_model::cycle::CycleOutcome;
 
@@ -26,14 +26,7 @@ pub fn run(args: &MapArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let (precharge, volume) = (args.precharge, args.volume);
-    let mut study = MapStudy::new(params, precharge, volume)
-        .with_judge(args.judge())
-        .map_err(input)?;
-    if args.solve_switch {
-        study = study
-            .with_solved_switch(args.target_x.map(|x| x.m))
-            .map_err(input)?;
-    }
+    let study = args.request().study(params).map_err(input)?;
     let total = precharge.n * volume.n;
     let started = Instant::now();
     let bar = std::io::stderr().is_terminal().then(|| {
@@ -100,7 +93,31 @@ fn limits_line(m: &DesignMap) -> String {
     )
 }
 
+/// The human summary: what was mapped and how it was judged, the outcomes, the ranges over
+/// the stopped points and the completed cycles, where the numbers are.
 fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
+    let mut out = header(args, m);
+    out.push_str(&outcomes_line(m));
+    out.push_str(&limits_line(m));
+    out.push_str(&stroke_ranges(m));
+    out.push_str(&cycle_ranges(m));
+    if let Some(e) = m.points.iter().find_map(|p| p.error.as_ref()) {
+        out.push_str(&format!("first simulation error: {e}\n"));
+    }
+    match &args.csv {
+        Some(path) => out.push_str(&format!(
+            "wrote {} ({} rows)\n",
+            path.display(),
+            m.points.len()
+        )),
+        None => out.push_str("every point's numbers: --csv FILE or --json\n"),
+    }
+    out.push_str(&format!("{} points in {elapsed_s:.2} s\n", m.points.len()));
+    out
+}
+
+/// The grid, what the points were judged by and the switching point.
+fn header(args: &MapArgs, m: &DesignMap) -> String {
     let mut out = String::new();
     let (p, v) = (&m.precharge_pa, &m.volume_m3);
     let precharge = if m.precharge_is_input {
@@ -141,6 +158,11 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
             m.config_switch_at_m
         )),
     }
+    out
+}
+
+/// How many points had each outcome (and, under the cycle, each cycle outcome).
+fn outcomes_line(m: &DesignMap) -> String {
     let counts: Vec<String> = m
         .outcome_counts()
         .iter()
@@ -155,7 +177,7 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
         })
         .collect();
     match m.judged_by {
-        Judge::Cycle => out.push_str(&format!(
+        Judge::Cycle => format!(
             "outcomes: {} (forward stroke); cycles: {}\n",
             counts.join(", "),
             if cycles.is_empty() {
@@ -163,84 +185,80 @@ fn summary(args: &MapArgs, m: &DesignMap, elapsed_s: f64) -> String {
             } else {
                 cycles.join(", ")
             }
-        )),
-        Judge::Stroke => out.push_str(&format!("outcomes: {}\n", counts.join(", "))),
+        ),
+        Judge::Stroke => format!("outcomes: {}\n", counts.join(", ")),
     }
-    out.push_str(&limits_line(m));
+}
+
+/// The smallest and largest value of `f` over `points` (where it has one).
+fn span(points: &[&map::MapPoint], f: &dyn Fn(&map::MapPoint) -> Option<f64>) -> (f64, f64) {
+    points
+        .iter()
+        .filter_map(|p| f(p))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        })
+}
+
+/// The ranges over the stopped points: x_stop, the air per stroke (one stroke), the stroke
+/// time; nothing when none stopped.
+fn stroke_ranges(m: &DesignMap) -> String {
     let stopped: Vec<_> = m.points.iter().filter(|p| p.outcome == "stopped").collect();
-    let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
-        stopped
-            .iter()
-            .filter_map(|p| f(p))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(x), b.max(x))
-            })
-    };
-    if !stopped.is_empty() {
-        let (a, b) = range(&|p| p.x_stop_m);
-        out.push_str(&format!("x_stop (stopped points): {a:.4}..{b:.4} m\n"));
-        if m.judged_by == Judge::Stroke {
-            let (a, b) = range(&|p| p.free_air_nl);
-            out.push_str(&format!(
-                "air per stroke (stopped points): {a:.3}..{b:.3} NL\n"
-            ));
-        }
-        let (a, b) = range(&|p| p.stroke_time_s);
-        out.push_str(&format!("stroke time (stopped points): {a:.3}..{b:.3} s\n"));
+    let mut out = String::new();
+    if stopped.is_empty() {
+        return out;
     }
+    let (a, b) = span(&stopped, &|p| p.x_stop_m);
+    out.push_str(&format!("x_stop (stopped points): {a:.4}..{b:.4} m\n"));
+    if m.judged_by == Judge::Stroke {
+        let (a, b) = span(&stopped, &|p| p.free_air_nl);
+        out.push_str(&format!(
+            "air per stroke (stopped points): {a:.3}..{b:.3} NL\n"
+        ));
+    }
+    let (a, b) = span(&stopped, &|p| p.stroke_time_s);
+    out.push_str(&format!("stroke time (stopped points): {a:.3}..{b:.3} s\n"));
+    out
+}
+
+/// The ranges over the completed cycles; nothing when none completed.
+fn cycle_ranges(m: &DesignMap) -> String {
     let completed: Vec<_> = m
         .points
         .iter()
         .filter(|p| p.cycle_outcome == Some(CycleOutcome::Stopped))
         .collect();
-    if !completed.is_empty() {
-        let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| {
-            completed
-                .iter()
-                .filter_map(|p| f(p))
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                    (a.min(x), b.max(x))
-                })
-        };
-        let (a, b) = range(&|p| p.steady_precharge_pa);
-        out.push_str(&format!(
-            "steady precharge (completed cycles): {:.1}..{:.1} kPa\n",
-            a / 1e3,
-            b / 1e3
-        ));
-        let (a, b) = range(&|p| p.free_air_per_cycle_nl);
-        out.push_str(&format!(
-            "air per cycle (completed cycles): {a:.3}..{b:.3} NL\n"
-        ));
-        let (a, b) = range(&|p| p.cycle_savings);
-        out.push_str(&format!(
-            "cycle savings (completed cycles): {:.1}..{:.1} %\n",
-            a * 100.0,
-            b * 100.0
-        ));
-        let (a, b) = range(&|p| p.cycle_time_s);
-        out.push_str(&format!(
-            "cycle time (completed cycles): {a:.3}..{b:.3} s\n"
-        ));
-        let (a, b) = range(&|p| p.return_impact_velocity_m_s);
-        out.push_str(&format!(
-            "return impact velocity (completed cycles): {a:.3}..{b:.3} m/s\n"
-        ));
-        let (a, b) = range(&|p| p.cycles.map(|n| n as f64));
-        out.push_str(&format!("cycles to the steady state: {a}..{b}\n"));
+    let mut out = String::new();
+    if completed.is_empty() {
+        return out;
     }
-    if let Some(e) = m.points.iter().find_map(|p| p.error.as_ref()) {
-        out.push_str(&format!("first simulation error: {e}\n"));
-    }
-    match &args.csv {
-        Some(path) => out.push_str(&format!(
-            "wrote {} ({} rows)\n",
-            path.display(),
-            m.points.len()
-        )),
-        None => out.push_str("every point's numbers: --csv FILE or --json\n"),
-    }
-    out.push_str(&format!("{} points in {elapsed_s:.2} s\n", m.points.len()));
+    let range = |f: &dyn Fn(&map::MapPoint) -> Option<f64>| span(&completed, f);
+    let (a, b) = range(&|p| p.steady_precharge_pa);
+    out.push_str(&format!(
+        "steady precharge (completed cycles): {:.1}..{:.1} kPa\n",
+        a / 1e3,
+        b / 1e3
+    ));
+    let (a, b) = range(&|p| p.free_air_per_cycle_nl);
+    out.push_str(&format!(
+        "air per cycle (completed cycles): {a:.3}..{b:.3} NL\n"
+    ));
+    let (a, b) = range(&|p| p.cycle_savings);
+    out.push_str(&format!(
+        "cycle savings (completed cycles): {:.1}..{:.1} %\n",
+        a * 100.0,
+        b * 100.0
+    ));
+    let (a, b) = range(&|p| p.cycle_time_s);
+    out.push_str(&format!(
+        "cycle time (completed cycles): {a:.3}..{b:.3} s\n"
+    ));
+    let (a, b) = range(&|p| p.return_impact_velocity_m_s);
+    out.push_str(&format!(
+        "return impact velocity (completed cycles): {a:.3}..{b:.3} m/s\n"
+    ));
+    let (a, b) = range(&|p| p.cycles.map(|n| n as f64));
+    out.push_str(&format!("cycles to the steady state: {a}..{b}\n"));
     out
 }
 

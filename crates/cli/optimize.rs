@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use recovol_inverse::design::{DesignProblem, DesignResult, StopCoordinates, StopIntervals};
+use recovol_inverse::design::{DesignResult, StopCoordinates, StopIntervals};
 use recovol_inverse::judge::{Judge, SteadyCycle};
 use recovol_model::config;
 use recovol_model::units::{digits_for, readable, readable_as, sig, Dim, ALL_DIMS};
@@ -16,14 +16,14 @@ use crate::InputError;
 pub fn run(args: &OptimizeArgs) -> anyhow::Result<ExitCode> {
     let d = &args.design;
     let params = config::load(&args.config, &pairs(&d.set))?;
-    let payload = d.payload(&params);
+    let request = d.request();
     let optimizer = d.optimizer(&params)?;
-    let mut problem = DesignProblem::new(params, payload)?.with_judge(d.judge());
-    if let Some(x) = d.target_x {
-        problem = problem.with_target(x.m)?;
-    }
+    let problem = request.problem(&params)?;
     let result = optimizer.optimize(&problem).map_err(|e| {
-        let err = match d.millimetre_hint(&problem).filter(|_| e.is_input_error()) {
+        let err = match request
+            .millimetre_hint(&problem)
+            .filter(|_| e.is_input_error())
+        {
             Some(hint) => InputError(anyhow::anyhow!("{e}; --target-x: {hint}")).into(),
             None => anyhow::Error::new(e),
         };

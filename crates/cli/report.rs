@@ -43,8 +43,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     let overrides = pairs(&d.set);
     let params = config::parse_str(&text, &overrides)
         .with_context(|| format!("reading {}", args.config.display()))?;
-    let payload = d.payload(&params);
-    let target_x_m = d.target_x_m();
+    let request = d.request();
     let optimizer = d.optimizer(&params)?;
     let stem = args
         .config
@@ -62,8 +61,8 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
     };
     let inputs = Inputs {
         params: &params,
-        payload,
-        target_x_m,
+        payload: request.payload(&params),
+        target_x_m: request.target_x_m(),
         config_text: &text,
         data: ProvenanceData::Files {
             config_dir: args.config.parent().map(Path::to_path_buf),
@@ -71,7 +70,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<ExitCode> {
         override_keys: overrides.iter().map(|(k, _)| k.clone()).collect(),
         header,
         optimizer,
-        judge: d.judge(),
+        judge: request.judge(),
     };
     let report = signoff::build(&inputs, &ReportOptions::default()).map_err(|e| {
         let input = e.is_input_error();

@@ -13,6 +13,7 @@ pub mod lsq;
 pub mod measurements;
 pub mod prediction;
 pub mod profile;
+pub mod request;
 pub mod selection;
 pub mod studies;
 

@@ -6,12 +6,10 @@
 //! the `set` overrides applied, exactly as the CLI loads a file. Whatever the CLI refuses with
 //! exit 2 is refused here with `400` and the same words, the key named.
 
-use recovol_inverse::design::{DesignProblem, Optimizer, Payload};
+use recovol_inverse::design::Optimizer;
 use recovol_inverse::interval::{CalibrationData, IntervalOptions};
-use recovol_inverse::judge::Judge;
 use recovol_inverse::measurements::{parse_measurements, Measurements};
-use recovol_inverse::studies::map::MapStudy;
-use recovol_inverse::studies::GridAxis;
+use recovol_inverse::request::{CalibrateRequest, DesignRequest, MapRequest};
 use recovol_model::config::{self, param_keys};
 use recovol_model::Params;
 use serde_json::{Map, Value};
@@ -44,13 +42,12 @@ pub struct JobRequest {
     pub data: Option<String>,
 }
 
-/// What chooses a design (`optimize`, `report`): the CLI's `DesignArgs`.
+/// What chooses a design (`optimize`, `report`): the CLI's `DesignArgs`, and the optimiser
+/// it makes (with x_stop's interval options).
 #[derive(Clone, Debug)]
 pub struct DesignInputs {
-    pub target_x: Option<Length>,
-    pub payload: Payload,
+    pub request: DesignRequest,
     pub optimizer: Optimizer,
-    pub judge: Judge,
 }
 
 /// A command with its arguments read into typed values.
@@ -60,16 +57,10 @@ pub enum Command {
     Cycle,
     Optimize(DesignInputs),
     Report(DesignInputs),
-    Map {
-        precharge: GridAxis,
-        volume: GridAxis,
-        solve_switch: Option<Option<f64>>,
-        judge: Judge,
-    },
+    Map(MapRequest),
     Calibrate {
         fit: Vec<String>,
-        starts: usize,
-        alpha: f64,
+        solver: CalibrateRequest,
         /// `cross_validate`: the calibration with its information criteria and leave-one-out.
         cross_validate: bool,
         data: Measurements,
@@ -181,18 +172,15 @@ impl JobRequest {
             .collect::<Result<Vec<_>, _>>()?;
         let params = config::parse_str(&self.config, &pairs(&overrides))?;
         let interval = self.interval_options(&params)?;
-        let mut command = match self.command.as_str() {
+        let command = match self.command.as_str() {
             "simulate" => Command::Simulate,
             "cycle" => Command::Cycle,
-            "optimize" => Command::Optimize(design(&mut args, &params)?),
-            "report" => Command::Report(design(&mut args, &params)?),
+            "optimize" => Command::Optimize(design(&mut args, &params, &interval)?),
+            "report" => Command::Report(design(&mut args, &params, &interval)?),
             "map" => map(&mut args, &params)?,
             _ => self.calibrate(&mut args, &params)?,
         };
-        if let Command::Optimize(d) | Command::Report(d) = &mut command {
-            d.optimizer = d.optimizer.clone().with_interval(Some(interval.clone()));
-        }
-        if self.data.is_some() && matches!(command, Command::Map { .. }) {
+        if self.data.is_some() && matches!(command, Command::Map(_)) {
             return Err(ApiError::invalid(
                 "data",
                 "(CSV)",
@@ -244,8 +232,12 @@ impl JobRequest {
                 ));
             }
         }
-        let starts = args.parsed("starts", parse_at_least_one)?.unwrap_or(4);
-        let alpha = args.parsed("alpha", parse_alpha)?.unwrap_or(0.05);
+        let starts = args
+            .parsed("starts", parse_at_least_one)?
+            .unwrap_or(CalibrateRequest::DEFAULT_STARTS);
+        let alpha = args
+            .parsed("alpha", parse_alpha)?
+            .unwrap_or(CalibrateRequest::DEFAULT_ALPHA);
         let cross_validate = args.flag("cross_validate")?;
         let text = self.data.as_deref().ok_or_else(|| {
             ApiError::invalid("data", "", "calibrate needs the measurements; allowed: the CSV text, as `recovol calibrate --data` reads it")
@@ -254,50 +246,39 @@ impl JobRequest {
             .map_err(|e| ApiError::invalid("data", "(CSV)", &e.to_string()))?;
         Ok(Command::Calibrate {
             fit,
-            starts,
-            alpha,
+            solver: CalibrateRequest { starts, alpha },
             cross_validate,
             data,
         })
     }
 }
 
-/// `optimize` and `report`: the design flags, and the problem they make checked.
-fn design(args: &mut Args, params: &Params) -> Result<DesignInputs, ApiError> {
-    let target_x = args.parsed("target_x", |s| s.parse::<Length>())?;
-    let payload = args
-        .parsed("payload", parse_payload)?
-        .unwrap_or(Payload::Single(params.machine.mass_kg));
-    let grid = args.parsed("grid", parse_grid)?.unwrap_or(6);
-    let starts = args.parsed("starts", parse_starts)?.unwrap_or(3);
-    let confidence = args.parsed("confidence", parse_confidence)?;
-    let judge = judge(args.flag("stroke_only")?);
-    let mut optimizer = Optimizer::default().with_grid(grid)?.with_starts(starts)?;
-    if let Some(c) = confidence {
-        optimizer = optimizer.with_confidence(c)?;
-    }
-    let problem = DesignProblem::new(params.clone(), payload)?.with_judge(judge);
-    if let Some(x) = target_x {
-        problem.with_target(x.m).map_err(|e| {
-            let hint = problem_hint(params, x);
-            ApiError::bad_request(match hint {
-                Some(h) => format!("{e}; target_x: {h}"),
-                None => e.to_string(),
-            })
-        })?;
-    }
-    Ok(DesignInputs {
-        target_x,
-        payload,
-        optimizer,
-        judge,
-    })
-}
-
-/// The CLI's millimetre hint for a bare target beyond the stroke.
-fn problem_hint(params: &Params, x: Length) -> Option<String> {
-    let p = DesignProblem::new(params.clone(), Payload::Single(params.machine.mass_kg)).ok()?;
-    x.bare.then(|| p.millimetre_hint(x.m)).flatten()
+/// `optimize` and `report`: the design flags, the optimiser they make with `interval`, and
+/// the problem they make checked.
+fn design(
+    args: &mut Args,
+    params: &Params,
+    interval: &IntervalOptions,
+) -> Result<DesignInputs, ApiError> {
+    let request = DesignRequest {
+        target_x: args
+            .parsed("target_x", |s| s.parse::<Length>())?
+            .map(Into::into),
+        payload: args.parsed("payload", parse_payload)?,
+        grid: (args.parsed("grid", parse_grid)?).unwrap_or(DesignRequest::DEFAULT_GRID),
+        starts: (args.parsed("starts", parse_starts)?).unwrap_or(DesignRequest::DEFAULT_STARTS),
+        confidence: args.parsed("confidence", parse_confidence)?,
+        stroke_only: args.flag("stroke_only")?,
+    };
+    let optimizer = request.optimizer(interval.clone())?;
+    let problem = request.untargeted(params)?;
+    request.targeted(problem.clone()).map_err(|e| {
+        ApiError::bad_request(match request.millimetre_hint(&problem) {
+            Some(h) => format!("{e}; target_x: {h}"),
+            None => e.to_string(),
+        })
+    })?;
+    Ok(DesignInputs { request, optimizer })
 }
 
 /// `map`: the two axes, the switch mode, the judge; the study they make checked.
@@ -318,36 +299,24 @@ fn map(args: &mut Args, params: &Params) -> Result<Command, ApiError> {
             "map needs the volume axis; allowed: LO..HI:N, e.g. 10cm3..200cm3:50",
         )
     })?;
-    let solve = args.flag("solve_switch")?;
+    let solve_switch = args.flag("solve_switch")?;
     let target = args.parsed("target_x", |s| s.parse::<Length>())?;
-    if target.is_some() && !solve {
+    if target.is_some() && !solve_switch {
         return Err(ApiError::invalid(
             "target_x",
             "",
             "target_x needs solve_switch; allowed: with \"solve_switch\": true",
         ));
     }
-    let judge = judge(args.flag("stroke_only")?);
-    let mut study = MapStudy::new(params.clone(), precharge, volume).with_judge(judge)?;
-    let solve_switch = solve.then_some(target.map(|x| x.m));
-    if let Some(t) = solve_switch {
-        study = study.with_solved_switch(t)?;
-    }
-    drop(study);
-    Ok(Command::Map {
+    let request = MapRequest {
         precharge,
         volume,
         solve_switch,
-        judge,
-    })
-}
-
-fn judge(stroke_only: bool) -> Judge {
-    if stroke_only {
-        Judge::Stroke
-    } else {
-        Judge::Cycle
-    }
+        target_x_m: target.map(|x| x.m),
+        stroke_only: args.flag("stroke_only")?,
+    };
+    request.study(params.clone())?;
+    Ok(Command::Map(request))
 }
 
 fn kind(v: &Value) -> &'static str {

@@ -2,11 +2,9 @@
 //! CLI's encoding (`recovol_report::json`), so a job's result is the CLI's `--json` for the same
 //! inputs, its trajectory the CLI's `--trajectory` CSV and its report the CLI's HTML.
 
-use recovol_inverse::calibrate::{calibrate, CalibrationOptions};
-use recovol_inverse::design::DesignProblem;
+use recovol_inverse::calibrate::calibrate;
 use recovol_inverse::interval;
 use recovol_inverse::selection::assess;
-use recovol_inverse::studies::map::MapStudy;
 use recovol_model::cycle::{steady_state, SteadyOptions};
 use recovol_model::{simulate, SimOptions};
 use recovol_report::json::{to_csv, to_json, CycleReport, SimulateReport};
@@ -61,7 +59,8 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             })
         }
         Command::Optimize(d) => {
-            let problem = design_problem(job, d)?;
+            // Validated when the job was accepted.
+            let problem = d.request.problem(params).map_err(|e| e.to_string())?;
             let result = d.optimizer.optimize(&problem).map_err(|e| text(&e))?;
             Ok(Outputs {
                 result: to_json(&result).map_err(|e| text(&e))?,
@@ -69,18 +68,8 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             })
         }
         Command::Report(d) => report(job, d),
-        Command::Map {
-            precharge,
-            volume,
-            solve_switch,
-            judge,
-        } => {
-            let mut study = MapStudy::new(params.clone(), *precharge, *volume)
-                .with_judge(*judge)
-                .map_err(|e| text(&e))?;
-            if let Some(t) = solve_switch {
-                study = study.with_solved_switch(*t).map_err(|e| text(&e))?;
-            }
+        Command::Map(m) => {
+            let study = m.study(params.clone()).map_err(|e| text(&e))?;
             let progress = |done: usize, total: usize| {
                 recovol_model::cancel::progress(done as f64 / total.max(1) as f64)
             };
@@ -92,16 +81,11 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
         }
         Command::Calibrate {
             fit,
-            starts,
-            alpha,
+            solver,
             cross_validate,
             data,
         } => {
-            let opts = CalibrationOptions {
-                starts: *starts,
-                alpha: *alpha,
-                ..Default::default()
-            };
+            let opts = solver.options();
             let result = if *cross_validate {
                 let a = assess(params, data, fit, &opts).map_err(|e| text(&e))?;
                 to_json(&a)
@@ -115,17 +99,6 @@ pub fn execute(job: &Job) -> Result<Outputs, String> {
             })
         }
     }
-}
-
-/// `optimize`'s problem from the design inputs (validated when the job was accepted).
-fn design_problem(job: &Job, d: &DesignInputs) -> Result<DesignProblem, String> {
-    let mut p = DesignProblem::new(job.params.clone(), d.payload)
-        .map_err(|e| e.to_string())?
-        .with_judge(d.judge);
-    if let Some(x) = d.target_x {
-        p = p.with_target(x.m).map_err(|e| e.to_string())?;
-    }
-    Ok(p)
 }
 
 /// The sign-off report: the HTML and its numbers (the result).
@@ -143,14 +116,14 @@ fn report(job: &Job, d: &DesignInputs) -> Result<Outputs, String> {
     };
     let inputs = Inputs {
         params: &job.params,
-        payload: d.payload,
-        target_x_m: d.target_x.map(|x| x.m),
+        payload: d.request.payload(&job.params),
+        target_x_m: d.request.target_x_m(),
         config_text: text,
         data: ProvenanceData::Given(job.request.data.clone()),
         override_keys: overrides.iter().map(|(k, _)| k.clone()).collect(),
         header,
         optimizer: d.optimizer.clone(),
-        judge: d.judge,
+        judge: d.request.judge(),
     };
     let report = signoff::build(&inputs, &ReportOptions::default()).map_err(|e| e.to_string())?;
     let html = recovol_report::html::render(&report).map_err(|e| e.to_string())?;

@@ -27,6 +27,15 @@ impl FromStr for Length {
     }
 }
 
+impl From<Length> for recovol_inverse::request::TargetX {
+    fn from(x: Length) -> Self {
+        recovol_inverse::request::TargetX {
+            m: x.m,
+            bare: x.bare,
+        }
+    }
+}
+
 /// A length tolerance (`--tol-x-stop 0.2mm`), m: zero or more.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ToleranceLength(pub f64);
