@@ -113,7 +113,7 @@ fn adequacy_reproduces_hand_computed_statistics() {
     assert_eq!(j["df_reproducibility"], 6);
 
     // The human table says the same.
-    let out = recovol(&[
+    let out = run(&[
         "adequacy",
         "--data",
         csv,
@@ -533,7 +533,7 @@ fn write_config_edits_inline_tables_and_dotted_keys() {
     let text = format!("{head}\n{dotted}\n[{tail}").replace(supply, inline);
     let config = write(dir.path(), "inline.toml", &text);
     let out_cfg = dir.path().join("out.toml");
-    let out = recovol(&[
+    let out = run(&[
         "calibrate",
         config.to_str().unwrap(),
         "--data",

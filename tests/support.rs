@@ -40,7 +40,7 @@ pub fn assert_success(out: &Output, what: &dyn std::fmt::Debug) {
 /// The stdout of `cmd`, which must succeed.
 pub fn stdout_of(cmd: &mut Command) -> Vec<u8> {
     let out = cmd.output().expect("recovol runs");
-    assert_success(&out, cmd.get_args().collect::<Vec<_>>().as_slice());
+    assert_success(&out, &cmd.get_args().collect::<Vec<_>>());
     out.stdout
 }
 
