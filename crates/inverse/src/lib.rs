@@ -16,6 +16,7 @@ pub mod document;
 pub mod error;
 pub mod judge;
 pub mod numerics;
+pub mod request;
 pub mod selection;
 pub mod studies;
 #[doc(hidden)]

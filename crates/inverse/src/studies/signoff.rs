@@ -32,8 +32,8 @@ use schemars::JsonSchema;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::air::conventional_parts;
+use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::{Outcome, Params};
 
 use crate::calibration as calibrate;
