@@ -32,7 +32,7 @@ use schemars::JsonSchema;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use recovol_model::air::conventional_parts;
+use recovol_model::air::{conventional_parts, free_air_nl};
 use recovol_model::config::{key_comments, key_dim, param_keys, CalibrationNote, Comments};
 use recovol_model::{Outcome, Params};
 
@@ -572,12 +572,10 @@ impl DesignMap {
     }
 }
 
-/// The conventional cycle's air over the piston travel `x`, split into its forward fill of W
-/// (p_B to p_M: the throttled stroke's baseline) and its return fill of E (docs/model.md), kg.
 /// `at_design`: the plant at the design's settings and the nominal payload.
 fn air(at_design: &Params, design: &DesignResult) -> Air {
     let rho = at_design.gas.anr_density();
-    let nl = |kg: f64| kg / rho * 1e3;
+    let nl = |kg: f64| free_air_nl(kg, &at_design.gas);
     let cycle = match (&design.steady, design.judged_by) {
         (Some(s), Judge::Cycle) => {
             let r = &s.result;

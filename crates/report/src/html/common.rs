@@ -128,6 +128,12 @@ pub(super) fn cycle_outcome_text(o: CycleOutcome) -> &'static str {
     }
 }
 
+/// A mass of air as normal litres of free air, from the reference density the result carries
+/// (`air.anr_density_kg_m3`: the model's `free_air_nl` without the gas at hand).
+pub(super) fn normal_litres(kg: f64, rho_kg_m3: f64) -> f64 {
+    kg / rho_kg_m3 * 1e3
+}
+
 /// An untagged number for derived values (perturbations, sweeps) that live in the extra data
 /// only through their own pointers.
 pub(super) fn fmt(value: Option<f64>, scale: f64, dec: usize) -> String {

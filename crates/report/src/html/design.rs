@@ -7,8 +7,8 @@ use recovol_inverse::judge::SteadyCycle;
 use recovol_model::Outcome;
 
 use super::common::{
-    against_limit, cycle_outcome_text, esc, fmt, num, num_sci, outcome_text, payload_text, per,
-    steady_of, switch_reason, tr,
+    against_limit, cycle_outcome_text, esc, fmt, normal_litres, num, num_sci, outcome_text,
+    payload_text, per, steady_of, switch_reason, tr,
 };
 use crate::signoff::SignOff;
 
@@ -408,7 +408,7 @@ fn binding_table(o: &mut String, s: &SignOff) {
             let (saved, saved_nl) = match b.marginal_saving_kg {
                 Some(kg) => (
                     num(&k("marginal_saving_kg"), kg, 1e3, 4),
-                    fmt(Some(kg / rho * 1e3), 1.0, 4),
+                    fmt(Some(normal_litres(kg, rho)), 1.0, 4),
                 ),
                 None => ("cannot be relaxed physically".to_string(), String::new()),
             };

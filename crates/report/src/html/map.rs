@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use super::common::{fmt, per, steady_of};
+use super::common::{fmt, normal_litres, per, steady_of};
 use crate::plots::{self, Cell, HeatMap, Level};
 use crate::signoff::{judged_air, ReportError, SignOff};
 
@@ -88,7 +88,7 @@ fn heat_maps(s: &SignOff) -> Result<(String, String), ReportError> {
         .map(|row| {
             row.iter()
                 .map(|p| {
-                    let nl = p.solved_air_kg / rho * 1e3;
+                    let nl = normal_litres(p.solved_air_kg, rho);
                     match (p.solved_switch_at_m, p.solved_feasible) {
                         (Some(_), true) if nl.is_finite() => Cell::Value(nl),
                         (Some(_), false) if nl.is_finite() => Cell::Infeasible(nl),

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use recovol_inverse::judge::Judge;
 use recovol_model::cycle::CycleOutcome;
 
-use super::common::{esc, fmt, num, outcome_text};
+use super::common::{esc, fmt, normal_litres, num, outcome_text};
 use super::interval::interval_bars;
 use crate::plots::{self, Bar};
 use crate::signoff::{Perturbed, ReportError, SignOff};
@@ -170,7 +170,7 @@ pub(super) fn robustness_section(o: &mut String, s: &SignOff) -> Result<(), Repo
                     "<td class=\"r\">{}</td><td class=\"r\">{}</td><td class=\"r\">{}</td>",
                     fmt(p.steady_precharge_pa, 1e-3, 1),
                     fmt(p.cycle_time_s, 1.0, 3),
-                    fmt(p.air_per_cycle_kg.map(|kg| kg / rho * 1e3), 1.0, 3),
+                    fmt(p.air_per_cycle_kg.map(|kg| normal_litres(kg, rho)), 1.0, 3),
                 )
             } else {
                 String::new()

@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use super::common::{fmt, per, steady_of};
+use super::common::{fmt, normal_litres, per, steady_of};
 use crate::plots::{self, Tradeoff};
 use crate::signoff::{judged_air, ReportError, SignOff};
 
@@ -23,7 +23,7 @@ pub(super) fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), Report
         .filter(|m| m.solved_other_limits_met && m.solved_air_kg.is_finite())
         .filter_map(|m| {
             m.solved_stroke_time_s
-                .map(|t| (t, m.solved_air_kg / rho * 1e3))
+                .map(|t| (t, normal_litres(m.solved_air_kg, rho)))
         })
         .collect();
     let mut achieved: Vec<(f64, f64)> = p
@@ -94,7 +94,7 @@ pub(super) fn tradeoff_section(o: &mut String, s: &SignOff) -> Result<(), Report
         }
     );
     pareto_table(o, s);
-    let tol_nl = d.air_tolerance_kg / rho * 1e3;
+    let tol_nl = normal_litres(d.air_tolerance_kg, rho);
     if let Some(&(t_fast, a_fast)) = achieved.first() {
         let a_min = achieved.iter().map(|q| q.1).fold(f64::INFINITY, f64::min);
         let t_min_air = achieved
@@ -198,7 +198,7 @@ fn faster_alternative(o: &mut String, s: &SignOff, chosen_t: f64, chosen_nl: f64
     let d = &s.design;
     let rho = s.extras.air.anr_density_kg_m3;
     let cyc = steady_of(d).is_some();
-    let tol_nl = d.air_tolerance_kg / rho * 1e3;
+    let tol_nl = normal_litres(d.air_tolerance_kg, rho);
     // An equally cheap design (within the optimiser's air tolerance) that is faster: the
     // optimiser minimises air only and is indifferent between them.
     let faster = p
