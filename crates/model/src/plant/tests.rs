@@ -88,44 +88,9 @@ fn jacobian_check<const N: usize>() {
             p_a_sp: 3e5,
             t_a_sp: 293.0,
         };
-        for phase in [
-            Phase::Drive,
-            Phase::Brake,
-            Phase::Recovered,
-            Phase::Supplied,
-        ] {
-            for motion in [Motion::Stick, Motion::Forward, Motion::Backward] {
-                for e8 in [None, Some(eq8)] {
-                    let m = Mode {
-                        plant: &pl,
-                        phase,
-                        motion,
-                        eq8: e8,
-                        events: [None; MAX_EVENTS],
-                    };
-                    let y = pl.rescale(&z);
-                    let ja = m.jacobian(0.0, &y);
-                    for c in 0..N {
-                        let h = 1e-6 * y[c].abs().max(1e-3);
-                        let mut yp = y;
-                        let mut ym = y;
-                        yp[c] += h;
-                        ym[c] -= h;
-                        let col = (m.rhs(0.0, &yp) - m.rhs(0.0, &ym)) / (2.0 * h);
-                        for r in 0..N {
-                            let err = (ja[(r, c)] - col[r]).abs();
-                            let tol = 1e-5 * (col[r].abs().max(ja[(r, c)].abs())) + 1e-6;
-                            assert!(
-                                err <= tol,
-                                "J[{r},{c}] {phase:?} {motion:?} eq8={} heat={heat} seal={seal}: analytic {} vs fd {}",
-                                e8.is_some(),
-                                ja[(r, c)],
-                                col[r]
-                            );
-                        }
-                    }
-                }
-            }
+        let y = pl.rescale(&z);
+        if let Err(e) = check_every_mode(&pl, &y, eq8) {
+            panic!("{e} heat={heat} seal={seal}");
         }
     }
 }
