@@ -7,7 +7,9 @@ use plotters::style::RGBColor;
 
 use crate::signoff::ReportError;
 
-use super::style::{e2s, padded, svg, tick_decimals, Area, Chart, DESC, FAMILY, MARK, TICK, TITLE};
+use super::style::{
+    e2s, legend, padded, svg, tick_decimals, Area, Chart, DESC, FAMILY, MARK, TICK, TITLE,
+};
 
 /// Viridis (matplotlib's), by interpolation between nine of its colours.
 pub fn viridis(f: f64) -> RGBColor {
@@ -257,14 +259,7 @@ pub fn heat_map(h: &HeatMap) -> Result<String, ReportError> {
                     .legend(|(x, y)| Circle::new((x + 11, y), 6, MARK.filled()));
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, TICK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(e2s)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
 
         colour_bar(&bar, h, (vmin, vmax))?;
         Ok(())

@@ -6,7 +6,7 @@ use plotters::style::RGBColor;
 use crate::signoff::ReportError;
 
 use super::style::{
-    e2s, svg, tick_decimals, Area, Chart, DESC, FAMILY, HIGH, LOW, MARK, TICK, TITLE,
+    e2s, legend, svg, tick_decimals, Area, Chart, DESC, FAMILY, HIGH, LOW, MARK, TICK, TITLE,
 };
 
 /// One bar pair of the tornado: the change of x_stop at the low and the high value, mm
@@ -126,19 +126,15 @@ pub fn tornado(
                 BLACK.stroke_width(1),
             )))
             .map_err(e2s)?;
-        chart
-            .configure_series_labels()
-            // The interval rows are at the foot: the legend goes above them.
-            .position(if intervals.is_empty() {
+        // The interval rows are at the foot: the legend goes above them.
+        legend(
+            &mut chart,
+            if intervals.is_empty() {
                 SeriesLabelPosition::LowerRight
             } else {
                 SeriesLabelPosition::UpperRight
-            })
-            .label_font((FAMILY, TICK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(e2s)?;
+            },
+        )?;
         draw_names(&names, &plot, bars, intervals)?;
         Ok(())
     })

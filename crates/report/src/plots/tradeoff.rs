@@ -6,7 +6,7 @@ use plotters::style::RGBColor;
 use crate::signoff::ReportError;
 
 use super::style::{
-    e2s, padded, svg, tick_decimals, BASELINE, DESC, DESIGN, FAMILY, MARK, TICK, TITLE,
+    e2s, legend, padded, svg, tick_decimals, BASELINE, DESC, DESIGN, FAMILY, MARK, TICK, TITLE,
 };
 
 /// The trade-off plot: air against stroke time.
@@ -117,14 +117,7 @@ pub fn tradeoff(t: &Tradeoff) -> Result<String, ReportError> {
             .map_err(e2s)?
             .label("chosen design")
             .legend(|(x, y)| Circle::new((x + 11, y), 6, MARK.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, TICK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(e2s)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
